@@ -1,0 +1,39 @@
+"""Calibration methods by key; each module holds one method in the shared contract."""
+from __future__ import annotations
+
+from importlib import import_module
+
+# key -> (module, class, one-line description); order is the display order and the
+# ensemble's round order for the eight base methods.
+REGISTRY = {
+    "ekf": ("ekf", "ExtendedKalmanFilter", "EKF: parameters as a static state, one update per sample"),
+    "lm": ("lm", "LevenbergMarquardt", "Levenberg-Marquardt, analytic Jacobian"),
+    "pf": ("pf", "ParticleFilter", "particle filter over parameter errors, batched FK"),
+    "svm": ("svm", "KernelNetwork", "the paper's 'SVM' kernel network, learns the residual"),
+    "ga": ("ga", "GeneticAlgorithm", "real-coded genetic algorithm, batched population"),
+    "epf": ("epf", "EKFParticleFilter", "EKF estimate and covariance seed a particle filter"),
+    "lmga": ("lmga", "LMGA", "GA global search, then LM refinement"),
+    "sga": ("sga", "SVMGA", "GA geometric identification, then the SVM network on the residual"),
+    "em": ("em", "BoostingEnsemble", "AdaBoost.R2 over the eight base methods"),
+    "ann": ("ann", "MLPCompensator", "MLP residual model (comparison)"),
+    "bp": ("bp", "JointErrorNetwork", "BP network of joint-angle errors through FK (comparison)"),
+    "ukf": ("ukf", "UnscentedKalmanFilter", "unscented Kalman filter over parameters (comparison)"),
+    "rbf": ("rbf", "RBFCompensator", "RBF network residual model (comparison)"),
+}
+BASE_METHODS = ("ekf", "lm", "pf", "svm", "ga", "epf", "lmga", "sga")
+
+
+def algorithm_keys() -> list[str]:
+    return list(REGISTRY)
+
+
+def calibrator_class(key: str):
+    if key not in REGISTRY:
+        raise ValueError(f"algorithm: unknown {key!r}; known: {', '.join(REGISTRY)}")
+    module, cls, _ = REGISTRY[key]
+    return getattr(import_module(f"{__name__}.{module}"), cls)
+
+
+def make_calibrator(key: str, **options):
+    """A calibrator by key with options; unknown options raise ValueError naming them."""
+    return calibrator_class(key)().set_params(**options)

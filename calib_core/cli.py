@@ -1,0 +1,147 @@
+"""The ``armcal`` command line (core commands: calibrate, simulate, benchmark, robots).
+
+``build_parser()`` returns the parser and its subparsers so that the service
+(``app.cli``) can add ``serve``, ``worker`` and ``db`` without the core
+importing it. Every subcommand sets ``func(args) -> int``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from .algorithms import algorithm_keys
+from .calibrate import RunOptions, run_calibration
+from .data import DatasetError, read_dataset
+from .robots import RobotModelError, list_robots, load_robot
+
+
+def _triple(text: str) -> tuple:
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z in mm, got {text!r}")
+    try:
+        return tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected three numbers X,Y,Z in mm, got {text!r}") from None
+
+
+def _fmt(value, digits: int = 4) -> str:
+    return "-" if value is None or (isinstance(value, float) and not np.isfinite(value)) \
+        else f"{value:.{digits}f}"
+
+
+def format_report(report: dict) -> str:
+    """Readable table of a ``calibrate --json`` object."""
+    lines = [f"{report['algorithm']} on {report['robot']} ({report['measurement']}): "
+             f"{report['n_train']} train / {report['n_test']} test points, "
+             f"fit {report['fit_seconds'] * 1000:.1f} ms, {report['iterations']} iterations, "
+             f"{report['message']}", "",
+             f"{'stage':<8}{'split':<7}{'RMSE':>9}{'Std*':>9}{'Max':>9}{'sd':>9}   (mm)"]
+    for stage in ("before", "after"):
+        for split in ("train", "test"):
+            m = report["metrics"][stage][split]
+            lines.append(f"{stage:<8}{split:<7}" + "".join(f"{_fmt(m[k]):>9}" for k in
+                                                          ("rmse", "mean_abs", "max", "sd")))
+    lines += ["* Std is the paper's name for the mean absolute error; sd is the standard deviation.", "",
+              f"{'parameter':<14}{'unit':<6}{'nominal':>12}{'estimate':>12}{'change':>11}{'std':>10}"]
+    for p in report["parameters"]:
+        lines.append(f"{p['name']:<14}{p['unit']:<6}{p['nominal']:>12.4f}{p['estimate']:>12.4f}"
+                     f"{p['estimate'] - p['nominal']:>11.4f}{_fmt(p['std']):>10}")
+    lines.append(f"\ncondition number (column-scaled): {report['condition_number']:.3g}")
+    for d in report["dropped"]:
+        lines.append(f"dropped {d['name']}: {d['reason']}")
+    return "\n".join(lines)
+
+
+def cmd_calibrate(args) -> int:
+    robot = load_robot(args.robot)
+    dataset = read_dataset(args.data, measurement=args.measurement, angle_unit=args.angle_unit,
+                           length_unit=args.length_unit, n_joints=robot.n_joints)
+    options = RunOptions(anchor=args.anchor, fix_anchor=args.fix_anchor, tool=args.tool,
+                         fix_tool=args.fix_tool, fit_offset=not args.no_cable_offset,
+                         test_fraction=args.test_fraction, seed=args.seed)
+    run = run_calibration(dataset, robot, args.algorithm, options,
+                          algorithm_options=json.loads(args.options) if args.options else None)
+    report = run.to_dict()
+    print(json.dumps(report) if args.json else format_report(report))
+    return 0
+
+
+def cmd_simulate(args) -> int:
+    from .simulate import simulate, write_simulation
+    dataset, truth = simulate(args.preset, seed=args.seed, nongeometric=not args.no_nongeometric)
+    csv_path, truth_path = write_simulation(dataset, truth, args.out)
+    print(f"wrote {csv_path} ({len(dataset)} poses, {dataset.measurement}) and {truth_path}")
+    if args.calibrate:
+        run = run_calibration(dataset, truth.robot, args.algorithm, truth.run_options)
+        print(format_report(run.to_dict()))
+    return 0
+
+
+def cmd_robots(args) -> int:
+    for key in list_robots():
+        robot = load_robot(key)
+        print(f"{key:<12}{robot.convention:<5}{robot.n_joints} joints  {robot.name}")
+    return 0
+
+
+def build_parser():
+    """The ``armcal`` parser and its subparsers (for extension by the service)."""
+    parser = argparse.ArgumentParser(prog="armcal", description="Robot arm kinematic calibration.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    cal = sub.add_parser("calibrate", help="identify the kinematic parameters from a data file")
+    cal.add_argument("data", help="CSV (q1..q6, then L or x,y,z, optional split) or JSON")
+    cal.add_argument("--measurement", choices=["cable", "position"], default=None,
+                     help="default: inferred from the columns")
+    cal.add_argument("--robot", default="irb120", help=f"shipped model ({', '.join(list_robots())}) or a model file")
+    cal.add_argument("--algorithm", default="lm", choices=algorithm_keys())
+    cal.add_argument("--options", default=None, help='method options as JSON, e.g. \'{"max_iter": 50}\'')
+    cal.add_argument("--anchor", type=_triple, default=None,
+                     help="cable exit point X,Y,Z in the robot base frame, mm (a guess unless --fix-anchor)")
+    cal.add_argument("--fix-anchor", action="store_true", help="take --anchor as exact")
+    cal.add_argument("--tool", type=_triple, default=None,
+                     help="tool point X,Y,Z in the flange frame, mm (a guess unless --fix-tool)")
+    cal.add_argument("--fix-tool", action="store_true", help="take --tool as exact")
+    cal.add_argument("--no-cable-offset", action="store_true", help="the cable's zero offset L0 is 0")
+    cal.add_argument("--angle-unit", choices=["deg", "rad"], default="deg")
+    cal.add_argument("--length-unit", choices=["mm", "m"], default="mm")
+    cal.add_argument("--test-fraction", type=float, default=0.2,
+                     help="held-out share when the file has no split column")
+    cal.add_argument("--seed", type=int, default=0, help="split and method seed")
+    cal.add_argument("--json", action="store_true", help="print one JSON object")
+    cal.set_defaults(func=cmd_calibrate)
+
+    sim = sub.add_parser("simulate", help="write a simulated session with its ground truth")
+    sim.add_argument("--preset", default="paper", choices=["paper", "laser-tracker"])
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--out", default="out", help="output folder")
+    sim.add_argument("--no-nongeometric", action="store_true", help="geometric errors and noise only")
+    sim.add_argument("--calibrate", action="store_true", help="then calibrate it and print the report")
+    sim.add_argument("--algorithm", default="lm", choices=algorithm_keys())
+    sim.set_defaults(func=cmd_simulate)
+
+    rob = sub.add_parser("robots", help="list the shipped robot models")
+    rob.set_defaults(func=cmd_robots)
+    return parser, sub
+
+
+def run(args) -> int:
+    """Dispatch parsed arguments; user errors print one line and return 2."""
+    try:
+        return args.func(args)
+    except (DatasetError, RobotModelError, ValueError, OSError) as exc:
+        print(f"armcal: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def main(argv=None) -> int:
+    parser, _ = build_parser()
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
