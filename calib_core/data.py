@@ -748,8 +748,8 @@ def split_indices(n, *, test_fraction=0.2, seed=0, split=None) -> tuple[np.ndarr
     n : int
         Number of rows, >= 1.
     test_fraction : float
-        Share of test rows, ``0 <= test_fraction < 1``; ``round(test_fraction * n)`` rows are
-        drawn. Ignored when ``split`` is given.
+        Share of test rows, ``0 <= test_fraction < 1``; ``ceil(test_fraction * n)`` rows are
+        drawn (982 rows at 0.2: 197 test). Ignored when ``split`` is given.
     seed : int or numpy.random.Generator
         Seed of ``numpy.random.default_rng``. Ignored when ``split`` is given.
     split : array-like of str, shape (n,), optional
@@ -776,7 +776,7 @@ def split_indices(n, *, test_fraction=0.2, seed=0, split=None) -> tuple[np.ndarr
     is_real = isinstance(test_fraction, numbers.Real) and not isinstance(test_fraction, bool)
     if not is_real or not 0 <= test_fraction < 1:
         raise ValueError(f"test_fraction must be a number with 0 <= test_fraction < 1, got {test_fraction!r}")
-    n_test = round(float(test_fraction) * n)
+    n_test = int(np.ceil(float(test_fraction) * n - 1e-9))  # 0.2 * 120 is 24, not 25
     if n_test >= n:
         raise ValueError(f"test_fraction={test_fraction!r} leaves no training row out of n={n}")
     permutation = np.random.default_rng(seed).permutation(n)

@@ -60,18 +60,23 @@ def _rotate(cols: list, axis: int, angle: np.ndarray) -> list:
 
 
 def _run(chain: Chain, kin: np.ndarray, joints: np.ndarray, record: bool):
-    """Walk the chain; returns frame columns, origin and, if asked, per-step axes/origins."""
+    """Walk the chain; returns frame columns, origin and, if asked, per-step axes/origins.
+
+    With ``record`` (one parameter set), frames start at full shape (N, 3) so that the
+    recorded axes and origins stack into (steps, N, 3) arrays without broadcasting.
+    """
     kin = np.asarray(kin, dtype=float)
     joints = np.asarray(joints, dtype=float)
-    cols = [np.eye(3)[k] for k in range(3)]
-    origin = np.zeros(3)
+    start = (len(joints), 3) if record else (3,)
+    cols = [np.broadcast_to(np.eye(3)[k], start).copy() for k in range(3)]
+    origin = np.zeros(start)
     axes, origins = [], []
     for p_index, joint, kind, axis in chain.steps:
         value = kin[..., p_index, None]  # (..., 1) against the N poses
         if joint >= 0:
             value = value + joints[..., joint]
         if record:
-            axes.append(np.broadcast_to(cols[axis], np.broadcast_shapes(cols[axis].shape, origin.shape)))
+            axes.append(cols[axis])
             origins.append(origin)
         if kind == "R":
             cols = _rotate(cols, axis, value)
@@ -135,13 +140,18 @@ def forward_jacobian(chain: Chain, kin: np.ndarray, joints: np.ndarray, tool: np
     """
     cols, origin, axes, origins = _run(chain, kin, joints, record=True)
     p = _tool_point(cols, origin, tool)
-    n = len(joints)
-    J = np.zeros((n, 3, chain.n_params))
-    for (p_index, _, kind, _), w, o in zip(chain.steps, axes, origins):
-        w = np.broadcast_to(w, (n, 3))
-        J[:, :, p_index] = np.cross(w, p - o) if kind == "R" else w
-    R = np.stack(np.broadcast_arrays(*cols), axis=-1)
-    return p, J, R
+    w = np.stack(axes)                      # (steps, N, 3) world axis of each step
+    v = p - np.stack(origins)               # (steps, N, 3) lever from each step's origin
+    rot = np.array([kind == "R" for _, _, kind, _ in chain.steps])
+    cross = w[rot]
+    lever = v[rot]
+    moved = w.copy()
+    moved[rot] = np.stack([cross[..., 1] * lever[..., 2] - cross[..., 2] * lever[..., 1],
+                           cross[..., 2] * lever[..., 0] - cross[..., 0] * lever[..., 2],
+                           cross[..., 0] * lever[..., 1] - cross[..., 1] * lever[..., 0]], axis=-1)
+    J = np.zeros((len(joints), 3, chain.n_params))
+    J[:, :, [step[0] for step in chain.steps]] = moved.transpose(1, 2, 0)
+    return p, J, np.stack(cols, axis=-1)
 
 
 __all__ = ["Chain", "forward", "forward_frames", "forward_jacobian", "JOINT_FIELDS"]

@@ -79,12 +79,17 @@ def check_sample_weight(sample_weight, n: int) -> np.ndarray:
 
 
 def weighted_problem(model: CalibrationModel, train: Dataset, weight: np.ndarray):
-    """``fun_jac(x) -> (r, J)`` of the weighted residual ``sqrt(w) (pred - y)``, r (N*dim,)."""
-    sw = np.sqrt(weight)[:, None]
-    y = train.measurements
+    """``fun_jac(x) -> (r, J)`` of the weighted residual ``sqrt(w) (pred - y)``.
+
+    Rows of zero weight are left out, so they are exactly as if removed:
+    r has shape (N_nonzero * dim,), J (N_nonzero * dim, n).
+    """
+    keep = weight > 0
+    sw = np.sqrt(weight[keep])[:, None]
+    joints, y = train.joints[keep], train.measurements[keep]
 
     def fun_jac(x):
-        pred, J = model.jacobian(x, train.joints)
+        pred, J = model.jacobian(x, joints)
         r = (sw * (pred - y)).ravel()
         return r, (sw[:, :, None] * J).reshape(len(r), -1)
 

@@ -457,7 +457,7 @@ def test_split_indices_edge_fractions():
     train, test = split_indices(5, test_fraction=0.0)
     np.testing.assert_array_equal(train, np.arange(5))
     assert test.size == 0
-    train, test = split_indices(7, test_fraction=0.9, seed=np.random.default_rng(1))
+    train, test = split_indices(7, test_fraction=0.85, seed=np.random.default_rng(1))  # ceil(5.95)
     assert (train.size, test.size) == (1, 6)
 
 

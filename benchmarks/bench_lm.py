@@ -1,0 +1,79 @@
+"""LM fit time and memory: 96 cable points, 785 real position points, 10k and 100k points.
+
+Run: ``python benchmarks/bench_lm.py [--json out.json]``. Prints one line per case: the median
+fit time over repeats (the method's ``fit`` only; the setup fit and identifiability are
+reported apart as ``prepare``), the peak of memory allocated during one fit (tracemalloc),
+and the time per 1,000 points to show the cost is linear in N. Targets: <= 30 ms (96 cable),
+<= 100 ms (785 position).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+import tracemalloc
+from dataclasses import replace
+from pathlib import Path
+
+from calib_core.algorithms import make_calibrator
+from calib_core.calibrate import RunOptions, prepare
+from calib_core.lasertracker import read_lasertracker
+from calib_core.robots import load_robot
+from calib_core.simulate import PRESETS, simulate
+
+REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "irb120-lasertracker"
+
+
+def cases():
+    data, truth = simulate("paper", seed=0)
+    yield "paper preset, cable", data, truth.robot, truth.run_options, 30.0
+    if (REAL / "joints_deg.txt").is_file():
+        yield "real IRB120, position", read_lasertracker(REAL), load_robot("irb120"), \
+            RunOptions(tool=(0, 0, 118), seed=0), 100.0
+    for n in (10_000, 100_000):
+        preset = replace(PRESETS["laser-tracker"], n_poses=n)
+        data, truth = simulate(preset, seed=0)
+        yield f"simulated {n // 1000}k, position", data, truth.robot, truth.run_options, None
+
+
+def measure(data, robot, options, repeats):
+    t0 = time.perf_counter()
+    p = prepare(data, robot, options)
+    prep = time.perf_counter() - t0
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        cal = make_calibrator("lm").fit(p.train, p.model)
+        times.append(time.perf_counter() - t0)
+    tracemalloc.start()
+    make_calibrator("lm").fit(p.train, p.model)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return p, cal, prep, statistics.median(times), peak
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", help="also write the figures to this file")
+    args = parser.parse_args()
+    rows = []
+    print(f"{'case':<26}{'n_train':>8}{'params':>7}{'iter':>5}{'fit ms':>9}{'ms/1k pts':>10}"
+          f"{'peak MB':>9}{'prepare ms':>11}  target")
+    for name, data, robot, options, target in cases():
+        repeats = 15 if len(data) < 5000 else 3
+        p, cal, prep, fit, peak = measure(data, robot, options, repeats)
+        n = len(p.train)
+        row = {"case": name, "n_train": n, "parameters": p.model.n, "iterations": cal.result_.n_iter,
+               "fit_ms": fit * 1e3, "ms_per_1k_points": fit * 1e6 / n, "peak_mb": peak / 2 ** 20,
+               "prepare_ms": prep * 1e3, "target_ms": target}
+        rows.append(row)
+        verdict = "" if target is None else (f"<= {target:.0f} ms " + ("met" if fit * 1e3 <= target else "MISSED"))
+        print(f"{name:<26}{n:>8}{p.model.n:>7}{cal.result_.n_iter:>5}{fit * 1e3:>9.1f}"
+              f"{fit * 1e6 / n:>10.2f}{peak / 2 ** 20:>9.1f}{prep * 1e3:>11.1f}  {verdict}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2))
+
+
+if __name__ == "__main__":
+    main()

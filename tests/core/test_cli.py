@@ -1,0 +1,59 @@
+"""The armcal command line as a lab script calls it: a real subprocess."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+M_KEYS = {"rmse", "mean_abs", "max", "sd"}
+
+
+def armcal(*args):
+    return subprocess.run([sys.executable, "-m", "calib_core", *args], capture_output=True, text=True,
+                          timeout=120)
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sim")
+    done = armcal("simulate", "--preset", "paper", "--seed", "0", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    return out / "paper-seed0.csv"
+
+
+def test_calibrate_json_shape(session):
+    done = armcal("calibrate", str(session), "--measurement", "cable", "--anchor", "247,-457.5,7.65",
+                  "--tool", "5,-5,100", "--seed", "0", "--json")
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    assert {"algorithm", "measurement", "robot", "n_train", "n_test", "fit_seconds", "metrics",
+            "parameters", "dropped"} <= set(report)
+    assert (report["algorithm"], report["measurement"], report["robot"]) == ("lm", "cable", "irb120")
+    assert (report["n_train"], report["n_test"]) == (96, 24)          # the file's split column
+    for stage in ("before", "after"):
+        for split in ("train", "test"):
+            assert set(report["metrics"][stage][split]) == M_KEYS
+    assert report["metrics"]["after"]["test"]["rmse"] < report["metrics"]["before"]["test"]["rmse"] / 2
+    p = {row["name"]: row for row in report["parameters"]}
+    assert set(p["theta2"]) == {"name", "unit", "nominal", "estimate", "std"}
+    assert p["theta2"]["unit"] == "deg" and p["theta2"]["nominal"] == pytest.approx(-90)
+    assert {d["name"] for d in report["dropped"]} >= {"theta1", "d1"}
+
+
+def test_calibrate_table_and_fixed_anchor(session):
+    done = armcal("calibrate", str(session), "--anchor", "245,-456,6.65", "--fix-anchor")
+    assert done.returncode == 0, done.stderr
+    assert "RMSE" in done.stdout and "theta1" in done.stdout and "anchor_x" not in done.stdout
+
+
+def test_bad_file_names_row_and_column(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("q1,q2,q3,q4,q5,q6,L\n0,0,0,0,0,0,500\n0,0,abc,0,0,0,500\n")
+    done = armcal("calibrate", str(bad), "--anchor", "245,-456,6.65")
+    assert done.returncode == 2
+    assert "row 2" in done.stderr and "'q3'" in done.stderr and "abc" in done.stderr
+
+
+def test_bad_anchor_argument():
+    done = armcal("calibrate", "x.csv", "--anchor", "1,2")
+    assert done.returncode == 2 and "X,Y,Z" in done.stderr
