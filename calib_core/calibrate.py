@@ -72,6 +72,7 @@ class CalibrationRun:
     calibrator: Calibrator
     robot_key: str
     errors: dict = field(default_factory=dict)   # stage -> split -> (N,) errors
+    rounds: list | None = None                   # ensembles: metrics after each round
 
     @property
     def metrics(self) -> dict:
@@ -114,6 +115,8 @@ class CalibrationRun:
             "success": bool(result.success),
             "message": result.message,
         }
+        if self.rounds is not None:
+            out["ensemble_rounds"] = self.rounds
         if points:
             out["identifiability"] = p.identifiability.to_dict()
             out["points"] = self.points()
@@ -157,13 +160,12 @@ def prepare(dataset: Dataset, robot: RobotModel, options: RunOptions = RunOption
     start = build_model(robot, dataset.measurement, train.joints, train.measurements,
                         tool=options.tool, fit_tool=not options.fix_tool, anchor=options.anchor,
                         fix_anchor=options.fix_anchor, fit_offset=options.fit_offset)
+    # Fewer rows than candidates would make the rank test drop parameters for want of data.
+    check_dataset(train, n_parameters=int(start.mask.sum()))
     notify(progress, 0.0, "fitting the setup unknowns on the nominal model")
     setup_mask = start.mask & ~start.params.group_mask("kinematic")
     before = LevenbergMarquardt().fit(train, start.with_mask(setup_mask)).model_
     report = analyse(before.with_mask(start.mask), train.joints)
-    if len(train) * before.dim < report.rank or len(train) < report.rank:
-        raise DatasetError(f"{len(train)} training rows but {report.rank} parameters to identify; "
-                           f"need at least {report.rank}")
     return Prepared(train, test, train_index, test_index, before.with_mask(report.mask), report, options)
 
 
@@ -174,7 +176,15 @@ def evaluate(prepared: Prepared, calibrator: Calibrator, robot_key: str) -> Cali
         errors["before"][split] = metrics.point_errors(data.measurements,
                                                        prepared.model.predict(None, data.joints))
         errors["after"][split] = metrics.point_errors(data.measurements, calibrator.predict(data.joints))
-    return CalibrationRun(prepared, calibrator, robot_key, errors)
+    rounds = None
+    if hasattr(calibrator, "staged_predict"):
+        staged = {split: list(calibrator.staged_predict(data.joints))
+                  for split, data in (("train", prepared.train), ("test", prepared.test))}
+        rounds = [{"round": t + 1, "method": key,
+                   **{split: metrics.summarize(metrics.point_errors(data.measurements, staged[split][t]))
+                      for split, data in (("train", prepared.train), ("test", prepared.test))}}
+                  for t, key in enumerate(calibrator.round_methods_)]
+    return CalibrationRun(prepared, calibrator, robot_key, errors, rounds)
 
 
 def run_calibration(dataset: Dataset, robot: RobotModel, algorithm: str = "lm",

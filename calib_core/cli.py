@@ -9,12 +9,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from .algorithms import algorithm_keys
 from .calibrate import RunOptions, run_calibration
 from .data import DatasetError, read_dataset
+from .lasertracker import read_lasertracker
 from .robots import RobotModelError, list_robots, load_robot
 
 
@@ -56,14 +58,24 @@ def format_report(report: dict) -> str:
     return "\n".join(lines)
 
 
+def load_data(args, robot):
+    """A data file, or a folder in the laser-tracker layout (joints_deg.txt, smr1_mm.txt)."""
+    if Path(args.data).is_dir():
+        return read_lasertracker(args.data, smr=args.smr)
+    return read_dataset(args.data, measurement=args.measurement, angle_unit=args.angle_unit,
+                        length_unit=args.length_unit, n_joints=robot.n_joints)
+
+
+def run_options(args, seed: int) -> RunOptions:
+    return RunOptions(anchor=args.anchor, fix_anchor=args.fix_anchor, tool=args.tool,
+                      fix_tool=args.fix_tool, fit_offset=not args.no_cable_offset,
+                      test_fraction=args.test_fraction, seed=seed)
+
+
 def cmd_calibrate(args) -> int:
     robot = load_robot(args.robot)
-    dataset = read_dataset(args.data, measurement=args.measurement, angle_unit=args.angle_unit,
-                           length_unit=args.length_unit, n_joints=robot.n_joints)
-    options = RunOptions(anchor=args.anchor, fix_anchor=args.fix_anchor, tool=args.tool,
-                         fix_tool=args.fix_tool, fit_offset=not args.no_cable_offset,
-                         test_fraction=args.test_fraction, seed=args.seed)
-    run = run_calibration(dataset, robot, args.algorithm, options,
+    dataset = load_data(args, robot)
+    run = run_calibration(dataset, robot, args.algorithm, run_options(args, args.seed),
                           algorithm_options=json.loads(args.options) if args.options else None)
     report = run.to_dict()
     print(json.dumps(report) if args.json else format_report(report))
@@ -81,6 +93,29 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def cmd_benchmark(args) -> int:
+    from .benchmark import benchmark, format_table
+    from .simulate import simulate
+    methods = algorithm_keys() if args.methods == "all" else args.methods.split(",")
+    for m in methods:
+        if m not in algorithm_keys():
+            raise ValueError(f"--methods: unknown {m!r}; known: {', '.join(algorithm_keys())}")
+    if args.preset:
+        def sessions(seed):
+            data, truth = simulate(args.preset, seed=seed)
+            return data, truth.robot, truth.run_options
+    else:
+        robot = load_robot(args.robot)
+        dataset = load_data(args, robot)
+
+        def sessions(seed):
+            return dataset, robot, run_options(args, seed)
+    say = None if args.json else (lambda line: print(line, file=sys.stderr))
+    report = benchmark(sessions, methods, seeds=args.seeds, progress=say)
+    print(json.dumps(report) if args.json else format_table(report))
+    return 0
+
+
 def cmd_robots(args) -> int:
     for key in list_robots():
         robot = load_robot(key)
@@ -88,18 +123,11 @@ def cmd_robots(args) -> int:
     return 0
 
 
-def build_parser():
-    """The ``armcal`` parser and its subparsers (for extension by the service)."""
-    parser = argparse.ArgumentParser(prog="armcal", description="Robot arm kinematic calibration.")
-    sub = parser.add_subparsers(dest="command", required=True)
-
-    cal = sub.add_parser("calibrate", help="identify the kinematic parameters from a data file")
-    cal.add_argument("data", help="CSV (q1..q6, then L or x,y,z, optional split) or JSON")
+def _add_session_arguments(cal) -> None:
+    """Flags that describe a session and its setup, shared by calibrate and benchmark."""
     cal.add_argument("--measurement", choices=["cable", "position"], default=None,
                      help="default: inferred from the columns")
     cal.add_argument("--robot", default="irb120", help=f"shipped model ({', '.join(list_robots())}) or a model file")
-    cal.add_argument("--algorithm", default="lm", choices=algorithm_keys())
-    cal.add_argument("--options", default=None, help='method options as JSON, e.g. \'{"max_iter": 50}\'')
     cal.add_argument("--anchor", type=_triple, default=None,
                      help="cable exit point X,Y,Z in the robot base frame, mm (a guess unless --fix-anchor)")
     cal.add_argument("--fix-anchor", action="store_true", help="take --anchor as exact")
@@ -111,6 +139,20 @@ def build_parser():
     cal.add_argument("--length-unit", choices=["mm", "m"], default="mm")
     cal.add_argument("--test-fraction", type=float, default=0.2,
                      help="held-out share when the file has no split column")
+    cal.add_argument("--smr", type=int, default=1, help="reflector number in a laser-tracker folder")
+
+
+def build_parser():
+    """The ``armcal`` parser and its subparsers (for extension by the service)."""
+    parser = argparse.ArgumentParser(prog="armcal", description="Robot arm kinematic calibration.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    cal = sub.add_parser("calibrate", help="identify the kinematic parameters from a data file")
+    cal.add_argument("data", help="CSV (q1..q6, then L or x,y,z, optional split), JSON, or a "
+                                  "laser-tracker folder (joints_deg.txt, smr<k>_mm.txt)")
+    _add_session_arguments(cal)
+    cal.add_argument("--algorithm", default="lm", choices=algorithm_keys())
+    cal.add_argument("--options", default=None, help='method options as JSON, e.g. \'{"max_iter": 50}\'')
     cal.add_argument("--seed", type=int, default=0, help="split and method seed")
     cal.add_argument("--json", action="store_true", help="print one JSON object")
     cal.set_defaults(func=cmd_calibrate)
@@ -123,6 +165,15 @@ def build_parser():
     sim.add_argument("--calibrate", action="store_true", help="then calibrate it and print the report")
     sim.add_argument("--algorithm", default="lm", choices=algorithm_keys())
     sim.set_defaults(func=cmd_simulate)
+
+    ben = sub.add_parser("benchmark", help="compare methods over seeds (the paper's Table II)")
+    ben.add_argument("data", nargs="?", help="data file or laser-tracker folder (or use --preset)")
+    ben.add_argument("--preset", choices=["paper", "laser-tracker"], help="simulated sessions, one per seed")
+    _add_session_arguments(ben)
+    ben.add_argument("--methods", default="all", help="comma-separated keys or 'all'")
+    ben.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 (split and method)")
+    ben.add_argument("--json", action="store_true", help="print the table as one JSON object")
+    ben.set_defaults(func=cmd_benchmark)
 
     rob = sub.add_parser("robots", help="list the shipped robot models")
     rob.set_defaults(func=cmd_robots)

@@ -57,3 +57,30 @@ def test_bad_file_names_row_and_column(tmp_path):
 def test_bad_anchor_argument():
     done = armcal("calibrate", "x.csv", "--anchor", "1,2")
     assert done.returncode == 2 and "X,Y,Z" in done.stderr
+
+
+def test_benchmark_table_and_json():
+    done = armcal("benchmark", "--preset", "paper", "--methods", "lm,ukf", "--seeds", "2", "--json")
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    rows = {r["method"]: r for r in report["rows"]}
+    assert list(rows) == ["before", "lm", "ukf"] and report["seeds"] == 2
+    assert set(rows["lm"]) == {"method", "rmse", "mean_abs", "max", "fit_seconds"}
+    assert rows["lm"]["rmse"]["mean"] < rows["before"]["rmse"]["mean"] / 2
+    assert rows["lm"]["rmse"]["sd"] > 0
+    table = armcal("benchmark", "--preset", "paper", "--methods", "lm", "--seeds", "1")
+    assert table.returncode == 0 and "BEFORE" in table.stdout and "Std (mean abs)" in table.stdout
+
+
+def test_benchmark_unknown_method():
+    done = armcal("benchmark", "--preset", "paper", "--methods", "lm,xyz")
+    assert done.returncode == 2 and "'xyz'" in done.stderr
+
+
+def test_too_few_rows_for_the_parameters(tmp_path, session):
+    lines = session.read_text().splitlines()
+    short = tmp_path / "short.csv"
+    short.write_text("\n".join(lines[:16]) + "\n")
+    done = armcal("calibrate", str(short), "--anchor", "247,-457.5,7.65", "--test-fraction", "0")
+    assert done.returncode == 2
+    assert "training rows but" in done.stderr and "parameters to identify" in done.stderr
