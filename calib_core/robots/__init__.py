@@ -98,9 +98,14 @@ class RobotModel:
 def _number(value, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise RobotModelError(f"{where}: expected a number, got {value!r}")
-    if not np.isfinite(value):
-        raise RobotModelError(f"{where}: must be finite, got {value!r}")
-    return float(value)
+    try:
+        number = float(value)
+    except OverflowError:
+        number = float("inf")
+    if not np.isfinite(number):
+        shown = repr(value) if len(repr(value)) <= 30 else repr(value)[:30] + "..."
+        raise RobotModelError(f"{where}: must be a finite number, got {shown}")
+    return number
 
 
 def parse_robot(spec: dict) -> RobotModel:

@@ -1,0 +1,10 @@
+"""All routers under /api/v1."""
+from fastapi import APIRouter, Depends
+
+from .deps import require_token
+from .routes import compare, jobs, robots, sessions, utils
+
+api_router = APIRouter()
+api_router.include_router(utils.router)
+for module in (robots, sessions, jobs, compare):
+    api_router.include_router(module.router, dependencies=[Depends(require_token)])

@@ -1,0 +1,66 @@
+"""Comparison of several jobs (Table II) and its plots; the ids stay in the URL."""
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, HTTPException, Query
+from fastapi.responses import JSONResponse
+from sqlalchemy import select
+from sqlalchemy.orm import selectinload
+
+from ... import plots
+from ...models import CalibrationJob
+from ...schemas import ComparePublic, CompareRow, SplitMetrics
+from ..deps import MAX_ID, SessionDep
+
+router = APIRouter(prefix="/compare", tags=["compare"])
+
+JobIds = Annotated[str, Query(description="comma-separated job ids, e.g. 1,2,3",
+                              examples=["1,2,3"], max_length=2000)]
+
+
+def load_jobs(db, job_ids: str) -> list[CalibrationJob]:
+    try:
+        ids = [int(p) for p in job_ids.split(",") if p.strip()]
+    except ValueError:
+        raise HTTPException(status_code=422, detail=f"job_ids: expected comma-separated integers, got {job_ids!r}") from None
+    if not ids or not all(1 <= i <= MAX_ID for i in ids):
+        raise HTTPException(status_code=422, detail=f"job_ids: give job ids from 1 to {MAX_ID}, got {job_ids!r}")
+    jobs = {j.id: j for j in db.scalars(select(CalibrationJob).options(selectinload(CalibrationJob.result))
+                                        .where(CalibrationJob.id.in_(ids)))}
+    missing = [i for i in ids if i not in jobs]
+    if missing:
+        raise HTTPException(status_code=404, detail=f"job_ids: no job {', '.join(map(str, missing))}")
+    return [jobs[i] for i in dict.fromkeys(ids)]
+
+
+def _metrics(result, split: str) -> SplitMetrics | None:
+    m = result.data["metrics"]["after"].get(split) if result else None
+    if not m or m.get("rmse") is None:
+        return None
+    return SplitMetrics(rmse=m["rmse"], std=m["mean_abs"], max=m["max"])
+
+
+def compare_table(jobs: list[CalibrationJob]) -> ComparePublic:
+    rows = [CompareRow(job_id=j.id, session_id=j.session_id, algorithm=j.algorithm, status=j.status,
+                       train=_metrics(j.result, "train"), test=_metrics(j.result, "test"),
+                       fit_seconds=j.result.fit_seconds if j.result else None, best=False) for j in jobs]
+    scored = [(r.test.rmse if r.test else r.train.rmse, i) for i, r in enumerate(rows) if r.train]
+    best = min(scored)[1] if scored else None
+    if best is not None:
+        rows[best].best = True
+    return ComparePublic(rows=rows, best_job_id=None if best is None else rows[best].job_id)
+
+
+@router.get("", response_model=ComparePublic)
+def compare(db: SessionDep, job_ids: JobIds) -> ComparePublic:
+    """Table II: RMSE / Std / Max on train and test per job, fit time, the best marked."""
+    return compare_table(load_jobs(db, job_ids))
+
+
+@router.get("/plots/{kind}")
+def compare_plot(db: SessionDep, kind: str, job_ids: JobIds) -> JSONResponse:
+    if kind not in plots.COMPARE_PLOTS:
+        raise HTTPException(status_code=404, detail=f"kind: unknown plot {kind!r}; known: {', '.join(plots.COMPARE_PLOTS)}")
+    jobs = load_jobs(db, job_ids)
+    return JSONResponse(plots.COMPARE_PLOTS[kind]([j for j in jobs if j.result is not None]))

@@ -1,0 +1,210 @@
+"""Calibration jobs: create (one per algorithm), list, cancel, live events, result, exports, plots."""
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, Header, HTTPException, Query, Request
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import JSONResponse, Response, StreamingResponse
+from sqlalchemy import select
+
+from calib_core.algorithms import algorithm_keys, calibrator_class
+
+from ... import crud, export, plots
+from ...core.config import Settings
+from ...core.db import session_factory
+from ...models import FINAL_STATES, CalibrationJob, JobEvent, MeasurementSession
+from ...schemas import JobCreate, JobPublic, JobsPublic
+from ..deps import MAX_ID, IdPath, SessionDep, SettingsDep
+
+router = APIRouter(prefix="/jobs", tags=["jobs"])
+
+
+def get_job_or_404(db, job_id: int) -> CalibrationJob:
+    job = db.get(CalibrationJob, job_id)
+    if job is None:
+        raise HTTPException(status_code=404, detail=f"job: no job {job_id}")
+    return job
+
+
+def finished_result(db, job_id: int):
+    """The job's result, or 409 naming the job's state (and failure reason)."""
+    job = get_job_or_404(db, job_id)
+    if job.status != "succeeded" or job.result is None:
+        reason = f": {job.error}" if job.error else ""
+        raise HTTPException(status_code=409, detail=f"job: job {job_id} is {job.status}{reason}; "
+                                                    "a result exists once it has succeeded")
+    return job, job.result
+
+
+def _algorithms(job_in: JobCreate) -> list[str]:
+    known = algorithm_keys()
+    given = [x is not None for x in (job_in.algorithm, job_in.algorithms)]
+    if sum(given) != 1:
+        raise HTTPException(status_code=422, detail="algorithm: give exactly one of 'algorithm' and 'algorithms'")
+    keys = ([job_in.algorithm] if job_in.algorithm is not None
+            else known if job_in.algorithms == "all" else list(job_in.algorithms))
+    if not keys:
+        raise HTTPException(status_code=422, detail="algorithms: the list is empty")
+    for key in keys:
+        if key not in known:
+            raise HTTPException(status_code=422, detail=f"algorithm: unknown {key!r}; known: {', '.join(known)}")
+    if len(set(keys)) != len(keys):
+        raise HTTPException(status_code=422, detail="algorithms: a key is repeated")
+    return keys
+
+
+def _options(job_in: JobCreate, keys: list[str]) -> dict[str, dict]:
+    """Options per algorithm; names are checked for the methods that can be imported now."""
+    if len(keys) == 1 and job_in.algorithm is not None:
+        per_key = {keys[0]: job_in.options}
+    else:
+        extra = set(job_in.options) - set(keys)
+        if extra:
+            raise HTTPException(status_code=422, detail=f"options: with several algorithms, options are keyed "
+                                                        f"by algorithm; {sorted(extra)} not among them")
+        per_key = job_in.options
+    for key, opts in per_key.items():
+        if not isinstance(opts, dict):
+            raise HTTPException(status_code=422, detail=f"options.{key}: expected an object")
+        if "random_state" in opts:
+            raise HTTPException(status_code=422, detail=f"options.{key}.random_state: use 'seed'")
+        try:
+            names = calibrator_class(key)._option_names()
+        except ImportError:
+            continue    # the job fails in the worker with the reason
+        unknown = sorted(set(opts) - set(names))
+        if unknown:
+            raise HTTPException(status_code=422, detail=f"options.{key}: unknown option(s) {unknown}; "
+                                                        f"known: {[n for n in names if n != 'random_state']}")
+    return per_key
+
+
+@router.post("", response_model=list[JobPublic], status_code=201)
+def create_jobs(db: SessionDep, job_in: JobCreate) -> list[CalibrationJob]:
+    """Queue one job per algorithm (``"algorithms": "all"`` queues every method)."""
+    from ...worker import enqueue
+
+    keys = _algorithms(job_in)
+    options = _options(job_in, keys)
+    ms = db.get(MeasurementSession, job_in.session_id)
+    if ms is None:
+        raise HTTPException(status_code=404, detail=f"session_id: no session {job_in.session_id}")
+    jobs = crud.create_jobs(db, session=ms, algorithms=keys, options=options, seed=job_in.seed,
+                            test_fraction=job_in.test_fraction)
+    for job in jobs:
+        enqueue(job.id)
+    return jobs
+
+
+@router.get("", response_model=JobsPublic)
+def read_jobs(db: SessionDep, session_id: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None,
+              status: Literal["queued", "running", "succeeded", "failed", "cancelled"] | None = None,
+              skip: Annotated[int, Query(ge=0, le=MAX_ID)] = 0,
+              limit: Annotated[int, Query(ge=1, le=1000)] = 100) -> JobsPublic:
+    """Jobs, newest first."""
+    rows, count = crud.list_jobs(db, session_id=session_id, status=status, skip=skip, limit=limit)
+    return JobsPublic(data=[JobPublic.model_validate(j) for j in rows], count=count)
+
+
+@router.get("/{job_id}", response_model=JobPublic)
+def read_job(db: SessionDep, job_id: IdPath) -> CalibrationJob:
+    return get_job_or_404(db, job_id)
+
+
+@router.post("/{job_id}/cancel", response_model=JobPublic)
+def cancel_job(db: SessionDep, job_id: IdPath) -> CalibrationJob:
+    """A queued job is cancelled at once; a running one at its next progress report."""
+    job = get_job_or_404(db, job_id)
+    if job.status in FINAL_STATES:
+        raise HTTPException(status_code=409, detail=f"job: job {job_id} is {job.status} already")
+    job.cancel_requested = True
+    if job.status == "queued":
+        crud.finish_job(db, job=job, status="cancelled", message="cancelled")
+    else:
+        db.commit()
+    return job
+
+
+def _new_events(job_id: int, after: int):
+    with session_factory()() as db:
+        status = db.scalar(select(CalibrationJob.status).where(CalibrationJob.id == job_id))
+        events = db.scalars(select(JobEvent).where(JobEvent.job_id == job_id, JobEvent.id > after)
+                            .order_by(JobEvent.id)).all()
+        return status, [(e.id, e.kind, e.status, e.progress, e.message) for e in events]
+
+
+def _sse(event_id: int, kind: str, data: dict) -> str:
+    return f"id: {event_id}\nevent: {kind}\ndata: {json.dumps(data)}\n\n"
+
+
+async def _stream(request: Request, job_id: int, after: int, settings: Settings):
+    last_write = time.monotonic()
+    yield "retry: 1000\n\n"
+    while not await request.is_disconnected():
+        status, events = await run_in_threadpool(_new_events, job_id, after)
+        for event_id, kind, state, progress, message in events:
+            yield _sse(event_id, kind, {"job_id": job_id, "status": state, "progress": progress,
+                                        "message": message})
+            after, last_write = event_id, time.monotonic()
+            if kind == "state" and state in FINAL_STATES:
+                return
+        if status is None or (status in FINAL_STATES and not events):
+            return
+        if time.monotonic() - last_write >= settings.sse_keepalive_seconds:
+            yield ": keep-alive\n\n"
+            last_write = time.monotonic()
+        await asyncio.sleep(settings.sse_poll_seconds)
+
+
+@router.get("/{job_id}/events", response_class=StreamingResponse,
+            responses={200: {"content": {"text/event-stream": {}},
+                             "description": "events 'state' and 'progress'; the stream ends after the final state"}})
+def job_events(request: Request, db: SessionDep, settings: SettingsDep, job_id: IdPath,
+               last_event_id: Annotated[int | None, Header(alias="Last-Event-ID", ge=0, le=MAX_ID)] = None,
+               after: Annotated[int | None, Query(ge=0, le=MAX_ID, description="resume after this event id")] = None):
+    """Server-Sent Events: every state change and progress report, ids increasing; resumable."""
+    get_job_or_404(db, job_id)
+    start = max(last_event_id or 0, after or 0)
+    return StreamingResponse(_stream(request, job_id, start, settings), media_type="text/event-stream",
+                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+
+
+@router.get("/{job_id}/result")
+def job_result(db: SessionDep, job_id: IdPath) -> JSONResponse:
+    """The ``armcal calibrate --json`` object plus ``points``, ``identifiability`` and ``extra``."""
+    _, result = finished_result(db, job_id)
+    return JSONResponse(result.data)
+
+
+@router.get("/{job_id}/export")
+def job_export(db: SessionDep, job_id: IdPath, format: Literal["json", "csv"] = "json") -> Response:
+    """The calibrated model: a robot model file with the estimates and the parameter table."""
+    job, result = finished_result(db, job_id)
+    if format == "csv":
+        return Response(export.parameters_csv(result.model_table), media_type="text/csv",
+                        headers={"Content-Disposition": f'attachment; filename="job{job_id}-model.csv"'})
+    return JSONResponse(export.calibrated_model(job, result))
+
+
+@router.get("/{job_id}/residuals.csv")
+def job_residuals(db: SessionDep, job_id: IdPath) -> Response:
+    """Per-point errors (mm) before and after calibration, train and test."""
+    _, result = finished_result(db, job_id)
+    return Response(export.residuals_csv(result.data["points"]), media_type="text/csv",
+                    headers={"Content-Disposition": f'attachment; filename="job{job_id}-residuals.csv"'})
+
+
+@router.get("/{job_id}/plots/{kind}")
+def job_plot(db: SessionDep, job_id: IdPath, kind: str) -> JSONResponse:
+    """A Plotly figure as JSON (``{"data": [...], "layout": {...}}``); kinds in the 404 message."""
+    if kind not in plots.JOB_PLOTS:
+        raise HTTPException(status_code=404, detail=f"kind: unknown plot {kind!r}; known: {', '.join(plots.JOB_PLOTS)}")
+    job, result = finished_result(db, job_id)
+    try:
+        return JSONResponse(plots.JOB_PLOTS[kind](job, result))
+    except plots.NoData as exc:
+        raise HTTPException(status_code=404, detail=f"kind: {exc}") from None

@@ -1,0 +1,68 @@
+"""Service settings from the environment (prefix ``ARMCAL_``) or a ``.env`` file."""
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+from typing import Literal
+
+from pydantic import model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    """One place for every knob of the API and the worker.
+
+    Attributes
+    ----------
+    data_dir : Path
+        Where the SQLite database and the SQLite queue live.
+    database_url : str
+        Any SQLAlchemy URL; default ``sqlite:///<data_dir>/armcal.db`` (WAL on).
+    queue : {'sqlite', 'redis'}
+        Huey backend: ``SqliteHuey`` in ``<data_dir>/queue.db`` or ``RedisHuey`` at ``redis_url``.
+    workers : int
+        Worker processes of ``armcal worker`` (and of ``armcal serve``).
+    upload_max_bytes : int
+        Largest accepted measurement file.
+    api_token : str or None
+        When set, every ``/api/v1`` call except ``/health`` needs ``Authorization: Bearer <token>``.
+    max_attempts : int
+        Runs of a job whose worker died before it is failed.
+    heartbeat_seconds, stale_seconds : float
+        A running job's heartbeat period; a job silent for ``stale_seconds`` counts as dead.
+    sse_keepalive_seconds, sse_poll_seconds : float
+        Keep-alive comment period and database poll period of the event stream.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="ARMCAL_", env_file=".env", extra="ignore")
+
+    data_dir: Path = Path("armcal-data")
+    database_url: str = ""
+    queue: Literal["sqlite", "redis"] = "sqlite"
+    redis_url: str = "redis://localhost:6379/0"
+    workers: int = 2
+    upload_max_bytes: int = 10 * 1024 * 1024
+    api_token: str | None = None
+    max_attempts: int = 2
+    heartbeat_seconds: float = 5.0
+    stale_seconds: float = 120.0
+    sse_keepalive_seconds: float = 15.0
+    sse_poll_seconds: float = 0.1
+
+    @model_validator(mode="after")
+    def _default_database(self) -> "Settings":
+        if not self.database_url:
+            self.database_url = f"sqlite:///{(self.data_dir / 'armcal.db').resolve()}"
+        return self
+
+    @property
+    def queue_file(self) -> Path:
+        return (self.data_dir / "queue.db").resolve()
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """The process's settings; ``get_settings.cache_clear()`` after changing the environment."""
+    settings = Settings()
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    return settings

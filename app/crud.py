@@ -1,0 +1,160 @@
+"""Database operations; keyword-only arguments, the caller owns the transaction unless told."""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from sqlalchemy import func, insert, select
+from sqlalchemy.orm import Session, joinedload
+
+from calib_core.data import Dataset
+from calib_core.robots import RobotModel, list_robots, load_robot, parse_robot
+
+from .models import CalibrationJob, JobEvent, MeasurementSession, Robot, Sample, utcnow
+
+
+def jsonable(value: Any) -> Any:
+    """Plain JSON: numpy scalars/arrays to Python, NaN and infinities to None."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+# --- robots ----------------------------------------------------------------------------------
+
+
+def sync_builtin_robots(db: Session) -> None:
+    """Insert the shipped robot models that the table does not hold yet (idempotent)."""
+    have = set(db.scalars(select(Robot.key)))
+    for key in list_robots():
+        if key not in have:
+            model = load_robot(key)
+            db.add(Robot(key=key, name=model.name, builtin=True, spec=jsonable(model.to_dict())))
+    db.commit()
+
+
+def get_robot(db: Session, *, ref: str | int) -> Robot | None:
+    """A robot by id (digits) or key."""
+    text = str(ref).strip()
+    if text.isascii() and text.isdigit():
+        return db.get(Robot, int(text)) if int(text) <= 2**62 else None
+    return db.scalar(select(Robot).where(Robot.key == text))
+
+
+def create_robot(db: Session, *, model: RobotModel) -> Robot:
+    robot = Robot(key=model.key, name=model.name, builtin=False, spec=jsonable(model.to_dict()))
+    db.add(robot)
+    db.commit()
+    return robot
+
+
+def robot_model(robot: Robot) -> RobotModel:
+    return parse_robot(robot.spec)
+
+
+# --- sessions --------------------------------------------------------------------------------
+
+
+def create_session(db: Session, *, name: str, robot: Robot, dataset: Dataset, filename: str | None,
+                   anchor: list[float] | None, tool: list[float] | None, fix_anchor: bool,
+                   fix_tool: bool, fit_offset: bool) -> MeasurementSession:
+    """The session and all its samples in one transaction (committed here)."""
+    ms = MeasurementSession(name=name, robot_id=robot.id, measurement=dataset.measurement,
+                            n_samples=len(dataset), n_joints=dataset.n_joints,
+                            has_split=dataset.split is not None, filename=filename, anchor=anchor,
+                            tool=tool, fix_anchor=fix_anchor, fix_tool=fix_tool, fit_offset=fit_offset)
+    db.add(ms)
+    db.flush()
+    split = [None] * len(dataset) if dataset.split is None else dataset.split.tolist()
+    rows = [{"session_id": ms.id, "index": i, "joints": q, "values": m, "split": s}
+            for i, (q, m, s) in enumerate(zip(dataset.joints.tolist(), dataset.measurements.tolist(), split))]
+    db.execute(insert(Sample), rows)
+    db.commit()
+    return ms
+
+
+def dataset_of(db: Session, *, session: MeasurementSession) -> Dataset:
+    """The session's samples as a Dataset (rad, mm), in upload order."""
+    rows = db.execute(select(Sample.joints, Sample.values, Sample.split)
+                      .where(Sample.session_id == session.id).order_by(Sample.index)).all()
+    split = None if not session.has_split else np.array([r.split for r in rows])
+    return Dataset(np.array([r.joints for r in rows], dtype=float),
+                   np.array([r.values for r in rows], dtype=float), session.measurement, split)
+
+
+def list_sessions(db: Session, *, skip: int, limit: int) -> tuple[list[MeasurementSession], int]:
+    count = db.scalar(select(func.count()).select_from(MeasurementSession))
+    rows = db.scalars(select(MeasurementSession).options(joinedload(MeasurementSession.robot)).order_by(MeasurementSession.created_at.desc(),
+                                                          MeasurementSession.id.desc())
+                      .offset(skip).limit(limit)).all()
+    return list(rows), count
+
+
+def list_samples(db: Session, *, session_id: int, skip: int, limit: int) -> tuple[list[Sample], int]:
+    count = db.scalar(select(func.count()).select_from(Sample).where(Sample.session_id == session_id))
+    rows = db.scalars(select(Sample).where(Sample.session_id == session_id).order_by(Sample.index)
+                      .offset(skip).limit(limit)).all()
+    return list(rows), count
+
+
+def delete_session(db: Session, *, session: MeasurementSession) -> None:
+    """The session with its samples, jobs, events and results (database cascades), in one transaction."""
+    db.delete(session)
+    db.commit()
+
+
+# --- jobs ------------------------------------------------------------------------------------
+
+
+def add_event(db: Session, *, job: CalibrationJob, kind: str, message: str) -> JobEvent:
+    event = JobEvent(job_id=job.id, kind=kind, status=job.status, progress=job.progress, message=message)
+    db.add(event)
+    return event
+
+
+def create_jobs(db: Session, *, session: MeasurementSession, algorithms: list[str],
+                options: dict[str, dict], seed: int, test_fraction: float) -> list[CalibrationJob]:
+    """Queued jobs, one per algorithm, each with its 'queued' state event (committed here)."""
+    jobs = [CalibrationJob(session_id=session.id, algorithm=key, options=jsonable(options.get(key, {})),
+                           seed=seed, test_fraction=test_fraction, status="queued", progress=0.0,
+                           message="queued") for key in algorithms]
+    db.add_all(jobs)
+    db.flush()
+    for job in jobs:
+        add_event(db, job=job, kind="state", message="queued")
+    db.commit()
+    return jobs
+
+
+def list_jobs(db: Session, *, session_id: int | None, status: str | None, skip: int,
+              limit: int) -> tuple[list[CalibrationJob], int]:
+    query = select(CalibrationJob)
+    if session_id is not None:
+        query = query.where(CalibrationJob.session_id == session_id)
+    if status is not None:
+        query = query.where(CalibrationJob.status == status)
+    count = db.scalar(select(func.count()).select_from(query.subquery()))
+    rows = db.scalars(query.order_by(CalibrationJob.id.desc()).offset(skip).limit(limit)).all()
+    return list(rows), count
+
+
+def finish_job(db: Session, *, job: CalibrationJob, status: str, message: str,
+               error: str | None = None) -> None:
+    """Move a job to a final state with its state event (committed here)."""
+    job.status = status
+    job.error = error
+    job.message = message
+    job.finished_at = utcnow()
+    if status == "succeeded":
+        job.progress = 100.0
+    add_event(db, job=job, kind="state", message=message)
+    db.commit()

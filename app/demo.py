@@ -1,0 +1,30 @@
+"""``armcal serve --demo``: the simulated 'paper' session with every method queued."""
+from __future__ import annotations
+
+from calib_core.algorithms import algorithm_keys
+from calib_core.simulate import simulate
+
+from . import crud
+from .core.db import session_factory
+
+
+def load_demo(seed: int = 0) -> list[int]:
+    """Store the simulated session and queue all methods on it; return the job ids."""
+    from .worker import enqueue
+
+    dataset, truth = simulate("paper", seed=seed)
+    opts = truth.run_options
+    with session_factory()() as db:
+        crud.sync_builtin_robots(db)
+        robot = crud.get_robot(db, ref=truth.robot.key)
+        ms = crud.create_session(
+            db, name=f"demo: simulated 'paper' preset (seed {seed})", robot=robot, dataset=dataset,
+            filename=None, anchor=None if opts.anchor is None else [float(v) for v in opts.anchor],
+            tool=None if opts.tool is None else [float(v) for v in opts.tool], fix_anchor=opts.fix_anchor,
+            fix_tool=opts.fix_tool, fit_offset=opts.fit_offset)
+        jobs = crud.create_jobs(db, session=ms, algorithms=algorithm_keys(), options={}, seed=seed,
+                                test_fraction=opts.test_fraction)
+        ids = [job.id for job in jobs]
+    for job_id in ids:
+        enqueue(job_id)
+    return ids

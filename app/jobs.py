@@ -1,0 +1,196 @@
+"""Running one job in a worker process, and finding jobs whose worker died.
+
+The job row is the truth: a worker only acts on a job that is 'queued' when it
+starts, writes progress (0-100 and a message) and state events as it goes, and
+always leaves the job in a final state, unless the process is killed, which
+:func:`recover` repairs on the next worker start.
+"""
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+from datetime import timedelta
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from calib_core.calibrate import RunOptions, run_calibration
+from calib_core.parameters import to_display
+
+from . import crud
+from .core.config import get_settings
+from .core.db import session_factory
+from .models import CalibrationJob, CalibrationResult, utcnow
+
+WORKER_ID = f"{socket.gethostname()}:{{pid}}"
+
+
+class JobStopped(Exception):
+    """Cancelled by the user, or the job (its session) was deleted."""
+
+
+def worker_id() -> str:
+    return WORKER_ID.format(pid=os.getpid())
+
+
+class ProgressWriter:
+    """The method's ``progress(fraction, message)``: throttled progress events, cancel checks."""
+
+    def __init__(self, job_id: int, min_interval: float = 0.1):
+        self.job_id = job_id
+        self.min_interval = min_interval
+        self.last_write = 0.0
+        self.percent = 0.0
+
+    def __call__(self, fraction: float, message: str) -> None:
+        now = time.monotonic()
+        self.percent = max(self.percent, 100.0 * fraction)
+        if now - self.last_write < self.min_interval and fraction < 1.0:
+            return
+        self.last_write = now
+        with session_factory()() as db:
+            job = db.get(CalibrationJob, self.job_id)
+            if job is None:
+                raise JobStopped("the job was deleted")
+            if job.cancel_requested:
+                raise JobStopped("cancelled")
+            job.progress = round(self.percent, 2)
+            job.message = message
+            job.heartbeat_at = utcnow()
+            crud.add_event(db, job=job, kind="progress", message=message)
+            db.commit()
+
+
+def _heartbeat(job_id: int, stop: threading.Event, period: float) -> None:
+    while not stop.wait(period):
+        with session_factory()() as db:
+            job = db.get(CalibrationJob, job_id)
+            if job is None or job.status != "running":
+                return
+            job.heartbeat_at = utcnow()
+            db.commit()
+
+
+def _start(db: Session, job_id: int):
+    """Claim a queued job; return what the run needs, or None when there is nothing to do."""
+    job = db.get(CalibrationJob, job_id)
+    if job is None or job.status != "queued":
+        return None
+    if job.cancel_requested:
+        crud.finish_job(db, job=job, status="cancelled", message="cancelled before it started")
+        return None
+    job.status, job.progress, job.message = "running", 0.0, "running"
+    job.attempts += 1
+    job.worker, job.started_at, job.heartbeat_at = worker_id(), utcnow(), utcnow()
+    crud.add_event(db, job=job, kind="state", message=f"running (attempt {job.attempts})")
+    db.commit()
+    ms = job.session
+    options = RunOptions(anchor=None if ms.anchor is None else tuple(ms.anchor), fix_anchor=ms.fix_anchor,
+                         tool=None if ms.tool is None else tuple(ms.tool), fix_tool=ms.fix_tool,
+                         fit_offset=ms.fit_offset, test_fraction=job.test_fraction, seed=job.seed)
+    return (crud.dataset_of(db, session=ms), crud.robot_model(ms.robot), job.algorithm, options,
+            dict(job.options))
+
+
+def parameter_table(run) -> list[dict]:
+    """Every parameter of the final model (identified or not): nominal, estimate, std; mm and deg."""
+    params, result = run.prepared.model.params, run.calibrator.result_
+    mask = run.prepared.model.mask
+    rows = []
+    for i, name in enumerate(params.names):
+        nominal, unit = to_display(params.nominal[i], params.units[i])
+        estimate, _ = to_display(result.values[i], params.units[i])
+        std = to_display(result.std[i], params.units[i])[0]
+        rows.append({"name": name, "group": params.groups[i], "unit": unit, "nominal": float(nominal),
+                     "estimate": float(estimate), "std": crud.jsonable(float(std)),
+                     "identified": bool(mask[i])})
+    return rows
+
+
+def execute(job_id: int) -> None:
+    """Run a job to a final state (the Huey task body)."""
+    with session_factory()() as db:
+        claimed = _start(db, job_id)
+    if claimed is None:
+        return
+    dataset, robot, algorithm, options, algorithm_options = claimed
+    stop = threading.Event()
+    beat = threading.Thread(target=_heartbeat, args=(job_id, stop, get_settings().heartbeat_seconds),
+                            daemon=True)
+    beat.start()
+    try:
+        run = run_calibration(dataset, robot, algorithm, options, algorithm_options=algorithm_options,
+                              progress=ProgressWriter(job_id))
+        outcome = ("succeeded", "done", None, run)
+    except JobStopped as exc:
+        outcome = ("cancelled", str(exc), None, None)
+    except Exception as exc:  # noqa: BLE001 - any failure of the method ends the job with its reason
+        reason = str(exc) if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}"
+        outcome = ("failed", "failed", reason or type(exc).__name__, None)
+    finally:
+        stop.set()
+    status, message, error, run = outcome
+    with session_factory()() as db:
+        job = db.get(CalibrationJob, job_id)
+        if job is None:
+            return
+        if run is not None:
+            data = crud.jsonable(run.to_dict(points=True))
+            after = run.metrics["after"]
+            db.add(CalibrationResult(job_id=job_id, data=data, model_table=parameter_table(run),
+                                     test_rmse=crud.jsonable(after["test"]["rmse"]),
+                                     train_rmse=crud.jsonable(after["train"]["rmse"]),
+                                     fit_seconds=float(run.calibrator.result_.fit_seconds)))
+        crud.finish_job(db, job=job, status=status, message=message, error=error)
+
+
+def _pid_alive(pid: int) -> bool:
+    """True for a running process; a zombie (killed, not reaped by its new parent) is dead."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        stat = open(f"/proc/{pid}/stat").read()
+    except OSError:
+        return True
+    return stat.rpartition(")")[2].split()[0] not in ("Z", "X")
+
+
+def _is_dead(job: CalibrationJob, stale_after: timedelta) -> bool:
+    """Its worker is a gone process on this host, or its heartbeat is older than ``stale_after``."""
+    host, _, pid = (job.worker or ":").rpartition(":")
+    if host == socket.gethostname() and pid.isdigit():
+        return int(pid) == os.getpid() or not _pid_alive(int(pid))
+    return job.heartbeat_at is None or utcnow() - job.heartbeat_at > stale_after
+
+
+def recover(enqueue) -> list[int]:
+    """Re-queue (once, by ``attempts``) or fail every 'running' job whose worker died.
+
+    Returns the ids of the re-queued jobs; ``enqueue(job_id)`` hands each to the queue.
+    """
+    settings = get_settings()
+    requeued = []
+    with session_factory()() as db:
+        running = db.scalars(select(CalibrationJob).where(CalibrationJob.status == "running")).all()
+        for job in running:
+            if not _is_dead(job, timedelta(seconds=settings.stale_seconds)):
+                continue
+            if job.attempts < settings.max_attempts:
+                job.status, job.progress = "queued", 0.0
+                job.message = f"re-queued: the worker {job.worker} died during attempt {job.attempts}"
+                crud.add_event(db, job=job, kind="state", message=job.message)
+                requeued.append(job.id)
+            else:
+                crud.finish_job(db, job=job, status="failed", message="failed",
+                                error=f"the worker {job.worker} died while running it, "
+                                      f"{job.attempts} of {settings.max_attempts} attempts used")
+        db.commit()
+    for job_id in requeued:
+        enqueue(job_id)
+    return requeued

@@ -1,0 +1,153 @@
+"""Request and response bodies (Create / Public / XsPublic, as in full-stack-fastapi-template)."""
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class RobotCreate(BaseModel):
+    """A robot model file (see ``calib_core.robots``): DH or MDH table, mm/deg by default."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"example": {
+        "key": "my_arm", "name": "My arm", "convention": "dh", "units": {"length": "mm", "angle": "deg"},
+        "tool": [0, 0, 100], "joints": [{"a": 0, "d": 290, "theta": 0, "alpha": -90, "limits": [-165, 165]}]}})
+
+    key: str = Field(max_length=64)
+    name: str | None = Field(default=None, max_length=200)
+    convention: Literal["dh", "mdh"]
+    units: dict[str, str] | None = None
+    tool: list[float] | None = None
+    joints: list[dict[str, Any]]
+
+
+class RobotPublic(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    key: str
+    name: str
+    builtin: bool
+    spec: dict[str, Any]
+    created_at: datetime
+
+
+class RobotsPublic(BaseModel):
+    data: list[RobotPublic]
+    count: int
+
+
+class SessionPublic(BaseModel):
+    """A measurement session; lengths mm."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    name: str
+    robot_id: int
+    robot_key: str
+    measurement: str
+    n_samples: int
+    n_joints: int
+    has_split: bool
+    filename: str | None
+    anchor: list[float] | None
+    tool: list[float] | None
+    fix_anchor: bool
+    fix_tool: bool
+    fit_offset: bool
+    created_at: datetime
+
+
+class SessionsPublic(BaseModel):
+    data: list[SessionPublic]
+    count: int
+
+
+class SamplePublic(BaseModel):
+    """One pose: joint angles in degrees, the measurement (``L`` or ``x, y, z``) in mm."""
+
+    index: int
+    q: list[float]
+    values: list[float]
+    split: str | None
+
+
+class SamplesPublic(BaseModel):
+    data: list[SamplePublic]
+    count: int
+
+
+class JobCreate(BaseModel):
+    """One job per algorithm; ``options`` are the method's options, or with several algorithms a
+    dict keyed by algorithm (``{"lm": {"max_iter": 50}}``)."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"example": {
+        "session_id": 1, "algorithm": "lm", "options": {}, "seed": 0, "test_fraction": 0.2}})
+
+    session_id: int = Field(ge=1, le=2**62)
+    algorithm: str | None = None
+    algorithms: list[str] | Literal["all"] | None = None
+    options: dict[str, Any] = Field(default_factory=dict)
+    seed: int = Field(default=0, ge=0, le=2**32 - 1)
+    test_fraction: float = Field(default=0.2, ge=0.0, lt=1.0)
+
+
+class JobPublic(BaseModel):
+    """A job; ``progress`` is 0-100."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    session_id: int
+    algorithm: str
+    status: Literal["queued", "running", "succeeded", "failed", "cancelled"]
+    progress: float
+    message: str
+    error: str | None
+    options: dict[str, Any]
+    seed: int
+    test_fraction: float
+    attempts: int
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+
+
+class JobsPublic(BaseModel):
+    data: list[JobPublic]
+    count: int
+
+
+class SplitMetrics(BaseModel):
+    """Paper Eq. 21, mm: ``std`` is the paper's "Std" (mean absolute error)."""
+
+    rmse: float | None
+    std: float | None
+    max: float | None
+
+
+class CompareRow(BaseModel):
+    job_id: int
+    session_id: int
+    algorithm: str
+    status: str
+    train: SplitMetrics | None
+    test: SplitMetrics | None
+    fit_seconds: float | None
+    best: bool
+
+
+class ComparePublic(BaseModel):
+    """Table II: one row per job; ``best`` marks the lowest test RMSE (train RMSE without a test set)."""
+
+    rows: list[CompareRow]
+    best_job_id: int | None
+
+
+class Health(BaseModel):
+    status: str
+    database: str
+    queue: str
+    version: str

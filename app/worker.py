@@ -1,0 +1,52 @@
+"""The Huey queue: it carries only job ids; the job table is the truth.
+
+``SqliteHuey`` in the data directory by default, ``RedisHuey`` with ``ARMCAL_QUEUE=redis``.
+The consumer runs process workers (the fits are CPU-bound).
+"""
+from __future__ import annotations
+
+import logging
+
+from huey import Huey, SqliteHuey, crontab
+
+from . import jobs
+from .core.config import Settings, get_settings
+from .core.db import get_engine
+
+log = logging.getLogger("armcal.worker")
+
+
+def make_huey(settings: Settings) -> Huey:
+    if settings.queue == "redis":
+        from huey import RedisHuey
+        return RedisHuey("armcal", url=settings.redis_url, results=False, utc=True)
+    return SqliteHuey("armcal", filename=str(settings.queue_file), results=False, utc=True)
+
+
+huey = make_huey(get_settings())
+
+
+@huey.task()
+def run_job(job_id: int) -> None:
+    jobs.execute(job_id)
+
+
+def enqueue(job_id: int) -> None:
+    run_job(job_id)
+
+
+@huey.periodic_task(crontab(minute="*"))
+def recover_dead_jobs() -> None:
+    """Jobs whose worker process died while this consumer runs (e.g. an OOM-killed child)."""
+    jobs.recover(enqueue)
+
+
+def run_worker(workers: int) -> None:
+    """Recover jobs left running by a dead worker, then consume until stopped (SIGINT/SIGTERM)."""
+    requeued = jobs.recover(enqueue)
+    if requeued:
+        log.warning("re-queued jobs left running by a dead worker: %s", requeued)
+    get_engine().dispose()          # the forked worker processes open their own connections
+    consumer = huey.create_consumer(workers=workers, worker_type="process", initial_delay=0.05,
+                                    backoff=1.1, max_delay=0.25, check_worker_health=True)
+    consumer.run()

@@ -1,0 +1,155 @@
+"""Real parts: uvicorn and Huey consumer subprocesses on a SQLite file in a temporary folder."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+API = "/api/v1"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Service:
+    """``armcal serve --workers 0`` (API only) plus ``armcal worker`` processes, all real."""
+
+    def __init__(self, data_dir: Path, *serve_args: str, **env):
+        self.data_dir = data_dir
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.env = {**os.environ, "ARMCAL_DATA_DIR": str(data_dir), "ARMCAL_SSE_KEEPALIVE_SECONDS": "1",
+                    **{f"ARMCAL_{k.upper()}": str(v) for k, v in env.items()}}
+        self.workers: list[subprocess.Popen] = []
+        self.logs: list[Path] = []
+        self.api = self._spawn("serve", "--port", str(self.port), "--workers", "0", *serve_args)
+        self.wait_healthy()
+        self.client = httpx.Client(base_url=self.url + API, timeout=30)
+
+    def _spawn(self, *args) -> subprocess.Popen:
+        log = self.data_dir / f"{args[0]}-{len(self.logs)}.log"
+        self.logs.append(log)
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        return subprocess.Popen([sys.executable, "-m", "app.cli", *args], cwd=REPO, env=self.env,
+                                stdout=log.open("wb"), stderr=subprocess.STDOUT, start_new_session=True)
+
+    def wait_healthy(self, timeout: float = 60) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.api.poll() is not None:
+                raise RuntimeError(f"the API exited: {self.logs[0].read_text()[-3000:]}")
+            try:
+                if httpx.get(f"{self.url}{API}/health", timeout=2).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.1)
+        raise TimeoutError("the API did not become healthy")
+
+    def start_worker(self, workers: int = 1) -> subprocess.Popen:
+        proc = self._spawn("worker", "--workers", str(workers))
+        self.workers.append(proc)
+        return proc
+
+    def kill_worker(self, proc: subprocess.Popen) -> None:
+        """SIGKILL the consumer and its worker processes (its process group)."""
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+
+    def stop(self) -> None:
+        self.client.close()
+        for proc in [*self.workers, self.api]:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGTERM)
+        for proc in [*self.workers, self.api]:
+            try:
+                proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+
+    # helpers for the tests
+
+    def upload(self, content: bytes, filename: str = "data.csv", **fields) -> httpx.Response:
+        data = {"robot": "irb120", **{k: str(v).lower() if isinstance(v, bool) else str(v)
+                                       for k, v in fields.items()}}
+        return self.client.post("/sessions", files={"file": (filename, content)}, data=data)
+
+    def wait_job(self, job_id: int, states=("succeeded", "failed", "cancelled"), timeout: float = 60) -> dict:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            job = self.client.get(f"/jobs/{job_id}").json()
+            if job["status"] in states:
+                return job
+            time.sleep(0.05)
+        raise TimeoutError(f"job {job_id} still {job['status']}")
+
+
+def read_sse(response: httpx.Response) -> list[dict]:
+    """Parse a finished event stream into [{"id", "event", "data"}], comments as {"comment"}."""
+    events, current = [], {}
+    for line in response.iter_lines():
+        if not line:
+            if current:
+                events.append(current)
+            current = {}
+        elif line.startswith(":"):
+            events.append({"comment": line[1:].strip()})
+        else:
+            key, _, value = line.partition(":")
+            current[key] = value.strip()
+    if current:
+        events.append(current)
+    for e in events:
+        if "data" in e:
+            e["data"] = json.loads(e["data"])
+        if "id" in e:
+            e["id"] = int(e["id"])
+    return events
+
+
+@pytest.fixture(scope="session")
+def paper():
+    from calib_core.simulate import simulate
+    return simulate("paper", seed=0)
+
+
+@pytest.fixture(scope="session")
+def paper_csv(paper, tmp_path_factory) -> Path:
+    from calib_core.data import write_csv
+    path = tmp_path_factory.mktemp("data") / "paper.csv"
+    write_csv(paper[0], path)
+    return path
+
+
+@pytest.fixture(scope="session")
+def setup_fields(paper) -> dict:
+    opts = paper[1].run_options
+    return {"anchor": ",".join(str(float(v)) for v in opts.anchor),
+            "tool": ",".join(str(float(v)) for v in opts.tool)}
+
+
+@pytest.fixture(scope="session")
+def service(tmp_path_factory):
+    svc = Service(tmp_path_factory.mktemp("service"), upload_max_bytes=200_000)
+    svc.start_worker(workers=2)
+    yield svc
+    svc.stop()
+
+
+@pytest.fixture(scope="session")
+def paper_session(service, paper_csv, setup_fields) -> dict:
+    r = service.upload(paper_csv.read_bytes(), filename="paper.csv", name="paper", **setup_fields)
+    assert r.status_code == 201, r.text
+    return r.json()
