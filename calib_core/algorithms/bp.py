@@ -1,0 +1,153 @@
+"""BP network of joint-angle errors trained through the kinematic model (the paper's BP
+comparison model, its ref. [31]).
+
+A network predicts joint-angle errors ``dq(q)`` (6 outputs, rad) from the
+joint angles; the prediction is the incoming model at the corrected angles,
+``model.predict(q + dq(q))``. The network is trained by back-propagating the
+weighted measurement error through the model: ``d pred / d dq`` is the
+model's joint Jacobian (:func:`joint_jacobian`, exact, all joints whatever the
+identified mask), evaluated at ``q + dq`` on every iteration. By default a
+first-order geometric term ``J(q) beta`` of the incoming model is learned
+alongside (``geometric_basis``). Early stopping on
+an inner validation split of the training set, as the other networks.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..measurement import CalibrationModel
+from .base import Calibrator, notify
+from .compensator import (Network, Standardizer, geometric_basis, inner_split, joint_features,
+                          train_network, weighted_mse)
+
+
+def joint_columns(model: CalibrationModel) -> np.ndarray:
+    """Indices (nj,) of each joint's theta offset in the full parameter vector."""
+    cols = {joint: p_index for p_index, joint, _, _ in model.chain.steps if joint >= 0}
+    return np.array([cols[j] for j in range(len(cols))])
+
+
+def joint_jacobian(model: CalibrationModel, joints: np.ndarray):
+    """Prediction (N, dim) and ``d measurement / d q`` (N, dim, nj) at the current values.
+
+    A joint angle enters the chain exactly as its theta offset does, so the
+    theta columns of the full measurement Jacobian (``jacobian_full``: tool
+    point Jacobian through the cable unit vector or the tracker rotation) are
+    the joint columns.
+    """
+    pred, J = model.jacobian_full(model.values, joints)
+    return pred, J[:, :, joint_columns(model)]
+
+
+class JointErrorNetwork(Calibrator):
+    """dq(q) network through the kinematics: prediction = model(q + dq(q)).
+
+    Parameters
+    ----------
+    hidden : tuple of int
+        Units per tanh hidden layer (default (32,)).
+    alpha : float
+        Weight decay on all weights, in units of the scaled loss (measurement error
+        divided by the incoming model's training RMS; default 1e-3).
+    angle_scale : float
+        Output unit of the network [rad] (default 1e-3): outputs of order 1 are
+        joint errors of about 0.06 deg.
+    features : str
+        Input feature map (see :func:`compensator.joint_features`); default ``'trig'``.
+    max_iter : int
+        Most L-BFGS iterations (default 300).
+    validation_fraction : float
+        Share of the training samples held out for early stopping (default 0.2).
+    refit : bool
+        Retrain on the whole training set for the early-stopped iteration count (default True).
+    geometric_basis : bool
+        Add the incoming model's first-order geometric term ``J(q) beta`` (see
+        :func:`compensator.geometric_basis`, weight-decayed like the weights) to the
+        prediction (default True): joint-angle errors alone cannot stand for link
+        length and twist errors with ~100 poses.
+    random_state : int or Generator
+        Initial weights and the inner split.
+    """
+
+    key = "bp"
+    kind = "compensator"
+
+    def __init__(self, hidden=(32,), alpha: float = 1e-3, angle_scale: float = 1e-3,
+                 features: str = "trig", max_iter: int = 300, validation_fraction: float = 0.2,
+                 refit: bool = True, geometric_basis: bool = True, random_state=0):
+        self.hidden = hidden
+        self.alpha = alpha
+        self.angle_scale = angle_scale
+        self.features = features
+        self.max_iter = max_iter
+        self.validation_fraction = validation_fraction
+        self.refit = refit
+        self.geometric_basis = geometric_basis
+        self.random_state = random_state
+
+    def _loss(self, joints, target, weight):
+        """Loss of :func:`train_network`: weighted MSE (scaled) of ``model(q + s out) / y_scale + lin``."""
+        model, s, total = self.model_, self.angle_scale, weight.sum()
+
+        def loss(out, lin=None, grad=True):
+            q = joints + s * out
+            shift = 0.0 if lin is None else lin
+            if not grad:
+                return weighted_mse(model.predict(None, q) / self.y_scale_ + shift - target, weight)
+            pred, Jq = joint_jacobian(model, q)
+            e = pred / self.y_scale_ + shift - target
+            d_lin = 2.0 * weight[:, None] * e / total
+            d_out = (s / self.y_scale_) * np.einsum("nd,ndj->nj", d_lin, Jq)
+            return float(np.sum(weight * np.sum(e ** 2, axis=1)) / total), d_out, d_lin
+
+        return loss
+
+    def _basis(self, joints):
+        if not self.geometric_basis:
+            return None
+        return geometric_basis(self.model_, joints) / self.y_scale_
+
+    def _fit(self, train, model, weight, rng, progress):
+        self._geometric_result(model, message="bp: joint-error network through the kinematics")
+        q = train.joints
+        self.y_scale_ = float(np.sqrt(weighted_mse(train.measurements - model.predict(None, q), weight))) or 1.0
+        target = train.measurements / self.y_scale_
+        X_raw = joint_features(q, self.features)
+        self.scaler_ = Standardizer.fit(X_raw, weight)
+        X = self.scaler_(X_raw)
+        self.net_ = Network((X.shape[1], *self.hidden, q.shape[1]), "tanh")
+        penalty = self.alpha * self.net_.weight_mask()
+        basis = self._basis(q)
+        m = 0 if basis is None else basis.shape[2]
+        penalty = np.concatenate([penalty, self.alpha * np.ones(m)])
+        theta0 = np.concatenate([self.net_.init(rng, output_gain=0.1), np.zeros(m)])
+        w_fit, w_val = inner_split(weight, self.validation_fraction, rng)
+        notify(progress, 0.1, "bp: training the joint-error network")
+        if w_val.any():
+            theta, report = train_network(self.net_, theta0, X, self._loss(q, target, w_fit), penalty,
+                                          self.max_iter, self._loss(q, target, w_val), basis=basis)
+            if self.refit:
+                theta, _ = train_network(self.net_, theta0, X, self._loss(q, target, weight), penalty,
+                                         max(report.best_iter, 1), basis=basis)
+        else:
+            theta, report = train_network(self.net_, theta0, X, self._loss(q, target, weight), penalty,
+                                          self.max_iter, basis=basis)
+        self.theta_ = theta
+        self.result_.n_iter = report.n_iter
+        self.result_.extra = {"best_iter": report.best_iter,
+                              "val_mse_mm2": report.val_mse * self.y_scale_ ** 2,
+                              "joint_error_rms_deg": float(np.degrees(np.sqrt(np.mean(
+                                  self.joint_errors(q) ** 2))))}
+
+    def joint_errors(self, joints: np.ndarray) -> np.ndarray:
+        """Predicted joint-angle errors dq (N, nj) rad."""
+        X = self.scaler_(joint_features(np.asarray(joints, dtype=float), self.features))
+        return self.angle_scale * self.net_.forward(self.theta_[:self.net_.n_params], X)
+
+    def predict(self, joints):
+        joints = np.asarray(joints, dtype=float)
+        pred = self.model_.predict(None, joints + self.joint_errors(joints))
+        basis = self._basis(joints)
+        if basis is not None:
+            pred = pred + self.y_scale_ * (basis @ self.theta_[self.net_.n_params:])
+        return pred
