@@ -10,6 +10,16 @@ leaves the weights as they were. The prediction is the weighted median of the
 rounds' predictions with votes ``log(1 / beta_t)``, per measurement
 coordinate. ``staged_predict`` gives it after 1, 2, ... rounds (paper Fig. 2).
 
+Members that only identify geometry cannot remove the non-geometric error,
+and a median over them cannot either: on data where most of what LM leaves is
+non-geometric, a median of mostly geometric members stays at LM's level while
+the compensating members (svm, sga) do better. So by default each geometric
+round's model is completed by a compensating method fitted on the same round's
+weights, by default the joint-error network ``bp``: it models what is left as
+joint-angle deviations mapped through the kinematic model, a structure that
+needs few samples (``member_compensator=None`` gives plain Drucker members, for
+comparison). The boosting losses and votes are those of the completed members.
+
 Consensus parameters (for a controller, which cannot run a median of
 models): per parameter, the vote-weighted median of the estimates of the
 rounds that identify parameters (geometric and hybrid methods; pure
@@ -51,6 +61,14 @@ class BoostingEnsemble(Calibrator):
         Drucker's loss of the relative point error.
     base_options : dict, optional
         ``{method key: {option: value}}`` passed to the base methods.
+    learning_rate : float
+        Shrinks each round's reweighting and vote (scikit-learn's AdaBoost.R2
+        option): weights ``w * beta**((1 - L) * learning_rate)``, vote
+        ``learning_rate * log(1 / beta)``. 1 is Drucker's original.
+    member_compensator : {'bp', 'svm', 'ann', 'rbf'} or None
+        Method that completes each geometric member: it is fitted, on the
+        round's weights, starting from the member's identified model. None
+        keeps the members purely geometric.
     random_state : int or Generator
         Seeds each round's method (one draw per round).
     """
@@ -58,10 +76,13 @@ class BoostingEnsemble(Calibrator):
     key = "em"
     kind = "ensemble"
 
-    def __init__(self, methods=BASE_METHODS, loss: str = "linear", base_options=None, random_state=0):
+    def __init__(self, methods=BASE_METHODS, loss: str = "linear", learning_rate: float = 1.0,
+                 base_options=None, member_compensator: str | None = "bp", random_state=0):
         self.methods = methods
         self.loss = loss
+        self.learning_rate = learning_rate
         self.base_options = base_options
+        self.member_compensator = member_compensator
         self.random_state = random_state
 
     def _fit(self, train, model, weight, rng, progress):
@@ -71,7 +92,7 @@ class BoostingEnsemble(Calibrator):
         options = self.base_options or {}
         w = weight / weight.sum()
         active = w > 0
-        self.estimators_, votes, rounds = [], [], []
+        self.estimators_, self.members_, votes, rounds = [], [], [], []
         for t, key in enumerate(self.methods):
             seed = int(rng.integers(2 ** 31))
             share = (t / len(self.methods), (t + 1) / len(self.methods))
@@ -81,17 +102,23 @@ class BoostingEnsemble(Calibrator):
 
             cal = make_calibrator(key, **options.get(key, {}), random_state=seed)
             cal.fit(train, model, sample_weight=w * active.sum(), progress=sub)
-            e = np.abs(metrics.point_errors(train.measurements, cal.predict(train.joints)))
+            member = cal
+            if self.member_compensator and cal.kind == "geometric":
+                member = make_calibrator(self.member_compensator, random_state=seed,
+                                         **options.get(self.member_compensator, {}))
+                member.fit(train, cal.model_, sample_weight=w * active.sum())
+            e = np.abs(metrics.point_errors(train.measurements, member.predict(train.joints)))
             rel = e / max(e[active].max(), 1e-300)
             average = float(np.sum(w * loss(rel)))
             if average >= 0.5:
                 vote = 0.0
             else:
                 beta = max(average, 1e-10) / (1.0 - average)
-                vote = float(np.log(1.0 / beta))
-                w = w * beta ** (1.0 - loss(rel))
+                vote = self.learning_rate * float(np.log(1.0 / beta))
+                w = w * beta ** ((1.0 - loss(rel)) * self.learning_rate)
                 w /= w.sum()
             self.estimators_.append(cal)
+            self.members_.append(member)
             votes.append(vote)
             rounds.append({"round": t + 1, "method": key, "average_loss": average, "vote": vote,
                            "fit_seconds": cal.result_.fit_seconds})
@@ -117,11 +144,11 @@ class BoostingEnsemble(Calibrator):
 
     def staged_predict(self, joints: np.ndarray):
         """Predictions (N, dim) after 1, 2, ..., T rounds."""
-        preds = np.stack([c.predict(joints) for c in self.estimators_])
+        preds = np.stack([m.predict(joints) for m in self.members_])
         for t in range(1, len(preds) + 1):
             votes = self.votes_[:t]
             yield weighted_median(preds[:t], votes if votes.sum() > 0 else np.ones(t))
 
     def predict(self, joints: np.ndarray) -> np.ndarray:
-        preds = np.stack([c.predict(joints) for c in self.estimators_])
+        preds = np.stack([m.predict(joints) for m in self.members_])
         return weighted_median(preds, self.votes_)
