@@ -5,7 +5,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
-from . import crud
+from . import crud, pages
 from .api.main import api_router
 from .core.db import session_factory
 
@@ -25,6 +25,7 @@ def create_app() -> FastAPI:
                           version="0.1.0", openapi_url=f"{API_PREFIX}/openapi.json", docs_url="/docs",
                           lifespan=lifespan)
     application.include_router(api_router, prefix=API_PREFIX)
+    pages.mount(application)
     return application
 
 

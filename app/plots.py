@@ -1,4 +1,9 @@
-"""Plotly figures built server-side, returned as plain JSON (``{"data", "layout"}``)."""
+"""Plotly figures built server-side, returned as plain JSON (``{"data", "layout"}``).
+
+One palette keyed by algorithm (:data:`METHOD_COLORS`) is used by every figure, so a method has
+the same colour on the job page, in the comparison and in the ensemble's rounds. Per-point
+figures use WebGL traces (``scattergl``) so sessions of 10k points stay fluid.
+"""
 from __future__ import annotations
 
 import json
@@ -10,11 +15,33 @@ from plotly.subplots import make_subplots
 
 from .models import CalibrationJob, CalibrationResult
 
-COLORS = {"before": "#9aa5b1", "after": "#1f77b4"}
+# one colour per method (Tableau 10 + 3), in the registry's order; "before" is always grey
+METHOD_COLORS = {
+    "ekf": "#4e79a7", "lm": "#f28e2b", "pf": "#e15759", "svm": "#76b7b2", "ga": "#59a14f",
+    "epf": "#edc948", "lmga": "#b07aa1", "sga": "#ff9da7", "em": "#9c755f", "ann": "#17becf",
+    "bp": "#bcbd22", "ukf": "#1f3a93", "rbf": "#d62728",
+}
+BEFORE_COLOR = "#9aa5b1"
+FALLBACK_COLOR = "#555555"
+COLORS = {"before": BEFORE_COLOR, "after": METHOD_COLORS["lm"]}   # kept for old callers
+FONT = {"family": "system-ui, -apple-system, Segoe UI, Roboto, Helvetica, Arial, sans-serif", "size": 13}
+
+
+def method_color(algorithm: str) -> str:
+    return METHOD_COLORS.get(algorithm, FALLBACK_COLOR)
 
 
 class NoData(LookupError):
     """The job has nothing to draw for this kind."""
+
+
+def _style(fig: go.Figure, title: str | None = None, **layout) -> go.Figure:
+    """The house style: white template, left-aligned title, legend on top (room for narrow screens)."""
+    fig.update_layout(template="plotly_white", font=FONT, margin={"l": 64, "r": 24, "t": 80, "b": 56},
+                      legend={"orientation": "h", "yanchor": "bottom", "y": 1.02, "x": 0},
+                      title={"text": title, "x": 0.01, "xanchor": "left", "y": 0.98, "yanchor": "top",
+                             "font": {"size": 15}}, **layout)
+    return fig
 
 
 def figure_json(fig: go.Figure) -> dict:
@@ -26,20 +53,31 @@ def _title(job: CalibrationJob, what: str) -> str:
     return f"job {job.id} ({job.algorithm}): {what}"
 
 
+def _label(job: CalibrationJob) -> str:
+    return f"{job.algorithm} (job {job.id})"
+
+
 def point_errors(job: CalibrationJob, result: CalibrationResult) -> dict:
-    """Per-point errors before vs after; test points drawn as open diamonds."""
+    """Per-point errors before vs after (WebGL); test points drawn as open diamonds."""
     points = result.data["points"]
     fig = go.Figure()
     for stage in ("before", "after"):
+        color = BEFORE_COLOR if stage == "before" else method_color(job.algorithm)
         for split, symbol in (("train", "circle"), ("test", "diamond-open")):
             pts = [p for p in points if p["split"] == split]
             if pts:
-                fig.add_trace(go.Scatter(x=[p["index"] for p in pts], y=[p[stage] for p in pts],
-                                         mode="markers", name=f"{stage} ({split})",
-                                         marker={"symbol": symbol, "color": COLORS[stage], "size": 7}))
-    fig.update_layout(title=_title(job, "error per point"), xaxis_title="point index",
-                      yaxis_title="error [mm]", legend_title="stage (split)")
+                fig.add_trace(go.Scattergl(
+                    x=[p["index"] for p in pts], y=[p[stage] for p in pts], mode="markers",
+                    name=f"{stage} ({split})", marker={"symbol": symbol, "color": color, "size": 6,
+                                                        "line": {"width": 1, "color": color}},
+                    hovertemplate="point %{x}<br>" + f"{stage}, {split}: " + "%{y:.4f} mm<extra></extra>"))
+    _style(fig, title=_title(job, "error per point (before vs after; ◇ test)"),
+           xaxis_title="point index", yaxis_title="error [mm]")
     return figure_json(fig)
+
+
+def _split_with_points(result: CalibrationResult) -> str:
+    return "test" if any(p["split"] == "test" for p in result.data["points"]) else "train"
 
 
 def histogram(job: CalibrationJob, result: CalibrationResult) -> dict:
@@ -47,10 +85,12 @@ def histogram(job: CalibrationJob, result: CalibrationResult) -> dict:
     split = _split_with_points(result)
     fig = go.Figure()
     for stage in ("before", "after"):
+        color = BEFORE_COLOR if stage == "before" else method_color(job.algorithm)
         fig.add_trace(go.Histogram(x=[p[stage] for p in result.data["points"] if p["split"] == split],
-                                   name=stage, opacity=0.6, marker_color=COLORS[stage]))
-    fig.update_layout(barmode="overlay", title=_title(job, f"error histogram ({split})"),
-                      xaxis_title="error [mm]", yaxis_title="points")
+                                   name=stage, opacity=0.65, marker_color=color,
+                                   hovertemplate="%{x} mm: %{y} points<extra>" + stage + "</extra>"))
+    _style(fig, barmode="overlay", title=_title(job, f"error histogram ({split} points)"),
+           xaxis_title="error [mm]", yaxis_title="points")
     return figure_json(fig)
 
 
@@ -63,76 +103,229 @@ def ecdf(job: CalibrationJob, result: CalibrationResult) -> dict:
     """Empirical CDF of the absolute error, before and after, train and test."""
     fig = go.Figure()
     for stage in ("before", "after"):
+        color = BEFORE_COLOR if stage == "before" else method_color(job.algorithm)
         for split, dash in (("train", "dot"), ("test", "solid")):
             x, y = _ecdf([p[stage] for p in result.data["points"] if p["split"] == split])
             if len(x):
-                fig.add_trace(go.Scatter(x=x, y=y, mode="lines", name=f"{stage} ({split})",
-                                         line={"shape": "hv", "dash": dash, "color": COLORS[stage]}))
-    fig.update_layout(title=_title(job, "ECDF of |error|"), xaxis_title="|error| [mm]",
-                      yaxis_title="share of points", yaxis_range=[0, 1.02])
+                fig.add_trace(go.Scattergl(x=x, y=y, mode="lines", name=f"{stage} ({split})",
+                                           line={"dash": dash, "color": color, "width": 2},
+                                           hovertemplate="%{x:.4f} mm: %{y:.1%}<extra></extra>"))
+    _style(fig, title=_title(job, "ECDF of |error|"), xaxis_title="|error| [mm]",
+           yaxis_title="share of points", yaxis_range=[0, 1.02], yaxis_tickformat=".0%")
     return figure_json(fig)
 
 
 def parameters(job: CalibrationJob, result: CalibrationResult) -> dict:
     """Identified deviations (estimate - nominal) with one standard deviation; mm and deg panels."""
     rows = [r for r in result.model_table if r["identified"]]
-    fig = make_subplots(rows=1, cols=2, subplot_titles=("lengths [mm]", "angles [deg]"))
-    for col, unit in ((1, "mm"), (2, "deg")):
+    fig = make_subplots(rows=2, cols=1, subplot_titles=("lengths: deviation [mm]", "angles: deviation [deg]"),
+                        vertical_spacing=0.2)
+    color = method_color(job.algorithm)
+    for row, unit in ((1, "mm"), (2, "deg")):
         sel = [r for r in rows if r["unit"] == unit]
         fig.add_trace(go.Bar(x=[r["name"] for r in sel], y=[r["estimate"] - r["nominal"] for r in sel],
-                             error_y={"type": "data", "array": [r["std"] for r in sel], "visible": True},
-                             name=f"deviation [{unit}]"), row=1, col=col)
-    fig.update_layout(title=_title(job, "parameter deviations ± 1 sd"), showlegend=False)
+                             error_y={"type": "data", "array": [r["std"] for r in sel], "visible": True,
+                                      "color": "#333"},
+                             marker_color=color, name=f"deviation [{unit}]",
+                             hovertemplate="%{x}: %{y:.4f} " + unit + "<extra></extra>"), row=row, col=1)
+    fig.update_yaxes(title_text="deviation [mm]", row=1, col=1)
+    fig.update_yaxes(title_text="deviation [deg]", row=2, col=1)
+    _style(fig, title=_title(job, "identified parameter deviations (estimate − nominal) ± 1 sd"), showlegend=False,
+           height=620)
     return figure_json(fig)
+
+
+def _ensemble_rounds(job: CalibrationJob, result: CalibrationResult) -> list[dict]:
+    table = result.data.get("ensemble_rounds")
+    if not table or not isinstance(table, list) or not all(isinstance(r, dict) and "train" in r for r in table):
+        raise NoData(f"job {job.id} ({job.algorithm}) records no ensemble rounds; the ensemble 'em' does")
+    return table
+
+
+def _rounds_traces(fig: go.Figure, job: CalibrationJob, table: list[dict], prefix: str = "") -> None:
+    x = [r["round"] for r in table]
+    methods = [str(r.get("method", "")) for r in table]
+    for split, dash in (("train", "dot"), ("test", "solid")):
+        y = [(r.get(split) or {}).get("rmse") for r in table]
+        if all(v is None for v in y):
+            continue
+        fig.add_trace(go.Scatter(
+            x=x, y=y, mode="lines+markers", name=f"{prefix}RMSE {split}", customdata=methods,
+            line={"dash": dash, "color": method_color("em")},
+            marker={"size": 11, "color": [method_color(m) for m in methods], "line": {"width": 1, "color": "#333"}},
+            hovertemplate="round %{x} (+%{customdata}): %{y:.4f} mm<extra>" + split + "</extra>"))
 
 
 def rounds(job: CalibrationJob, result: CalibrationResult) -> dict:
-    """The ensemble's accuracy round by round (paper Fig. 2), from the result's ``extra.rounds``."""
-    table = (result.data.get("extra") or {}).get("rounds")
-    if not table or not isinstance(table, list) or not all(isinstance(r, dict) for r in table):
-        raise NoData(f"job {job.id} ({job.algorithm}) records no rounds; the ensemble 'em' does")
+    """The ensemble's RMSE after each round (paper Fig. 2), from ``result["ensemble_rounds"]``;
+    markers in the colour of the round's base method."""
+    table = _ensemble_rounds(job, result)
     fig = go.Figure()
-    keys = [k for k, v in table[0].items() if isinstance(v, (int, float)) and k not in ("round", "index")]
-    x = [r.get("round", i + 1) for i, r in enumerate(table)]
-    labels = [str(r.get("algorithm", r.get("method", ""))) for r in table]
-    for key in keys:
-        fig.add_trace(go.Scatter(x=x, y=[r.get(key) for r in table], mode="lines+markers", name=key,
-                                 text=labels, hovertemplate="round %{x} %{text}: %{y}<extra>" + key + "</extra>"))
-    fig.update_layout(title=_title(job, "ensemble accuracy per round"), xaxis_title="round",
-                      yaxis_title="value")
+    _rounds_traces(fig, job, table)
+    _style(fig, title=_title(job, "ensemble RMSE after each round"),
+           xaxis={"title": "round (base method added)", "tickmode": "array",
+                  "tickvals": [r["round"] for r in table],
+                  "ticktext": [f"{r['round']}: {r.get('method', '')}" for r in table]},
+           yaxis_title="RMSE [mm]")
     return figure_json(fig)
 
 
-def _split_with_points(result: CalibrationResult) -> str:
-    return "test" if any(p["split"] == "test" for p in result.data["points"]) else "train"
+# --- comparison ------------------------------------------------------------------------------
+
+METRICS = (("rmse", "RMSE"), ("mean_abs", "Std (mean abs)"), ("max", "Max"))
 
 
 def compare_bars(jobs: list[CalibrationJob]) -> dict:
-    """Grouped bars of RMSE after calibration, train and test, one group per job."""
-    names = [f"{j.id}: {j.algorithm}" for j in jobs]
-    fig = go.Figure()
-    for split in ("train", "test"):
-        fig.add_trace(go.Bar(x=names, y=[j.result.data["metrics"]["after"][split]["rmse"] for j in jobs],
-                             name=f"RMSE {split}"))
-    before = [j.result.data["metrics"]["before"]["test"]["rmse"] for j in jobs]
-    fig.add_trace(go.Scatter(x=names, y=before, mode="markers", name="RMSE test before",
-                             marker={"symbol": "line-ew-open", "size": 24, "color": COLORS["before"]}))
-    fig.update_layout(barmode="group", title="comparison: RMSE after calibration", yaxis_title="RMSE [mm]")
+    """RMSE / Std (mean abs) / Max after calibration on the test split (train when there is
+    none), one bar per job in its method's colour; the before value as a grey tick."""
+    names = [_label(j) for j in jobs]
+    fig = make_subplots(rows=1, cols=3, subplot_titles=[f"{t} [mm]" for _, t in METRICS],
+                        horizontal_spacing=0.06)
+    for col, (key, title) in enumerate(METRICS, start=1):
+        after, before = [], []
+        for j in jobs:
+            m = j.result.data["metrics"]
+            split = "test" if (m["after"].get("test") or {}).get(key) is not None else "train"
+            after.append(m["after"][split][key])
+            before.append(m["before"][split][key])
+        fig.add_trace(go.Bar(x=names, y=after, marker_color=[method_color(j.algorithm) for j in jobs],
+                             name="after", showlegend=col == 1,
+                             hovertemplate="%{x}: %{y:.4f} mm<extra>" + title + " after</extra>"), row=1, col=col)
+        fig.add_trace(go.Scatter(x=names, y=before, mode="markers", name="before", showlegend=col == 1,
+                                 marker={"symbol": "line-ew-open", "size": 22, "color": BEFORE_COLOR,
+                                         "line": {"width": 3}},
+                                 hovertemplate="%{x}: %{y:.4f} mm<extra>" + title + " before</extra>"),
+                      row=1, col=col)
+        fig.update_yaxes(title_text=f"{title} [mm]" if col == 1 else None, rangemode="tozero", row=1, col=col)
+    fig.update_xaxes(tickangle=-45)
+    _style(fig, title="comparison: RMSE / Std (mean abs) / Max after calibration (test)", bargap=0.25)
+    fig.update_layout(margin={"t": 110}, legend={"y": 1.16, "x": 1, "xanchor": "right"})
     return figure_json(fig)
+
+
+def _dashes(jobs: list[CalibrationJob]) -> list[str]:
+    """Jobs of the same method share its colour; later ones get another dash."""
+    seen: dict[str, int] = {}
+    out = []
+    for j in jobs:
+        n = seen.get(j.algorithm, 0)
+        seen[j.algorithm] = n + 1
+        out.append(("solid", "dash", "dot", "dashdot")[n % 4])
+    return out
 
 
 def compare_ecdf(jobs: list[CalibrationJob]) -> dict:
     """ECDF of the test |error| after calibration, one line per job."""
     fig = go.Figure()
-    for j in jobs:
+    for j, dash in zip(jobs, _dashes(jobs)):
         split = _split_with_points(j.result)
         x, y = _ecdf([p["after"] for p in j.result.data["points"] if p["split"] == split])
-        fig.add_trace(go.Scatter(x=x, y=y, mode="lines", line={"shape": "hv"}, name=f"{j.id}: {j.algorithm}"))
-    fig.update_layout(title="comparison: ECDF of |error| (test)", xaxis_title="|error| [mm]",
-                      yaxis_title="share of points", yaxis_range=[0, 1.02])
+        fig.add_trace(go.Scattergl(x=x, y=y, mode="lines", name=_label(j),
+                                   line={"color": method_color(j.algorithm), "dash": dash, "width": 2},
+                                   hovertemplate="%{x:.4f} mm: %{y:.1%}<extra>" + _label(j) + "</extra>"))
+    _style(fig, title="comparison: ECDF of |error| after calibration (test)", xaxis_title="|error| [mm]",
+           yaxis_title="share of points", yaxis_range=[0, 1.02], yaxis_tickformat=".0%")
+    return figure_json(fig)
+
+
+def compare_errors(jobs: list[CalibrationJob]) -> dict:
+    """Per-point errors after calibration of every chosen job overlaid (WebGL), test points as
+    open diamonds, plus the first job's 'before' in grey."""
+    fig = go.Figure()
+    if jobs:
+        pts = jobs[0].result.data["points"]
+        fig.add_trace(go.Scattergl(x=[p["index"] for p in pts], y=[p["before"] for p in pts], mode="markers",
+                                   name=f"before ({_label(jobs[0])})", marker={"color": BEFORE_COLOR, "size": 5},
+                                   hovertemplate="point %{x}: %{y:.4f} mm<extra>before</extra>"))
+    for j in jobs:
+        pts = j.result.data["points"]
+        color = method_color(j.algorithm)
+        fig.add_trace(go.Scattergl(
+            x=[p["index"] for p in pts], y=[p["after"] for p in pts], mode="markers", name=_label(j),
+            marker={"color": color, "size": 6,
+                    "symbol": ["diamond-open" if p["split"] == "test" else "circle" for p in pts],
+                    "line": {"width": 1, "color": color}},
+            hovertemplate="point %{x}: %{y:.4f} mm<extra>" + _label(j) + "</extra>"))
+    _style(fig, title="comparison: error per point after calibration (◇ test)", xaxis_title="point index",
+           yaxis_title="error [mm]")
+    return figure_json(fig)
+
+
+def compare_rounds(jobs: list[CalibrationJob]) -> dict:
+    """Round-by-round accuracy (paper Fig. 2) of every chosen ensemble job, with the other chosen
+    jobs' test RMSE as horizontal reference lines in their method's colour."""
+    ensembles = [j for j in jobs if isinstance(j.result.data.get("ensemble_rounds"), list)]
+    if not ensembles:
+        raise NoData("no chosen job is an ensemble ('em') run; choose one to see its rounds")
+    fig = go.Figure()
+    for j in ensembles:
+        _rounds_traces(fig, j, j.result.data["ensemble_rounds"],
+                       prefix=f"job {j.id}: " if len(ensembles) > 1 else "em ")
+    for j in jobs:
+        if j in ensembles:
+            continue
+        m = j.result.data["metrics"]["after"]
+        value = (m.get("test") or {}).get("rmse") or m["train"]["rmse"]
+        if value is not None:
+            fig.add_hline(y=value, line={"color": method_color(j.algorithm), "dash": "dash", "width": 1},
+                          annotation_text=_label(j), annotation_position="right",
+                          annotation_font={"color": method_color(j.algorithm), "size": 11})
+    table = ensembles[0].result.data["ensemble_rounds"]
+    _style(fig, title="ensemble RMSE after each round vs the other runs (test RMSE)",
+           xaxis={"title": "round (base method added)", "tickmode": "array",
+                  "tickvals": [r["round"] for r in table],
+                  "ticktext": [f"{r['round']}: {r.get('method', '')}" for r in table]},
+           yaxis_title="RMSE [mm]")
+    fig.update_layout(margin={"r": 110})
     return figure_json(fig)
 
 
 JOB_PLOTS = {"errors": point_errors, "histogram": histogram, "ecdf": ecdf, "parameters": parameters,
              "rounds": rounds}
-COMPARE_PLOTS = {"bars": compare_bars, "ecdf": compare_ecdf}
+COMPARE_PLOTS = {"bars": compare_bars, "errors": compare_errors, "ecdf": compare_ecdf, "rounds": compare_rounds}
+
+
+# --- sessions --------------------------------------------------------------------------------
+
+def session_positions(title: str, xyz: np.ndarray, split: list | None, measured: np.ndarray | None,
+                      measurement: str) -> dict:
+    """3-D scatter of the nominal tool positions (base frame, mm); coloured by the cable length
+    (cable sessions) or by the split."""
+    fig = go.Figure()
+    hover = "x %{x:.1f} mm<br>y %{y:.1f} mm<br>z %{z:.1f} mm<br>point %{customdata}"
+    idx = np.arange(len(xyz))
+    if measurement == "cable" and measured is not None:
+        fig.add_trace(go.Scatter3d(x=xyz[:, 0], y=xyz[:, 1], z=xyz[:, 2], mode="markers", customdata=idx,
+                                   name="tool point", marker={"size": 3, "color": measured[:, 0],
+                                                              "colorscale": "Viridis",
+                                                              "colorbar": {"title": {"text": "L [mm]"}}},
+                                   hovertemplate=hover + "<br>L %{marker.color:.2f} mm<extra></extra>"))
+    else:
+        groups = [("all", np.ones(len(xyz), bool))] if split is None else \
+            [(s, np.array([v == s for v in split])) for s in ("train", "test")]
+        for name, sel in groups:
+            if sel.any():
+                fig.add_trace(go.Scatter3d(x=xyz[sel, 0], y=xyz[sel, 1], z=xyz[sel, 2], mode="markers",
+                                           customdata=idx[sel], name=name,
+                                           marker={"size": 3, "color": "#4e79a7" if name != "test" else "#e15759"},
+                                           hovertemplate=hover + "<extra>" + name + "</extra>"))
+    _style(fig, title=title, scene={"xaxis_title": "x [mm]", "yaxis_title": "y [mm]", "zaxis_title": "z [mm]",
+                                    "aspectmode": "data"})
+    fig.update_layout(margin={"l": 10, "r": 10, "t": 40, "b": 10}, scene_camera={"eye": {"x": 1.5, "y": 1.5, "z": 1.1}})
+    return figure_json(fig)
+
+
+def session_measurements(title: str, measured: np.ndarray, split: list | None, measurement: str) -> dict:
+    """The measurement per point (cable length, or x/y/z), WebGL, test points as open diamonds."""
+    fig = go.Figure()
+    idx = np.arange(len(measured))
+    labels = ["L"] if measurement == "cable" else ["x", "y", "z"]
+    palette = ["#4e79a7", "#f28e2b", "#59a14f"]
+    for c, label in enumerate(labels):
+        symbols = None if split is None else ["diamond-open" if s == "test" else "circle" for s in split]
+        fig.add_trace(go.Scattergl(x=idx, y=measured[:, c], mode="markers", name=f"{label} [mm]",
+                                   marker={"size": 5, "color": palette[c], "symbol": symbols},
+                                   hovertemplate="point %{x}: %{y:.3f} mm<extra>" + label + "</extra>"))
+    ytitle = "cable length L [mm]" if measurement == "cable" else "measured position [mm]"
+    _style(fig, title=title, xaxis_title="point index", yaxis_title=ytitle)
+    return figure_json(fig)

@@ -2,9 +2,9 @@
 from fastapi import APIRouter, Depends
 
 from .deps import require_token
-from .routes import compare, jobs, robots, sessions, utils
+from .routes import algorithms, compare, jobs, robots, sessions, utils
 
 api_router = APIRouter()
 api_router.include_router(utils.router)
-for module in (robots, sessions, jobs, compare):
+for module in (robots, sessions, jobs, compare, algorithms):
     api_router.include_router(module.router, dependencies=[Depends(require_token)])

@@ -62,5 +62,8 @@ def compare(db: SessionDep, job_ids: JobIds) -> ComparePublic:
 def compare_plot(db: SessionDep, kind: str, job_ids: JobIds) -> JSONResponse:
     if kind not in plots.COMPARE_PLOTS:
         raise HTTPException(status_code=404, detail=f"kind: unknown plot {kind!r}; known: {', '.join(plots.COMPARE_PLOTS)}")
-    jobs = load_jobs(db, job_ids)
-    return JSONResponse(plots.COMPARE_PLOTS[kind]([j for j in jobs if j.result is not None]))
+    jobs = [j for j in load_jobs(db, job_ids) if j.result is not None]
+    try:
+        return JSONResponse(plots.COMPARE_PLOTS[kind](jobs))
+    except plots.NoData as exc:
+        raise HTTPException(status_code=404, detail=f"kind: {exc}") from None

@@ -4,11 +4,15 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
+import numpy as np
 from fastapi import APIRouter, File, Form, HTTPException, Query, UploadFile
-from sqlalchemy import select
+from fastapi.responses import JSONResponse
+from sqlalchemy import func, select
 
-from ... import crud
-from ...models import MeasurementSession, Robot
+from calib_core.kinematics import Chain, forward
+
+from ... import crud, plots
+from ...models import CalibrationJob, CalibrationResult, MeasurementSession, Robot, Sample
 from ...schemas import SamplePublic, SamplesPublic, SessionPublic, SessionsPublic
 from ...uploads import UploadError, parse_triple, read_upload
 from ..deps import MAX_ID, IdPath, SessionDep, SettingsDep
@@ -78,6 +82,35 @@ def read_sessions(db: SessionDep, skip: Annotated[int, Query(ge=0, le=MAX_ID)] =
     return SessionsPublic(data=[session_public(ms) for ms in rows], count=count)
 
 
+@router.get("/stats")
+def read_session_stats(db: SessionDep) -> dict:
+    """Per session: jobs by state and the best run so far (lowest test RMSE, mm; train RMSE when
+    a run has no test points). ``{"data": [{"session_id", "n_jobs", "n_succeeded", "n_failed",
+    "n_active", "best_job_id", "best_algorithm", "best_rmse", "best_split"}]}``."""
+    counts: dict[int, dict] = {}
+    for session_id, status, n in db.execute(select(CalibrationJob.session_id, CalibrationJob.status,
+                                                   func.count()).group_by(CalibrationJob.session_id,
+                                                                          CalibrationJob.status)):
+        row = counts.setdefault(session_id, {"session_id": session_id, "n_jobs": 0, "n_succeeded": 0,
+                                             "n_failed": 0, "n_active": 0, "best_job_id": None,
+                                             "best_algorithm": None, "best_rmse": None, "best_split": None})
+        row["n_jobs"] += n
+        key = {"succeeded": "n_succeeded", "failed": "n_failed", "queued": "n_active", "running": "n_active"}
+        if status in key:
+            row[key[status]] += n
+    results = db.execute(select(CalibrationJob.session_id, CalibrationJob.id, CalibrationJob.algorithm,
+                                CalibrationResult.test_rmse, CalibrationResult.train_rmse)
+                         .join(CalibrationResult, CalibrationResult.job_id == CalibrationJob.id))
+    for session_id, job_id, algorithm, test_rmse, train_rmse in results:
+        value, split = (test_rmse, "test") if test_rmse is not None else (train_rmse, "train")
+        row = counts.get(session_id)
+        if row is None or value is None:
+            continue
+        if row["best_rmse"] is None or value < row["best_rmse"]:
+            row.update(best_job_id=job_id, best_algorithm=algorithm, best_rmse=value, best_split=split)
+    return {"data": sorted(counts.values(), key=lambda r: r["session_id"])}
+
+
 @router.get("/{session_id}", response_model=SessionPublic)
 def read_session(db: SessionDep, session_id: IdPath) -> SessionPublic:
     return session_public(get_session_or_404(db, session_id))
@@ -101,3 +134,68 @@ def delete_session(db: SessionDep, session_id: IdPath) -> dict:
     n_jobs = len(ms.jobs)
     crud.delete_session(db, session=ms)
     return {"message": f"session {session_id} deleted with {n_jobs} job(s)"}
+
+
+def _session_arrays(db, ms: MeasurementSession):
+    rows = db.execute(select(Sample.joints, Sample.values, Sample.split).where(Sample.session_id == ms.id)
+                      .order_by(Sample.index)).all()
+    joints = np.array([r.joints for r in rows], dtype=float).reshape(len(rows), ms.n_joints)
+    values = np.array([r.values for r in rows], dtype=float).reshape(len(rows), -1)
+    split = [r.split for r in rows] if ms.has_split else None
+    return joints, values, split
+
+
+def _nominal_tool_points(ms: MeasurementSession, joints: np.ndarray) -> np.ndarray:
+    """Tool points (N, 3) mm in the base frame of the nominal model with the session's tool guess."""
+    robot = crud.robot_model(ms.robot)
+    tool = np.asarray(ms.tool if ms.tool is not None else robot.tool, dtype=float)
+    return forward(Chain.from_robot(robot), robot.parameter_vector, joints, tool)
+
+
+def _range(values: np.ndarray) -> dict:
+    return {"min": float(values.min()), "max": float(values.max())} if len(values) else {"min": None, "max": None}
+
+
+@router.get("/{session_id}/summary")
+def read_session_summary(db: SessionDep, session_id: IdPath) -> dict:
+    """Points and split (``null`` counts: the split is drawn per job from its ``test_fraction``),
+    joint ranges [deg], measurement ranges [mm], nominal tool point ranges [mm], jobs by state."""
+    ms = get_session_or_404(db, session_id)
+    joints, values, split = _session_arrays(db, ms)
+    degrees = np.degrees(joints)
+    labels = ["L"] if ms.measurement == "cable" else ["x", "y", "z"]
+    xyz = _nominal_tool_points(ms, joints) if len(joints) else np.zeros((0, 3))
+    jobs = dict(db.execute(select(CalibrationJob.status, func.count()).where(CalibrationJob.session_id == ms.id)
+                           .group_by(CalibrationJob.status)).all())
+    return {
+        "session": session_public(ms).model_dump(mode="json"),
+        "n_points": len(joints),
+        "split": {"train": None if split is None else split.count("train"),
+                  "test": None if split is None else split.count("test"), "from_file": split is not None},
+        "joints_deg": [{"name": f"q{j + 1}", "unit": "deg", **_range(degrees[:, j])} for j in range(ms.n_joints)],
+        "measurements_mm": [{"name": name, "unit": "mm", **_range(values[:, c])} for c, name in enumerate(labels)],
+        "tool_points_mm": [{"name": name, "unit": "mm", **_range(xyz[:, c])} for c, name in enumerate("xyz")],
+        "jobs": jobs,
+    }
+
+
+SESSION_PLOTS = ("positions", "measurements")
+
+
+@router.get("/{session_id}/plots/{kind}")
+def session_plot(db: SessionDep, session_id: IdPath, kind: str) -> JSONResponse:
+    """A Plotly figure: ``positions`` (3-D scatter of the nominal tool points, coloured by the cable
+    length or the split) or ``measurements`` (cable length or x/y/z per point)."""
+    if kind not in SESSION_PLOTS:
+        raise HTTPException(status_code=404, detail=f"kind: unknown plot {kind!r}; known: {', '.join(SESSION_PLOTS)}")
+    ms = get_session_or_404(db, session_id)
+    joints, values, split = _session_arrays(db, ms)
+    if kind == "positions":
+        xyz = _nominal_tool_points(ms, joints)
+        what = "cable length" if ms.measurement == "cable" else ("split" if split else "points")
+        fig = plots.session_positions(f"nominal tool positions (base frame), coloured by {what}", xyz, split,
+                                      values, ms.measurement)
+    else:
+        title = "cable length per point" if ms.measurement == "cable" else "measured position per point"
+        fig = plots.session_measurements(title, values, split, ms.measurement)
+    return JSONResponse(fig)

@@ -1,0 +1,65 @@
+"""The dashboard's pages (``frontend/``, no build step) and its static files, plotly.js included.
+
+Page addresses are shared as links, keep them: ``/`` sessions, ``/sessions/{id}``, ``/jobs/{id}``,
+``/compare?job_ids=1,2,3``. Each page is one HTML file whose ES module reads the id from the URL and
+talks to ``/api/v1``. plotly.js is served from the installed ``plotly`` package (no CDN: the
+dashboard works on a lab network without internet).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import plotly
+from fastapi import APIRouter, FastAPI, HTTPException
+from fastapi.responses import FileResponse
+from fastapi.staticfiles import StaticFiles
+
+from .api.deps import IdPath
+
+FRONTEND = Path(__file__).resolve().parents[1] / "frontend"
+PLOTLY_JS = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
+
+router = APIRouter(include_in_schema=False)
+
+
+def _page(name: str) -> FileResponse:
+    return FileResponse(FRONTEND / name, media_type="text/html", headers={"Cache-Control": "no-cache"})
+
+
+@router.get("/")
+def sessions_page() -> FileResponse:
+    return _page("index.html")
+
+
+@router.get("/sessions/{session_id}")
+def session_page(session_id: IdPath) -> FileResponse:
+    return _page("session.html")
+
+
+@router.get("/jobs/{job_id}")
+def job_page(job_id: IdPath) -> FileResponse:
+    return _page("job.html")
+
+
+@router.get("/compare")
+def compare_page() -> FileResponse:
+    return _page("compare.html")
+
+
+@router.get("/static/vendor/plotly.min.js")
+def plotly_js() -> FileResponse:
+    if not PLOTLY_JS.is_file():
+        raise HTTPException(status_code=404, detail=f"plotly.js: not found at {PLOTLY_JS}")
+    return FileResponse(PLOTLY_JS, media_type="text/javascript",
+                        headers={"Cache-Control": "public, max-age=86400"})
+
+
+@router.get("/favicon.ico")
+def favicon() -> FileResponse:
+    return FileResponse(FRONTEND / "favicon.svg", media_type="image/svg+xml")
+
+
+def mount(app: FastAPI) -> None:
+    """Add the pages and ``/static`` (the frontend folder) to the app."""
+    app.include_router(router)
+    app.mount("/static", StaticFiles(directory=FRONTEND), name="static")

@@ -1,0 +1,211 @@
+// Shared helpers of the dashboard pages: API calls, formatting, DOM building, plots.
+export const API = "/api/v1";
+export const FINAL = new Set(["succeeded", "failed", "cancelled"]);
+
+export class ApiError extends Error {
+  constructor(status, detail) {
+    super(formatDetail(detail));
+    this.status = status;
+    this.detail = detail;
+  }
+}
+
+/** The API's {"detail": ...} as one readable message (strings, or FastAPI's validation list). */
+export function formatDetail(detail) {
+  if (detail == null) return "unknown error";
+  if (typeof detail === "string") return detail;
+  if (Array.isArray(detail)) {
+    return detail.map((d) => {
+      const where = (d.loc || []).filter((p) => p !== "body").join(".");
+      return where ? `${where}: ${d.msg}` : d.msg;
+    }).join("\n");
+  }
+  return JSON.stringify(detail);
+}
+
+export async function api(path, options = {}) {
+  let response;
+  try {
+    response = await fetch(API + path, { headers: { Accept: "application/json" }, ...options });
+  } catch (err) {
+    throw new ApiError(0, `the server cannot be reached (${err.message})`);
+  }
+  const text = await response.text();
+  let body = null;
+  try { body = text ? JSON.parse(text) : null; } catch { body = text; }
+  if (!response.ok) {
+    throw new ApiError(response.status, body && body.detail !== undefined ? body.detail : `HTTP ${response.status}`);
+  }
+  return body;
+}
+
+export const postJSON = (path, body) => api(path, {
+  method: "POST", body: JSON.stringify(body),
+  headers: { "Content-Type": "application/json", Accept: "application/json" },
+});
+
+/** h("td", {class: "num", dataset: {value: 1}}, "text", child...) */
+export function h(tag, attrs = {}, ...children) {
+  const el = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs || {})) {
+    if (v === null || v === undefined || v === false) continue;
+    if (k === "class") el.className = v;
+    else if (k === "dataset") Object.assign(el.dataset, v);
+    else if (k.startsWith("on")) el.addEventListener(k.slice(2), v);
+    else if (k === "text") el.textContent = v;
+    else el.setAttribute(k, v === true ? "" : v);
+  }
+  for (const c of children.flat()) {
+    if (c === null || c === undefined || c === false) continue;
+    el.append(c instanceof Node ? c : document.createTextNode(String(c)));
+  }
+  return el;
+}
+
+export function fmt(value, digits = 3) {
+  if (value === null || value === undefined || Number.isNaN(value)) return "—";
+  if (typeof value !== "number") return String(value);
+  if (value !== 0 && (Math.abs(value) >= 1e6 || Math.abs(value) < 10 ** -digits)) return value.toExponential(2);
+  return value.toFixed(digits);
+}
+
+/** A numeric table cell: shows fmt(value), keeps the exact value in data-value. */
+export function numCell(value, digits = 3, extra = {}) {
+  return h("td", { class: "num", dataset: { value: value ?? "" }, ...extra }, fmt(value, digits));
+}
+
+export function fmtDate(iso) {
+  if (!iso) return "—";
+  const d = new Date(iso.endsWith("Z") || iso.includes("+") ? iso : iso + "Z");
+  return d.toLocaleString(undefined, { year: "numeric", month: "short", day: "2-digit", hour: "2-digit", minute: "2-digit" });
+}
+
+export function badge(status) {
+  return h("span", { class: `badge ${status}`, dataset: { status } }, status);
+}
+
+let algorithmsPromise = null;
+/** /algorithms once per page: {key: {description, color, options, ...}} in display order. */
+export function algorithms() {
+  if (!algorithmsPromise) {
+    algorithmsPromise = api("/algorithms").then((r) => Object.fromEntries(r.data.map((a) => [a.key, a])));
+  }
+  return algorithmsPromise;
+}
+
+export function swatch(color) {
+  return h("span", { class: "swatch", style: `background:${color || "#555"}`, "aria-hidden": "true" });
+}
+
+export function methodLabel(key, algos) {
+  const a = algos && algos[key];
+  return h("span", { title: a ? a.description : key }, swatch(a && a.color), key);
+}
+
+export function stateBox(text, kind = "") {
+  return h("div", { class: `state ${kind}`, role: kind === "error-state" ? "alert" : "status" }, text);
+}
+
+export function setBusy(container, text = "Loading…") {
+  container.replaceChildren(stateBox(text));
+  container.setAttribute("aria-busy", "true");
+}
+
+export function setError(container, err) {
+  container.replaceChildren(stateBox(err instanceof Error ? err.message : String(err), "error-state"));
+  container.removeAttribute("aria-busy");
+}
+
+const webgl = (() => {
+  try {
+    const c = document.createElement("canvas");
+    return !!(c.getContext("webgl") || c.getContext("experimental-webgl"));
+  } catch { return false; }
+})();
+
+let plotlyPromise = null;
+/** plotly.js (served from the installed plotly package), loaded once, in parallel with the API calls. */
+export function loadPlotly() {
+  if (window.Plotly) return Promise.resolve(window.Plotly);
+  if (!plotlyPromise) {
+    plotlyPromise = new Promise((resolve, reject) => {
+      const script = document.createElement("script");
+      script.src = "/static/vendor/plotly.min.js";
+      script.async = true;
+      script.onload = () => resolve(window.Plotly);
+      script.onerror = () => reject(new Error("plotly.js could not be loaded from /static/vendor/plotly.min.js"));
+      document.head.append(script);
+    });
+  }
+  return plotlyPromise;
+}
+if (document.body && document.body.dataset.page !== "sessions") loadPlotly().catch(() => {});
+
+/**
+ * Fetch a figure from the API and draw it with Plotly.react into `container`
+ * (a .plot element). After Plotly has drawn, container.dataset.rendered = "true"
+ * (tests and scripts wait on it); on an error it is "error", with no data "empty".
+ */
+export async function renderPlot(container, path, { emptyText, figure } = {}) {
+  container.dataset.rendered = "false";
+  container.setAttribute("aria-busy", "true");
+  let state = container.querySelector(".plot-state");
+  if (!state) { state = h("div", { class: "plot-state", role: "status" }); container.append(state); }
+  state.textContent = "Loading plot…";
+  const started = performance.now();
+  let fig;
+  try {
+    [fig] = await Promise.all([figure || api(path), loadPlotly()]);
+  } catch (err) {
+    container.removeAttribute("aria-busy");
+    if (err.status === 404 && emptyText) {
+      state.textContent = emptyText;
+      container.dataset.rendered = "empty";
+    } else {
+      state.textContent = `Plot not available: ${err.message}`;
+      state.classList.add("error");
+      container.dataset.rendered = "error";
+    }
+    return null;
+  }
+  const fetched = performance.now();
+  if (!webgl) {   // e.g. a remote desktop without GPU: draw SVG traces instead of WebGL
+    for (const t of fig.data) if (t.type === "scattergl") t.type = "scatter";
+  }
+  let target = container.querySelector(".plot-target");
+  if (!target) { target = h("div", { class: "plot-target" }); container.prepend(target); }
+  // the card's heading names the plot: drop the figure's own title (kept in the API for downloads)
+  const narrow = container.clientWidth < 600;
+  const layout = { ...fig.layout, autosize: true, title: { text: "" },
+    margin: { ...(fig.layout.margin || {}), t: fig.layout.margin?.t > 80 ? 70 : 40, ...(narrow ? { l: 52, r: 12 } : {}) } };
+  delete layout.width;
+  await window.Plotly.react(target, fig.data, layout,
+    { responsive: true, displaylogo: false, modeBarButtonsToRemove: ["lasso2d", "select2d"] });
+  container.removeAttribute("aria-busy");
+  container.dataset.rendered = "true";
+  container.dataset.fetchMs = String(Math.round(fetched - started));
+  container.dataset.renderMs = String(Math.round(performance.now() - started));
+  return fig;
+}
+
+export function plotBox(id, title, { tall = false, minWidth = null } = {}) {
+  const box = h("div", { class: `plot${tall ? " tall" : ""}`, id, role: "figure", "aria-label": title, dataset: { rendered: "false" },
+    style: minWidth ? `min-width:${minWidth}px` : null });
+  return minWidth ? h("div", { class: "table-wrap" }, box) : box;
+}
+
+/** A card with a visible heading and one plot. */
+export function plotCard(id, title, options = {}) {
+  return h("section", { class: "card", "aria-labelledby": `${id}-h` }, h("h2", { id: `${id}-h` }, title), plotBox(id, title, options));
+}
+
+export function idFromPath() {
+  const last = location.pathname.replace(/\/+$/, "").split("/").pop();
+  const id = Number(last);
+  return Number.isInteger(id) && id > 0 ? id : null;
+}
+
+/** Download link with a visible label. */
+export function download(href, label) {
+  return h("a", { class: "button secondary", href, download: "" }, label);
+}

@@ -1,0 +1,182 @@
+// "/jobs/{id}": live progress over SSE, then the result (metrics, plots, parameters, downloads).
+import { api, fmt, fmtDate, h, badge, stateBox, algorithms, methodLabel, renderPlot, plotCard, idFromPath,
+  FINAL, numCell, download } from "./common.js";
+
+const app = document.getElementById("app");
+const jobId = idFromPath();
+const METRICS = [["rmse", "RMSE"], ["mean_abs", "Std (mean abs)"], ["max", "Max"], ["sd", "sd"]];
+
+function header(job, session, algos) {
+  return [
+    h("p", { class: "crumbs" }, h("a", { href: "/" }, "Sessions"), " / ",
+      h("a", { href: `/sessions/${job.session_id}`, id: "session-link" }, session ? session.name : `session ${job.session_id}`), " / job ", job.id),
+    h("h1", {}, "Job ", job.id, ": ", methodLabel(job.algorithm, algos), " ", h("span", { id: "job-status" }, badge(job.status))),
+    h("p", { class: "muted small" }, algos[job.algorithm]?.description || "",
+      ` · seed ${job.seed} · test fraction ${job.test_fraction}`,
+      Object.keys(job.options || {}).length ? ` · options ${JSON.stringify(job.options)}` : " · default options",
+      ` · created ${fmtDate(job.created_at)}`)];
+}
+
+function progressCard(job) {
+  return h("section", { class: "card", id: "progress-card", "aria-labelledby": "prog-h" },
+    h("h2", { id: "prog-h" }, "Progress"),
+    h("label", { for: "progress", class: "small", id: "progress-label" }, `${job.message || job.status} (${Math.round(job.progress)} %)`),
+    h("progress", { id: "progress", max: "100", value: String(job.progress) }),
+    h("div", { class: "toolbar", style: "margin-top:.6rem" },
+      h("button", { type: "button", class: "secondary", id: "cancel", onclick: cancel }, "Cancel run")),
+    h("div", { class: "log", id: "log", role: "log", "aria-label": "messages of the method" }));
+}
+
+async function cancel() {
+  const button = document.getElementById("cancel");
+  button.disabled = true;
+  try { await api(`/jobs/${jobId}/cancel`, { method: "POST" }); } catch (err) { logLine(`cancel: ${err.message}`); button.disabled = false; }
+}
+
+function logLine(text) {
+  const log = document.getElementById("log");
+  if (!log) return;
+  log.append(text + "\n");
+  while (log.childNodes.length > 400) log.firstChild.remove();
+  log.scrollTop = log.scrollHeight;
+}
+
+function follow(job, onFinal) {
+  const source = new EventSource(`/api/v1/jobs/${jobId}/events`);
+  const update = (ev) => {
+    const d = JSON.parse(ev.data);
+    const bar = document.getElementById("progress");
+    if (bar) bar.value = d.progress;
+    const label = document.getElementById("progress-label");
+    if (label) label.textContent = `${d.message || d.status} (${Math.round(d.progress)} %)`;
+    document.getElementById("job-status").replaceChildren(badge(d.status));
+    logLine(`${ev.type === "state" ? "[" + d.status + "] " : ""}${d.message}`);
+    if (ev.type === "state" && FINAL.has(d.status)) { source.close(); onFinal(); }
+  };
+  source.addEventListener("state", update);
+  source.addEventListener("progress", update);
+  source.addEventListener("error", async () => {
+    // the stream ended or the connection broke: look at the job itself
+    try {
+      const now = await api(`/jobs/${jobId}`);
+      if (FINAL.has(now.status)) { source.close(); onFinal(); }
+    } catch { source.close(); }
+  });
+}
+
+function metricsTable(result) {
+  const rows = [];
+  for (const split of ["train", "test"]) {
+    for (const stage of ["before", "after"]) {
+      const m = result.metrics[stage][split];
+      const n = split === "train" ? result.n_train : result.n_test;
+      if (!m) continue;
+      rows.push(h("tr", { class: stage === "after" ? "after" : null, dataset: { split, stage } },
+        h("th", { scope: "row" }, `${split} (${n} points)`), h("td", {}, stage === "before" ? "before (nominal)" : "after (calibrated)"),
+        METRICS.map(([k]) => numCell(m[k], 4, { dataset: { metric: k, value: m[k] ?? "" } }))));
+    }
+  }
+  return h("div", { class: "table-wrap" }, h("table", { id: "metrics-table" },
+    h("caption", { class: "small muted", style: "text-align:left" }, "Std is the paper's name for the mean absolute error; sd is the true standard deviation. All in mm."),
+    h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "split"), h("th", { scope: "col" }, "model"),
+      METRICS.map(([, t]) => h("th", { class: "num", scope: "col" }, `${t} [mm]`)))),
+    h("tbody", {}, rows)));
+}
+
+function infoList(result) {
+  const idf = result.identifiability || {};
+  return h("dl", { class: "kv", id: "fit-info" },
+    h("dt", {}, "fit time"), h("dd", {}, `${fmt(result.fit_seconds, result.fit_seconds < 0.1 ? 4 : 2)} s`),
+    h("dt", {}, "iterations"), h("dd", {}, result.iterations ?? "—"),
+    h("dt", {}, "converged"), h("dd", {}, result.success ? "yes" : "no", result.message ? ` — ${result.message}` : ""),
+    h("dt", {}, "points"), h("dd", {}, `${result.n_train} train, ${result.n_test} test`),
+    h("dt", {}, "condition number"), h("dd", { id: "condition-number" }, fmt(result.condition_number, 1)),
+    idf.rank !== undefined ? [h("dt", {}, "regressor rank"), h("dd", {}, idf.rank)] : null);
+}
+
+function parameterTable(result) {
+  if (!result.parameters?.length) return h("p", { class: "muted" }, "This method does not change the kinematic parameters (it compensates the residual).");
+  return h("div", { class: "table-wrap" }, h("table", { id: "parameters-table" },
+    h("thead", {}, h("tr", {}, ["parameter", "unit", "nominal", "estimate", "deviation", "± sd"]
+      .map((t, i) => h("th", { scope: "col", class: i >= 2 ? "num" : null }, t)))),
+    h("tbody", {}, result.parameters.map((p) => h("tr", {},
+      h("td", {}, p.name), h("td", {}, p.unit), numCell(p.nominal, 4), numCell(p.estimate, 4),
+      numCell(p.estimate - p.nominal, 4), numCell(p.std, 4))))));
+}
+
+function droppedList(result) {
+  if (!result.dropped?.length) return h("p", { class: "muted", id: "dropped" }, "No parameter was dropped.");
+  return h("ul", { id: "dropped" }, result.dropped.map((d) => h("li", {}, h("strong", {}, d.name), `: ${d.reason}`)));
+}
+
+async function showResult(job, algos) {
+  const box = document.getElementById("result");
+  box.replaceChildren(stateBox("Loading the result…"));
+  // the per-point figure is fetched at once, alongside the result (large sessions: the slow part)
+  const errorsFigure = api(`/jobs/${jobId}/plots/errors`);
+  errorsFigure.catch(() => {});
+  let result;
+  try { result = await api(`/jobs/${jobId}/result`); } catch (err) { box.replaceChildren(stateBox(err.message, "error-state")); return; }
+  const isEnsemble = Array.isArray(result.ensemble_rounds);
+  const plots = [["errors", "Error per point, before vs after (test points ◇)", true], ["ecdf", "ECDF of |error|"],
+    ["histogram", "Error histogram, before vs after (test points)"], ["parameters", "Identified parameter deviations ± 1 sd"]];
+  if (isEnsemble) plots.splice(1, 0, ["rounds", "Ensemble accuracy per round (paper Fig. 2)"]);
+  box.replaceChildren(
+    h("section", { class: "card", "aria-labelledby": "met-h" }, h("h2", { id: "met-h" }, "Accuracy"), metricsTable(result)),
+    h("div", { class: "grid", style: "margin-bottom:1rem" },
+      h("section", { class: "card", "aria-labelledby": "fit-h" }, h("h2", { id: "fit-h" }, "Fit"), infoList(result),
+        h("h3", {}, "Downloads"),
+        h("div", { class: "toolbar" },
+          download(`/api/v1/jobs/${jobId}/export?format=json`, "Model (JSON)"),
+          download(`/api/v1/jobs/${jobId}/export?format=csv`, "Parameters (CSV)"),
+          download(`/api/v1/jobs/${jobId}/residuals.csv`, "Residuals (CSV)"))),
+      h("section", { class: "card", "aria-labelledby": "drop-h" },
+        h("h2", { id: "drop-h" }, "Dropped parameters"),
+        h("p", { class: "muted small" }, "Not identifiable from this data; kept at their nominal values."), droppedList(result))),
+    ...plots.map(([kind, title, tall]) => plotCard(`plot-${kind}`, title, { tall })),
+    h("section", { class: "card", "aria-labelledby": "par-h" }, h("h2", { id: "par-h" }, "Parameters"), parameterTable(result)));
+  box.dataset.ready = "true";
+  // the per-point plot first, the others after it so they do not delay it
+  await renderPlot(document.getElementById("plot-errors"), `/jobs/${jobId}/plots/errors`, { figure: errorsFigure });
+  await Promise.all(plots.filter(([kind]) => kind !== "errors")
+    .map(([kind]) => renderPlot(document.getElementById(`plot-${kind}`), `/jobs/${jobId}/plots/${kind}`)));
+  box.dataset.plotsDone = "true";
+}
+
+function showFailure(job) {
+  document.getElementById("result").replaceChildren(h("section", { class: "card" },
+    h("h2", {}, job.status === "failed" ? "The run failed" : "The run was cancelled"),
+    h("div", { class: "error", id: "job-error", role: "alert" }, job.error || job.message || job.status),
+    job.attempts > 1 ? h("p", { class: "muted small" }, `${job.attempts} attempts`) : null));
+}
+
+async function finished(algos) {
+  const job = await api(`/jobs/${jobId}`);
+  document.getElementById("job-status").replaceChildren(badge(job.status));
+  document.getElementById("progress-card")?.remove();
+  app.dataset.status = job.status;
+  if (job.status === "succeeded") await showResult(job, algos);
+  else showFailure(job);
+}
+
+async function main() {
+  if (!jobId) { app.replaceChildren(stateBox("No job id in the address.", "error-state")); return; }
+  let job, algos;
+  try {
+    [job, algos] = await Promise.all([api(`/jobs/${jobId}`), algorithms()]);
+  } catch (err) {
+    app.replaceChildren(h("h1", {}, `Job ${jobId}`), stateBox(err.status === 404 ? `There is no job ${jobId}.` : err.message, "error-state"));
+    app.dataset.ready = "error";
+    return;
+  }
+  document.title = `Job ${job.id} (${job.algorithm}) · ArmCal`;
+  app.replaceChildren(...header(job, null, algos), h("div", { id: "result" }));
+  api(`/sessions/${job.session_id}`).then((s) => { document.getElementById("session-link").textContent = s.name; }).catch(() => {});
+  app.dataset.ready = "true";
+  app.dataset.status = job.status;
+  if (FINAL.has(job.status)) { await finished(algos); return; }
+  app.insertBefore(progressCard(job), document.getElementById("result"));
+  follow(job, () => finished(algos));
+}
+
+main();
