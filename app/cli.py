@@ -39,7 +39,8 @@ def cmd_worker(args) -> int:
     _configure(args)
     from .core import migrate
     from .core.config import get_settings
-    migrate.upgrade()
+    if get_settings().migrate_on_start:
+        migrate.upgrade()
     from .worker import run_worker
     run_worker(get_settings().workers)
     return 0
@@ -55,8 +56,9 @@ def cmd_serve(args) -> int:
 
     from .core import migrate
     from .core.config import get_settings
-    migrate.upgrade()
     settings = get_settings()
+    if settings.migrate_on_start:
+        migrate.upgrade()
     worker = None
     if settings.workers > 0:
         worker = subprocess.Popen([sys.executable, "-m", "app.cli", "worker"], env=os.environ.copy())
@@ -69,8 +71,12 @@ def cmd_serve(args) -> int:
         uvicorn.run("app.main:app", host=args.host, port=args.port, log_level="info")
     finally:
         if worker is not None:
-            worker.terminate()
-            worker.wait(timeout=30)
+            worker.terminate()      # graceful: running jobs get ARMCAL_SHUTDOWN_SECONDS to finish
+            try:
+                worker.wait(timeout=settings.shutdown_seconds + 30)
+            except subprocess.TimeoutExpired:
+                worker.kill()
+                worker.wait()
     return 0
 
 

@@ -13,7 +13,7 @@ import threading
 import time
 from datetime import timedelta
 
-from sqlalchemy import select
+from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
 from calib_core.calibrate import RunOptions, run_calibration
@@ -74,16 +74,35 @@ def _heartbeat(job_id: int, stop: threading.Event, period: float) -> None:
 
 
 def _start(db: Session, job_id: int):
-    """Claim a queued job; return what the run needs, or None when there is nothing to do."""
+    """Claim a queued job; return what the run needs, or None when there is nothing to do.
+
+    The claim is one conditional UPDATE (``... WHERE status = 'queued'``), so of two workers
+    handed the same id (a re-queue racing the original message, two queues on one database)
+    exactly one runs it, on SQLite and on PostgreSQL alike.
+    """
     job = db.get(CalibrationJob, job_id)
     if job is None or job.status != "queued":
         return None
     if job.cancel_requested:
-        crud.finish_job(db, job=job, status="cancelled", message="cancelled before it started")
+        cancelled = db.execute(update(CalibrationJob)
+                               .where(CalibrationJob.id == job_id, CalibrationJob.status == "queued")
+                               .values(status="cancelled", message="cancelled before it started",
+                                       finished_at=utcnow()))
+        if cancelled.rowcount == 1:
+            db.refresh(job)
+            crud.add_event(db, job=job, kind="state", message=job.message)
+        db.commit()
         return None
-    job.status, job.progress, job.message = "running", 0.0, "running"
-    job.attempts += 1
-    job.worker, job.started_at, job.heartbeat_at = worker_id(), utcnow(), utcnow()
+    now = utcnow()
+    claimed = db.execute(update(CalibrationJob)
+                         .where(CalibrationJob.id == job_id, CalibrationJob.status == "queued")
+                         .values(status="running", progress=0.0, message="running",
+                                 attempts=CalibrationJob.attempts + 1, worker=worker_id(),
+                                 started_at=now, heartbeat_at=now))
+    if claimed.rowcount != 1:
+        db.rollback()
+        return None
+    db.refresh(job)
     crud.add_event(db, job=job, kind="state", message=f"running (attempt {job.attempts})")
     db.commit()
     ms = job.session
@@ -91,7 +110,7 @@ def _start(db: Session, job_id: int):
                          tool=None if ms.tool is None else tuple(ms.tool), fix_tool=ms.fix_tool,
                          fit_offset=ms.fit_offset, test_fraction=job.test_fraction, seed=job.seed)
     return (crud.dataset_of(db, session=ms), crud.robot_model(ms.robot), job.algorithm, options,
-            dict(job.options))
+            dict(job.options), job.attempts)
 
 
 def parameter_table(run) -> list[dict]:
@@ -115,7 +134,7 @@ def execute(job_id: int) -> None:
         claimed = _start(db, job_id)
     if claimed is None:
         return
-    dataset, robot, algorithm, options, algorithm_options = claimed
+    dataset, robot, algorithm, options, algorithm_options, attempt = claimed
     stop = threading.Event()
     beat = threading.Thread(target=_heartbeat, args=(job_id, stop, get_settings().heartbeat_seconds),
                             daemon=True)
@@ -126,6 +145,10 @@ def execute(job_id: int) -> None:
         outcome = ("succeeded", "done", None, run)
     except JobStopped as exc:
         outcome = ("cancelled", str(exc), None, None)
+    except KeyboardInterrupt:       # the worker is stopping now (SIGINT, or a graceful stop timed out)
+        stop.set()
+        _requeue_interrupted(job_id, attempt)
+        raise
     except Exception as exc:  # noqa: BLE001 - any failure of the method ends the job with its reason
         reason = str(exc) if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}"
         outcome = ("failed", "failed", reason or type(exc).__name__, None)
@@ -133,8 +156,9 @@ def execute(job_id: int) -> None:
         stop.set()
     status, message, error, run = outcome
     with session_factory()() as db:
-        job = db.get(CalibrationJob, job_id)
-        if job is None:
+        job = db.get(CalibrationJob, job_id, with_for_update=True)
+        if job is None or (job.status, job.worker, job.attempts) != ("running", worker_id(), attempt):
+            db.rollback()           # deleted, or declared dead and re-queued meanwhile: not ours
             return
         if run is not None:
             data = crud.jsonable(run.to_dict(points=True))
@@ -144,6 +168,20 @@ def execute(job_id: int) -> None:
                                      train_rmse=crud.jsonable(after["train"]["rmse"]),
                                      fit_seconds=float(run.calibrator.result_.fit_seconds)))
         crud.finish_job(db, job=job, status=status, message=message, error=error)
+
+
+def _requeue_interrupted(job_id: int, attempt: int) -> None:
+    """A run cut short by a worker stop is not a failure: queue it again, the attempt not counted."""
+    from .worker import enqueue
+    with session_factory()() as db:
+        job = db.get(CalibrationJob, job_id, with_for_update=True)
+        if job is None or (job.status, job.worker, job.attempts) != ("running", worker_id(), attempt):
+            return
+        job.status, job.progress, job.attempts = "queued", 0.0, attempt - 1
+        job.message = f"re-queued: the worker {job.worker} stopped during attempt {attempt}"
+        crud.add_event(db, job=job, kind="state", message=job.message)
+        db.commit()
+    enqueue(job_id)
 
 
 def _pid_alive(pid: int) -> bool:
@@ -169,6 +207,22 @@ def _is_dead(job: CalibrationJob, stale_after: timedelta) -> bool:
     return job.heartbeat_at is None or utcnow() - job.heartbeat_at > stale_after
 
 
+def requeue_waiting(enqueue) -> list[int]:
+    """Hand every 'queued' job to the queue again (at worker start).
+
+    The job table is the truth: a queued job whose message was lost (a worker stopped between
+    taking the message and claiming the job, a deleted queue file, a flushed Redis) runs anyway.
+    A job that still has its message gets a second one, which is harmless: the claim in
+    :func:`execute` is atomic, the extra message finds the job taken and does nothing.
+    """
+    with session_factory()() as db:
+        ids = list(db.scalars(select(CalibrationJob.id).where(CalibrationJob.status == "queued")
+                              .order_by(CalibrationJob.id)))
+    for job_id in ids:
+        enqueue(job_id)
+    return ids
+
+
 def recover(enqueue) -> list[int]:
     """Re-queue (once, by ``attempts``) or fail every 'running' job whose worker died.
 
@@ -177,7 +231,10 @@ def recover(enqueue) -> list[int]:
     settings = get_settings()
     requeued = []
     with session_factory()() as db:
-        running = db.scalars(select(CalibrationJob).where(CalibrationJob.status == "running")).all()
+        # FOR UPDATE (PostgreSQL): a job finishing or recovered by another worker meanwhile waits
+        # or is skipped, so it is neither revived nor re-queued twice; SQLite ignores it
+        running = db.scalars(select(CalibrationJob).where(CalibrationJob.status == "running")
+                             .with_for_update(skip_locked=True)).all()
         for job in running:
             if not _is_dead(job, timedelta(seconds=settings.stale_seconds)):
                 continue

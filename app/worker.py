@@ -19,8 +19,8 @@ log = logging.getLogger("armcal.worker")
 def make_huey(settings: Settings) -> Huey:
     if settings.queue == "redis":
         from huey import RedisHuey
-        return RedisHuey("armcal", url=settings.redis_url, results=False, utc=True)
-    return SqliteHuey("armcal", filename=str(settings.queue_file), results=False, utc=True)
+        return RedisHuey(settings.queue_name, url=settings.redis_url, results=False, utc=True)
+    return SqliteHuey(settings.queue_name, filename=str(settings.queue_file), results=False, utc=True)
 
 
 huey = make_huey(get_settings())
@@ -42,11 +42,21 @@ def recover_dead_jobs() -> None:
 
 
 def run_worker(workers: int) -> None:
-    """Recover jobs left running by a dead worker, then consume until stopped (SIGINT/SIGTERM)."""
+    """Recover jobs left running by a dead worker, re-send queued ones, then consume until stopped.
+
+    SIGTERM (``docker stop``, systemd, Kubernetes) is the graceful stop: no new job is taken and
+    running jobs may finish for ``shutdown_seconds``, then they are interrupted (and re-queued
+    by the next worker's recovery). SIGINT interrupts at once.
+    """
     requeued = jobs.recover(enqueue)
     if requeued:
         log.warning("re-queued jobs left running by a dead worker: %s", requeued)
+    waiting = jobs.requeue_waiting(enqueue)
+    if waiting:
+        log.info("handed %d queued job(s) to the queue again (duplicates are skipped)", len(waiting))
     get_engine().dispose()          # the forked worker processes open their own connections
     consumer = huey.create_consumer(workers=workers, worker_type="process", initial_delay=0.05,
-                                    backoff=1.1, max_delay=0.25, check_worker_health=True)
+                                    backoff=1.1, max_delay=0.25, check_worker_health=True,
+                                    graceful_signal="TERM",
+                                    shutdown_timeout=get_settings().shutdown_seconds)
     consumer.run()

@@ -20,6 +20,8 @@ class Settings(BaseSettings):
         Any SQLAlchemy URL; default ``sqlite:///<data_dir>/armcal.db`` (WAL on).
     queue : {'sqlite', 'redis'}
         Huey backend: ``SqliteHuey`` in ``<data_dir>/queue.db`` or ``RedisHuey`` at ``redis_url``.
+    queue_name : str
+        The Huey queue's name (its Redis keys); one per database when several share a Redis.
     workers : int
         Worker processes of ``armcal worker`` (and of ``armcal serve``).
     upload_max_bytes : int
@@ -28,6 +30,16 @@ class Settings(BaseSettings):
         When set, every ``/api/v1`` call except ``/health`` needs ``Authorization: Bearer <token>``.
     max_attempts : int
         Runs of a job whose worker died before it is failed.
+    shutdown_seconds : float
+        On SIGTERM a worker takes no new job and waits this long for its running jobs, then
+        interrupts them (they are re-queued at the next worker start). Give a container a longer
+        stop grace period than this.
+    migrate_on_start : bool
+        ``armcal serve`` and ``armcal worker`` apply migrations first; off when a separate step
+        (``armcal db upgrade``, the compose ``migrate`` service) does it.
+    alembic_config : Path or None
+        ``alembic.ini`` (its ``migrations/`` beside it); default: the source checkout's, else the
+        current directory's (the container image's ``/app``).
     heartbeat_seconds, stale_seconds : float
         A running job's heartbeat period; a job silent for ``stale_seconds`` counts as dead.
     sse_keepalive_seconds, sse_poll_seconds : float
@@ -40,10 +52,14 @@ class Settings(BaseSettings):
     database_url: str = ""
     queue: Literal["sqlite", "redis"] = "sqlite"
     redis_url: str = "redis://localhost:6379/0"
+    queue_name: str = "armcal"
     workers: int = 2
     upload_max_bytes: int = 10 * 1024 * 1024
     api_token: str | None = None
     max_attempts: int = 2
+    shutdown_seconds: float = 600.0
+    migrate_on_start: bool = True
+    alembic_config: Path | None = None
     heartbeat_seconds: float = 5.0
     stale_seconds: float = 120.0
     sse_keepalive_seconds: float = 15.0

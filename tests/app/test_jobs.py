@@ -163,13 +163,32 @@ def test_plot_kinds_404(service, lm_job, paper_session):
         assert fig["data"]
 
 
+def wait_for(condition, timeout: float = 60.0) -> None:
+    """Poll ``condition()`` until true; fail after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, "condition not met in time"
+        time.sleep(0.05)
+
+
 def test_cancelled_queued_job_stream(service, paper_session):
-    """Cancelled while queued (before a worker takes it): the stream has the two states."""
+    """Cancelled while queued (before a worker takes it): the stream has the two states.
+
+    Both worker processes are first kept busy by long GA runs, so the job is surely still queued.
+    """
+    long_run = {"session_id": paper_session["id"], "algorithm": "ga", "options": {"generations": 10 ** 6}}
+    blockers = [service.client.post("/jobs", json=long_run).json()[0] for _ in range(2)]
+    for b in blockers:
+        wait_for(lambda b=b: service.client.get(f"/jobs/{b['id']}").json()["status"] == "running")
     (job,) = service.client.post("/jobs", json={"session_id": paper_session["id"], "algorithm": "lm"}).json()
     service.client.post(f"/jobs/{job['id']}/cancel")
     with service.client.stream("GET", f"/jobs/{job['id']}/events") as r:
         events = read_sse(r)
     assert [e["data"]["status"] for e in events if "event" in e] == ["queued", "cancelled"]
+    for b in blockers:
+        service.client.post(f"/jobs/{b['id']}/cancel")
+    for b in blockers:
+        wait_for(lambda b=b: service.client.get(f"/jobs/{b['id']}").json()["status"] == "cancelled")
 
 
 def test_health(service):

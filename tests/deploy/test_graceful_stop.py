@@ -1,0 +1,56 @@
+"""``docker stop`` sends SIGTERM to the container's first process, the consumer: the running job
+finishes (within ARMCAL_SHUTDOWN_SECONDS), no new one starts, the worker exits cleanly."""
+import os
+import signal
+import time
+
+import pytest
+
+from tests.app.conftest import Service
+from tests.app.test_recovery import SLOW, _wait_running
+
+
+@pytest.fixture
+def svc(tmp_path):
+    s = Service(tmp_path, shutdown_seconds=60)
+    yield s
+    s.stop()
+
+
+def test_sigterm_lets_the_running_job_finish(svc, paper_csv, setup_fields):
+    pytest.importorskip("calib_core.algorithms.ekf")
+    ms = svc.upload(paper_csv.read_bytes(), name="graceful", **setup_fields).json()
+    (slow,) = svc.client.post("/jobs", json={"session_id": ms["id"], **SLOW}).json()
+    (later,) = svc.client.post("/jobs", json={"session_id": ms["id"], "algorithm": "lm"}).json()
+    worker = svc.start_worker(workers=1)
+    _wait_running(svc, slow["id"])
+    os.kill(worker.pid, signal.SIGTERM)                 # the consumer only, as docker does
+    assert worker.wait(timeout=60) == 0
+    done = svc.client.get(f"/jobs/{slow['id']}").json()
+    assert done["status"] == "succeeded" and done["attempts"] == 1
+    assert svc.client.get(f"/jobs/{later['id']}").json()["status"] == "queued"   # not started, not lost
+
+    svc.start_worker(workers=1)                         # the next worker takes it
+    assert svc.wait_job(later["id"])["status"] == "succeeded"
+
+
+def test_sigint_interrupts_and_the_job_is_requeued(svc, paper_csv, setup_fields):
+    """Ctrl-C stops at once; the interrupted job goes back to the queue, the attempt not counted."""
+    pytest.importorskip("calib_core.algorithms.ekf")
+    ms = svc.upload(paper_csv.read_bytes(), name="interrupt", **setup_fields).json()
+    (slow,) = svc.client.post("/jobs", json={"session_id": ms["id"], **SLOW}).json()
+    worker = svc.start_worker(workers=1)
+    _wait_running(svc, slow["id"])
+    started = time.monotonic()
+    os.killpg(worker.pid, signal.SIGINT)                # Ctrl-C in a terminal: the process group
+    worker.wait(timeout=30)
+    assert time.monotonic() - started < 10
+    job = svc.client.get(f"/jobs/{slow['id']}").json()
+    # re-queued (attempt not counted); or, when the stopping process had taken it once more,
+    # 'running' by a dead process, which the next worker's recovery re-queues
+    assert job["status"] in ("queued", "running") and job["attempts"] <= 1, job
+    svc.start_worker(workers=1)                         # the next worker runs it
+    done = svc.wait_job(slow["id"], timeout=90)
+    assert done["status"] == "succeeded" and done["attempts"] <= 2, done
+    events = svc.client.get(f"/jobs/{slow['id']}/events")
+    assert "stopped during attempt 1" in events.text
