@@ -6,7 +6,10 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 
 from . import crud, pages
+from calib_core.algorithms import REGISTRY
+
 from .api.main import api_router
+from .api.routes.algorithms import describe
 from .core.db import session_factory
 
 API_PREFIX = "/api/v1"
@@ -16,6 +19,8 @@ API_PREFIX = "/api/v1"
 async def lifespan(_app: FastAPI):
     with session_factory()() as db:
         crud.sync_builtin_robots(db)
+    for key in REGISTRY:          # import the methods now, not on the first page visit
+        describe(key)
     yield
 
 

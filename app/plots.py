@@ -45,7 +45,8 @@ def _style(fig: go.Figure, title: str | None = None, **layout) -> go.Figure:
 
 
 def figure_json(fig: go.Figure) -> dict:
-    """JSON-safe (NaN -> null, numpy -> lists) ``fig.to_plotly_json()``."""
+    """``fig`` as JSON-safe data: NaN -> null, numpy arrays -> plotly.js typed arrays
+    (``{"dtype", "bdata"}``, base64)."""
     return json.loads(pio.to_json(fig, validate=False, engine="json"))
 
 
@@ -57,17 +58,28 @@ def _label(job: CalibrationJob) -> str:
     return f"{job.algorithm} (job {job.id})"
 
 
+def point_columns(result: CalibrationResult) -> dict:
+    """The stored per-point errors as typed columns: ``index`` (int32), ``split`` (str),
+    ``before`` and ``after`` (float32, mm). Typed arrays travel as base64 ``bdata`` in the
+    figure JSON, which plotly.js reads without parsing 10k decimal numbers."""
+    points = result.data["points"]
+    return {"index": np.fromiter((p["index"] for p in points), np.int32, len(points)),
+            "split": np.array([p["split"] for p in points]),
+            "before": np.fromiter((p["before"] for p in points), np.float32, len(points)),
+            "after": np.fromiter((p["after"] for p in points), np.float32, len(points))}
+
+
 def point_errors(job: CalibrationJob, result: CalibrationResult) -> dict:
     """Per-point errors before vs after (WebGL); test points drawn as open diamonds."""
-    points = result.data["points"]
+    cols = point_columns(result)
     fig = go.Figure()
     for stage in ("before", "after"):
         color = BEFORE_COLOR if stage == "before" else method_color(job.algorithm)
         for split, symbol in (("train", "circle"), ("test", "diamond-open")):
-            pts = [p for p in points if p["split"] == split]
-            if pts:
+            mask = cols["split"] == split
+            if mask.any():
                 fig.add_trace(go.Scattergl(
-                    x=[p["index"] for p in pts], y=[p[stage] for p in pts], mode="markers",
+                    x=cols["index"][mask], y=cols[stage][mask], mode="markers",
                     name=f"{stage} ({split})", marker={"symbol": symbol, "color": color, "size": 6,
                                                         "line": {"width": 1, "color": color}},
                     hovertemplate="point %{x}<br>" + f"{stage}, {split}: " + "%{y:.4f} mm<extra></extra>"))
@@ -76,17 +88,18 @@ def point_errors(job: CalibrationJob, result: CalibrationResult) -> dict:
     return figure_json(fig)
 
 
-def _split_with_points(result: CalibrationResult) -> str:
-    return "test" if any(p["split"] == "test" for p in result.data["points"]) else "train"
+def _split_with_points(cols: dict) -> str:
+    return "test" if np.any(cols["split"] == "test") else "train"
 
 
 def histogram(job: CalibrationJob, result: CalibrationResult) -> dict:
     """Error histograms before and after on the test split (train when there is no test)."""
-    split = _split_with_points(result)
+    cols = point_columns(result)
+    split = _split_with_points(cols)
     fig = go.Figure()
     for stage in ("before", "after"):
         color = BEFORE_COLOR if stage == "before" else method_color(job.algorithm)
-        fig.add_trace(go.Histogram(x=[p[stage] for p in result.data["points"] if p["split"] == split],
+        fig.add_trace(go.Histogram(x=cols[stage][cols["split"] == split],
                                    name=stage, opacity=0.65, marker_color=color,
                                    hovertemplate="%{x} mm: %{y} points<extra>" + stage + "</extra>"))
     _style(fig, barmode="overlay", title=_title(job, f"error histogram ({split} points)"),
@@ -95,17 +108,19 @@ def histogram(job: CalibrationJob, result: CalibrationResult) -> dict:
 
 
 def _ecdf(values):
-    x = np.sort(np.abs(np.asarray(values, dtype=float)))
-    return x, np.arange(1, len(x) + 1) / max(len(x), 1)
+    """Sorted |values| and their cumulative share, float32 (N,) each."""
+    x = np.sort(np.abs(np.asarray(values, dtype=np.float32)))
+    return x, (np.arange(1, len(x) + 1) / max(len(x), 1)).astype(np.float32)
 
 
 def ecdf(job: CalibrationJob, result: CalibrationResult) -> dict:
     """Empirical CDF of the absolute error, before and after, train and test."""
+    cols = point_columns(result)
     fig = go.Figure()
     for stage in ("before", "after"):
         color = BEFORE_COLOR if stage == "before" else method_color(job.algorithm)
         for split, dash in (("train", "dot"), ("test", "solid")):
-            x, y = _ecdf([p[stage] for p in result.data["points"] if p["split"] == split])
+            x, y = _ecdf(cols[stage][cols["split"] == split])
             if len(x):
                 fig.add_trace(go.Scattergl(x=x, y=y, mode="lines", name=f"{stage} ({split})",
                                            line={"dash": dash, "color": color, "width": 2},
@@ -218,8 +233,8 @@ def compare_ecdf(jobs: list[CalibrationJob]) -> dict:
     """ECDF of the test |error| after calibration, one line per job."""
     fig = go.Figure()
     for j, dash in zip(jobs, _dashes(jobs)):
-        split = _split_with_points(j.result)
-        x, y = _ecdf([p["after"] for p in j.result.data["points"] if p["split"] == split])
+        cols = point_columns(j.result)
+        x, y = _ecdf(cols["after"][cols["split"] == _split_with_points(cols)])
         fig.add_trace(go.Scattergl(x=x, y=y, mode="lines", name=_label(j),
                                    line={"color": method_color(j.algorithm), "dash": dash, "width": 2},
                                    hovertemplate="%{x:.4f} mm: %{y:.1%}<extra>" + _label(j) + "</extra>"))
@@ -233,17 +248,17 @@ def compare_errors(jobs: list[CalibrationJob]) -> dict:
     open diamonds, plus the first job's 'before' in grey."""
     fig = go.Figure()
     if jobs:
-        pts = jobs[0].result.data["points"]
-        fig.add_trace(go.Scattergl(x=[p["index"] for p in pts], y=[p["before"] for p in pts], mode="markers",
+        first = point_columns(jobs[0].result)
+        fig.add_trace(go.Scattergl(x=first["index"], y=first["before"], mode="markers",
                                    name=f"before ({_label(jobs[0])})", marker={"color": BEFORE_COLOR, "size": 5},
                                    hovertemplate="point %{x}: %{y:.4f} mm<extra>before</extra>"))
     for j in jobs:
-        pts = j.result.data["points"]
+        cols = point_columns(j.result)
         color = method_color(j.algorithm)
         fig.add_trace(go.Scattergl(
-            x=[p["index"] for p in pts], y=[p["after"] for p in pts], mode="markers", name=_label(j),
+            x=cols["index"], y=cols["after"], mode="markers", name=_label(j),
             marker={"color": color, "size": 6,
-                    "symbol": ["diamond-open" if p["split"] == "test" else "circle" for p in pts],
+                    "symbol": np.where(cols["split"] == "test", "diamond-open", "circle").tolist(),
                     "line": {"width": 1, "color": color}},
             hovertemplate="point %{x}: %{y:.4f} mm<extra>" + _label(j) + "</extra>"))
     _style(fig, title="comparison: error per point after calibration (◇ test)", xaxis_title="point index",

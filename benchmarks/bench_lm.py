@@ -2,8 +2,9 @@
 
 Run: ``python benchmarks/bench_lm.py [--json out.json]``. Prints one line per case: the median
 fit time over repeats (the method's ``fit`` only; the setup fit and identifiability are
-reported apart as ``prepare``), the peak of memory allocated during one fit (tracemalloc),
-and the time per 1,000 points to show the cost is linear in N. Targets: <= 30 ms (96 cable),
+reported apart as ``prepare``), the peak of memory allocated during one fit (tracemalloc)
+and per point, and the time per residual/Jacobian evaluation per 1,000 points: constant
+when the cost is linear in N (the number of LM iterations varies with the data). Targets: <= 30 ms (96 cable),
 <= 100 ms (785 position).
 """
 from __future__ import annotations
@@ -58,19 +59,21 @@ def main():
     parser.add_argument("--json", help="also write the figures to this file")
     args = parser.parse_args()
     rows = []
-    print(f"{'case':<26}{'n_train':>8}{'params':>7}{'iter':>5}{'fit ms':>9}{'ms/1k pts':>10}"
-          f"{'peak MB':>9}{'prepare ms':>11}  target")
+    print(f"{'case':<26}{'n_train':>8}{'params':>7}{'iter':>5}{'fit ms':>9}{'ms/iter/1k':>11}"
+          f"{'peak MB':>9}{'kB/pt':>7}{'prepare ms':>11}  target")
     for name, data, robot, options, target in cases():
         repeats = 15 if len(data) < 5000 else 3
         p, cal, prep, fit, peak = measure(data, robot, options, repeats)
         n = len(p.train)
+        per_iter = fit * 1e6 / n / max(cal.result_.nfev, 1)
         row = {"case": name, "n_train": n, "parameters": p.model.n, "iterations": cal.result_.n_iter,
-               "fit_ms": fit * 1e3, "ms_per_1k_points": fit * 1e6 / n, "peak_mb": peak / 2 ** 20,
+               "fit_ms": fit * 1e3, "ms_per_evaluation_per_1k_points": per_iter,
+               "peak_mb": peak / 2 ** 20, "kb_per_point": peak / 1024 / n,
                "prepare_ms": prep * 1e3, "target_ms": target}
         rows.append(row)
         verdict = "" if target is None else (f"<= {target:.0f} ms " + ("met" if fit * 1e3 <= target else "MISSED"))
         print(f"{name:<26}{n:>8}{p.model.n:>7}{cal.result_.n_iter:>5}{fit * 1e3:>9.1f}"
-              f"{fit * 1e6 / n:>10.2f}{peak / 2 ** 20:>9.1f}{prep * 1e3:>11.1f}  {verdict}")
+              f"{per_iter:>11.3f}{peak / 2 ** 20:>9.1f}{peak / 1024 / n:>7.2f}{prep * 1e3:>11.1f}  {verdict}")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2))
 

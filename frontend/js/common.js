@@ -132,7 +132,7 @@ export function loadPlotly() {
       const script = document.createElement("script");
       script.src = "/static/vendor/plotly.min.js";
       script.async = true;
-      script.onload = () => resolve(window.Plotly);
+      script.onload = () => { performance.mark("plotly-ready"); resolve(window.Plotly); };
       script.onerror = () => reject(new Error("plotly.js could not be loaded from /static/vendor/plotly.min.js"));
       document.head.append(script);
     });

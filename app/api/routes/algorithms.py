@@ -1,6 +1,7 @@
 """The calibration methods: keys, descriptions and options (defaults and meaning) for the forms."""
 from __future__ import annotations
 
+import functools
 import inspect
 import re
 
@@ -66,7 +67,10 @@ def _choices(type_text: str | None) -> list | None:
     return [c.strip().strip("'\"") for c in body.split(",") if c.strip()]
 
 
+@functools.cache
 def describe(key: str) -> dict:
+    """One method's entry; cached (classes do not change while the app runs), and built for
+    every method when the app starts so that the first page visit does not import them."""
     module, cls_name, description = REGISTRY[key]
     entry = {"key": key, "description": description, "color": method_color(key),
              "base_method": key in BASE_METHODS, "available": True, "kind": None, "summary": None,
