@@ -4,21 +4,30 @@ from __future__ import annotations
 from calib_core.algorithms import algorithm_keys
 from calib_core.simulate import simulate
 
+from sqlalchemy import select
+
 from . import crud
 from .core.db import session_factory
+from .models import MeasurementSession
 
 
 def load_demo(seed: int = 0) -> list[int]:
-    """Store the simulated session and queue all methods on it; return the job ids."""
+    """Store the simulated session and queue all methods on it; return the job ids.
+
+    A second start finds the demo session already there and adds nothing (returns [])."""
     from .worker import enqueue
 
+    name = f"demo: simulated 'paper' preset (seed {seed})"
+    with session_factory()() as db:
+        if db.scalar(select(MeasurementSession.id).where(MeasurementSession.name == name)) is not None:
+            return []
     dataset, truth = simulate("paper", seed=seed)
     opts = truth.run_options
     with session_factory()() as db:
         crud.sync_builtin_robots(db)
         robot = crud.get_robot(db, ref=truth.robot.key)
         ms = crud.create_session(
-            db, name=f"demo: simulated 'paper' preset (seed {seed})", robot=robot, dataset=dataset,
+            db, name=name, robot=robot, dataset=dataset,
             filename=None, anchor=None if opts.anchor is None else [float(v) for v in opts.anchor],
             tool=None if opts.tool is None else [float(v) for v in opts.tool], fix_anchor=opts.fix_anchor,
             fix_tool=opts.fix_tool, fit_offset=opts.fit_offset)

@@ -27,3 +27,9 @@ def test_serve_demo(tmp_path):
         assert httpx.get(svc.url + API + "/health").status_code == 200
     finally:
         svc.stop()
+    again = Service(tmp_path, "--demo")         # a second start on the same data: nothing added
+    try:
+        assert again.client.get("/sessions").json()["count"] == 1
+        assert again.client.get("/jobs", params={"limit": 100}).json()["count"] == len(algorithm_keys())
+    finally:
+        again.stop()
