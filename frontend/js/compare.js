@@ -78,7 +78,7 @@ function table(rows, algos) {
         return numCell(v, 3, { class: `num${v !== null && v !== undefined && v === best[i] && rows.length > 1 ? " best" : ""}`,
           dataset: { split, metric: key, value: v ?? "" } });
       }),
-      numCell(r.fit_seconds, 2, { class: `num${r.fit_seconds === fitBest && rows.length > 1 ? " best" : ""}` }))))));
+      numCell(r.fit_seconds, 3, { class: `num${r.fit_seconds === fitBest && rows.length > 1 ? " best" : ""}` }))))));
 }
 
 let generation = 0;

@@ -158,7 +158,7 @@ function jobsTable(jobs, results, algos) {
         h("td", {}, badge(j.status), j.error ? h("div", { class: "small", style: "color:var(--bad);max-width:40ch" }, j.error) : null),
         h("td", { class: "num" }, FINAL.has(j.status) && j.status !== "succeeded" ? "—" : `${Math.round(j.progress)} %`),
         h("td", { class: "num" }, fmt(m?.rmse)), h("td", { class: "num" }, fmt(m?.std)), h("td", { class: "num" }, fmt(m?.max)),
-        h("td", { class: "num" }, fmt(r?.fit_seconds, 2)),
+        h("td", { class: "num" }, fmt(r?.fit_seconds, 3)),
         h("td", {}, fmtDate(j.created_at)));
     }))));
 }
