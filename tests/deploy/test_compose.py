@@ -20,15 +20,17 @@ APP_SERVICES = ("migrate", "api", "worker")
 
 
 def _compose_command() -> tuple[list[str], bool]:
-    """(command, JSON output?) for the compose client on this machine; skip when there is none."""
+    """(command, JSON output?) for the compose client on this machine; skip when there is none
+    (fail instead under ARMCAL_REQUIRE_SERVICES=1, as in CI, where .ci/services installs one)."""
     if shutil.which("docker"):
         r = subprocess.run(["docker", "compose", "version"], capture_output=True, text=True)
         if r.returncode == 0:
             return ["docker", "compose"], True
     if shutil.which("docker-compose"):
         return ["docker-compose"], False
-    pytest.skip("no compose client (`docker compose` plugin or docker-compose): "
-                "`apt-get install docker-compose` or see .ci/services")
+    missing = pytest.fail if os.environ.get("ARMCAL_REQUIRE_SERVICES") == "1" else pytest.skip
+    missing("no compose client (`docker compose` plugin or docker-compose): "
+            "`apt-get install docker-compose` or see .ci/services")
 
 
 def compose_config(files, **env):
