@@ -1,33 +1,15 @@
 """Database operations; keyword-only arguments, the caller owns the transaction unless told."""
 from __future__ import annotations
 
-import math
-from typing import Any
-
 import numpy as np
 from sqlalchemy import func, insert, select
 from sqlalchemy.orm import Session, joinedload
 
+from calib_core.calibrate import jsonable
 from calib_core.data import Dataset
 from calib_core.robots import RobotModel, list_robots, load_robot, parse_robot
 
 from .models import CalibrationJob, JobEvent, MeasurementSession, Robot, Sample, utcnow
-
-
-def jsonable(value: Any) -> Any:
-    """Plain JSON: numpy scalars/arrays to Python, NaN and infinities to None."""
-    if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
 
 # --- robots ----------------------------------------------------------------------------------
 

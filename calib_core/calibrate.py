@@ -96,7 +96,8 @@ class CalibrationRun:
     def to_dict(self, points: bool = False) -> dict:
         """The ``armcal calibrate --json`` object (a stable contract for lab scripts).
 
-        With ``points``, adds per-point errors and the identifiability report.
+        With ``points``, adds per-point errors and the identifiability report. Values that
+        are not finite (e.g. metrics of an empty split) are null.
         """
         p, result = self.prepared, self.calibrator.result_
         out = {
@@ -120,8 +121,8 @@ class CalibrationRun:
         if points:
             out["identifiability"] = p.identifiability.to_dict()
             out["points"] = self.points()
-            out["extra"] = _jsonable(result.extra)
-        return out
+            out["extra"] = result.extra
+        return jsonable(out)
 
     def points(self) -> list[dict]:
         """Per-point errors (mm): index in the data set, split, before, after."""
@@ -135,15 +136,18 @@ class CalibrationRun:
         return sorted(rows, key=lambda r: r["index"])
 
 
-def _jsonable(value):
+def jsonable(value):
+    """Plain JSON data: numpy scalars and arrays to Python, NaN and infinities to None."""
     if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
-        return value.tolist()
+        return jsonable(value.tolist())
     if isinstance(value, np.generic):
-        return value.item()
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
     return value
 
 

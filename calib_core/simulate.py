@@ -29,7 +29,7 @@ the non-geometric error, as a real calibration does (the paper's LM: 0.55).
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +38,8 @@ from .algorithms.lm import LevenbergMarquardt
 from .calibrate import RunOptions
 from .data import Dataset
 from .identifiability import analyse
-from .measurement import CalibrationModel, build_model, kabsch
+from .kinematics import Chain, forward
+from .measurement import CalibrationModel, build_model, tracker_rotation
 from .robots import RobotModel, load_robot
 
 DEG = np.pi / 180.0
@@ -139,7 +140,6 @@ class SimulationTruth:
 def _sample_poses(robot: RobotModel, preset: Preset, rng: np.random.Generator) -> np.ndarray:
     """Uniform poses in 90% of the joint range (joint 6 within +-180 deg) that keep the
     tool above ``min_height`` and, for cable data, the cable within its range."""
-    from .kinematics import Chain, forward
     lo, hi = robot.joint_limits.T * 0.9
     lo[-1], hi[-1] = max(lo[-1], -np.pi), min(hi[-1], np.pi)
     chain = Chain.from_robot(robot)
@@ -174,7 +174,7 @@ def joint_errors(q: np.ndarray, sizes: NonGeometric, rng: np.random.Generator) -
     return dq
 
 
-def _true_model(robot, preset, q, rng) -> CalibrationModel:
+def _true_model(robot, preset, q) -> CalibrationModel:
     """Nominal-layout model whose values are the true setup (kinematics still nominal)."""
     tool = np.asarray(preset.tool)
     if preset.measurement == "cable":
@@ -182,13 +182,10 @@ def _true_model(robot, preset, q, rng) -> CalibrationModel:
         values = model.values.copy()
         values[model.params.index("cable_offset")] = preset.cable_offset
         return model.with_values(values)
-    from .measurement import tracker_rotation
+    # the tracker frame: the Kabsch start of build_model is exact on noise-free nominal points
     R = tracker_rotation(DEG * np.asarray(preset.tracker_rotation_deg)[::-1])
-    t = np.asarray(preset.tracker_translation)
-    from .kinematics import forward
-    p = forward(build_model(robot, "position", q, q[:, :3], tool=tool).chain, robot.parameter_vector, q, tool)
-    model = build_model(robot, "position", q, p @ R.T + t, tool=tool)
-    return model
+    p = forward(Chain.from_robot(robot), robot.parameter_vector, q, tool)
+    return build_model(robot, "position", q, p @ R.T + np.asarray(preset.tracker_translation), tool=tool)
 
 
 def _before_rmse(truth: CalibrationModel, q: np.ndarray, options: RunOptions) -> float:
@@ -228,7 +225,7 @@ def simulate(preset: str | Preset = "paper", seed: int = 0, nongeometric: bool =
         if preset.measurement == "cable" else None
     options = RunOptions(anchor=anchor_guess, tool=tuple(preset.tool_guess),
                          test_fraction=preset.test_fraction, seed=seed)
-    truth = _true_model(robot, preset, q, rng)
+    truth = _true_model(robot, preset, q)
     kin = np.arange(truth.n_kin)
     direction = np.where(np.array(truth.params.units[:truth.n_kin]) == "mm",
                          rng.normal(0, 1.0, truth.n_kin), rng.normal(0, 0.15 * DEG, truth.n_kin))

@@ -3,7 +3,6 @@ live progress to the result, numbers equal to the API's, every plot drawn, compa
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 
 import pytest
