@@ -11,7 +11,7 @@ import numpy as np
 
 from .base import Calibrator
 from .ekf import ekf_estimate, kept_samples
-from .pf import particle_filter
+from .pf import particle_filter, pf_options
 
 
 class EKFParticleFilter(Calibrator):
@@ -70,12 +70,8 @@ class EKFParticleFilter(Calibrator):
         scale = model.scale
         mean = (ekf.x - model.x0) / scale
         cov = self.inflation * ekf.cov / np.outer(scale, scale)
-        est = particle_filter(model, joints, y, w, rng, mean, cov, n_particles=self.n_particles,
-                              n_passes=self.n_passes, batch_size=self.batch_size,
-                              noise_sd=self.noise_sd, ess_target=self.ess_target,
-                              resample_threshold=self.resample_threshold, move_scale=self.move_scale,
-                              move_decay=self.move_decay, progress=progress, span=(0.3, 1.0),
-                              label="epf (pf)")
+        est = particle_filter(model, joints, y, w, rng, mean, cov, progress=progress, span=(0.3, 1.0),
+                              label="epf (pf)", **pf_options(self))
         history = [dict(h, stage="ekf") for h in ekf.history] + [dict(h, stage="pf") for h in est.history]
         self._geometric_result(model.with_x(est.x), est.std, n_iter=self.ekf_n_passes + est.n_steps,
                                history=history, success=bool(np.all(np.isfinite(est.x))),

@@ -30,6 +30,14 @@ import numpy as np
 from .base import Calibrator, notify
 from .ekf import kept_samples, rescaled_covariance, weighted_rmse
 
+PF_OPTIONS = ("n_particles", "n_passes", "batch_size", "noise_sd", "ess_target",
+              "resample_threshold", "move_scale", "move_decay")
+
+
+def pf_options(calibrator) -> dict:
+    """The particle filter's options of ``pf`` or ``epf``, as keywords of :func:`particle_filter`."""
+    return {name: getattr(calibrator, name) for name in PF_OPTIONS}
+
 
 def effective_sample_size(log_w: np.ndarray) -> float:
     """1 / sum(w^2) of the normalised weights exp(log_w), log_w shape (P,)."""
@@ -204,17 +212,11 @@ class ParticleFilter(Calibrator):
         self.move_decay = move_decay
         self.random_state = random_state
 
-    def pf_options(self) -> dict:
-        return {"n_particles": self.n_particles, "n_passes": self.n_passes,
-                "batch_size": self.batch_size, "noise_sd": self.noise_sd,
-                "ess_target": self.ess_target, "resample_threshold": self.resample_threshold,
-                "move_scale": self.move_scale, "move_decay": self.move_decay}
-
     def _fit(self, train, model, weight, rng, progress):
         joints, y, w = kept_samples(train, weight)
         prior = np.eye(model.n) * self.prior_scale ** 2
         est = particle_filter(model, joints, y, w, rng, np.zeros(model.n), prior, progress=progress,
-                              **self.pf_options())
+                              **pf_options(self))
         self._geometric_result(model.with_x(est.x), est.std, n_iter=est.n_steps, history=est.history,
                                success=bool(np.all(np.isfinite(est.x))),
                                message=f"{est.n_steps} steps, {est.n_resample} resamplings",
