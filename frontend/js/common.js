@@ -141,9 +141,13 @@ export function loadPlotly() {
 }
 if (document.body && document.body.dataset.page !== "sessions") loadPlotly().catch(() => {});
 
+/** Resolves once the browser has painted the next frame (a task after the frame's callbacks). */
+const afterPaint = () => new Promise((resolve) => requestAnimationFrame(() => setTimeout(resolve, 0)));
+
 /**
  * Fetch a figure from the API and draw it with Plotly.react into `container`
- * (a .plot element). After Plotly has drawn, container.dataset.rendered = "true"
+ * (a .plot element). After Plotly has drawn and the frame is painted, container.dataset.rendered = "true"
+ * and the performance mark "rendered:<container id>" is set
  * (tests and scripts wait on it); on an error it is "error", with no data "empty".
  */
 export async function renderPlot(container, path, { emptyText, figure } = {}) {
@@ -181,8 +185,10 @@ export async function renderPlot(container, path, { emptyText, figure } = {}) {
   delete layout.width;
   await window.Plotly.react(target, fig.data, layout,
     { responsive: true, displaylogo: false, modeBarButtonsToRemove: ["lasso2d", "select2d"] });
+  await afterPaint();
   container.removeAttribute("aria-busy");
   container.dataset.rendered = "true";
+  if (container.id) performance.mark(`rendered:${container.id}`);
   container.dataset.fetchMs = String(Math.round(fetched - started));
   container.dataset.renderMs = String(Math.round(performance.now() - started));
   return fig;

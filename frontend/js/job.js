@@ -116,7 +116,7 @@ async function showResult(job, algos) {
   const errorsFigure = api(`/jobs/${jobId}/plots/errors`);
   errorsFigure.catch(() => {});
   let result;
-  try { result = await api(`/jobs/${jobId}/result`); } catch (err) { box.replaceChildren(stateBox(err.message, "error-state")); return; }
+  try { result = await api(`/jobs/${jobId}/result?points=false`); } catch (err) { box.replaceChildren(stateBox(err.message, "error-state")); return; }
   const isEnsemble = Array.isArray(result.ensemble_rounds);
   const plots = [["errors", "Error per point, before vs after (test points ◇)", true], ["ecdf", "ECDF of |error|"],
     ["histogram", "Error histogram, before vs after (test points)"], ["parameters", "Identified parameter deviations ± 1 sd"]];

@@ -58,6 +58,8 @@ def test_result_equals_cli(service, lm_job, paper_csv, setup_fields):
     assert {p["split"] for p in result["points"]} == {"train", "test"}
     assert result["identifiability"]["rank"] > 0
     assert result["metrics"]["after"]["test"]["rmse"] < result["metrics"]["before"]["test"]["rmse"]
+    summary = service.client.get(f"/jobs/{lm_job['id']}/result", params={"points": "false"}).json()
+    assert summary == {k: v for k, v in result.items() if k != "points"}
 
 
 def test_several_algorithms_and_listing(service, paper_session):

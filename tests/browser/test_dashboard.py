@@ -267,20 +267,25 @@ def test_10k_point_session_job_page_render_time(page, web, setup_fields, timings
     (job,) = web.client.post("/jobs", json={"session_id": r.json()["id"], "algorithm": "lm"}).json()
     assert web.wait_job(job["id"], timeout=180)["status"] == "succeeded"
     runs = []
-    for visit in ("cold", "warm"):   # cold: empty cache; warm: plotly.js cached, as after any other page
+    # cold: a new browser profile (empty cache); warm: plotly.js cached, as after any other page
+    for visit in ("cold", "warm", "warm"):
         started = time.monotonic()
         page.goto(f"/jobs/{job['id']}", ready=False)
         page.page.wait_for_selector("#plot-errors[data-rendered='true']", state="attached", timeout=60_000)
         wall = time.monotonic() - started
-        runs.append({"visit": visit, "wall_seconds_goto_to_rendered": round(wall, 3),
-                     "page_clock_ms_at_rendered": round(page.page.evaluate("performance.now()")),
-                     "plot_fetch_and_draw_ms": int(page.page.get_attribute("#plot-errors", "data-render-ms"))})
+        # the page's own clock (ms since navigation start): when plotly.js was ready, when the plot was drawn
+        marks = page.page.evaluate("Object.fromEntries(performance.getEntriesByType('mark')"
+                                   ".map(m => [m.name, Math.round(m.startTime)]))")
+        runs.append({"visit": visit, "rendered_ms_after_navigation": marks["rendered:plot-errors"],
+                     "plotly_ready_ms": marks["plotly-ready"],
+                     "plot_fetch_and_draw_ms": int(page.page.get_attribute("#plot-errors", "data-render-ms")),
+                     "wall_seconds_goto_to_seen": round(wall, 3)})
         page.wait_plots()
     page.screenshot("job-10k-1280")
     timings["job_page_10k_points"] = {"points": 10_000, "runs": runs}
-    print("\n10k-point job page, per-point plot rendered after navigation: " + ", ".join(
-        f"{r['visit']} {r['wall_seconds_goto_to_rendered']:.2f} s (plot fetch + draw {r['plot_fetch_and_draw_ms']} ms)"
-        for r in runs))
+    print("\n10k-point job page, per-point plot rendered after navigation (page clock): " + ", ".join(
+        f"{r['visit']} {r['rendered_ms_after_navigation']} ms (plotly.js ready at {r['plotly_ready_ms']} ms, "
+        f"plot fetch + draw {r['plot_fetch_and_draw_ms']} ms)" for r in runs))
     # the plot stays interactive: a relayout (zoom) of the WebGL plot
     t0 = time.monotonic()
     page.page.evaluate("Plotly.relayout(document.querySelector('#plot-errors .plot-target'), {'xaxis.range': [0, 2000]})")

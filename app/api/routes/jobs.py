@@ -174,10 +174,14 @@ def job_events(request: Request, db: SessionDep, settings: SettingsDep, job_id: 
 
 
 @router.get("/{job_id}/result")
-def job_result(db: SessionDep, job_id: IdPath) -> JSONResponse:
+def job_result(db: SessionDep, job_id: IdPath,
+               points: Annotated[bool, Query(description="include the per-point errors (``points``)")] = True,
+               ) -> JSONResponse:
     """The ``armcal calibrate --json`` object plus ``points``, ``identifiability`` and ``extra``."""
     _, result = finished_result(db, job_id)
-    return JSONResponse(result.data)
+    if points:
+        return JSONResponse(result.data)
+    return JSONResponse({k: v for k, v in result.data.items() if k != "points"})
 
 
 @router.get("/{job_id}/export")
