@@ -1,9 +1,11 @@
 """Dependencies shared by the routers."""
 from __future__ import annotations
 
+import hmac
 from typing import Annotated
+from urllib.parse import unquote
 
-from fastapi import Depends, Header, HTTPException, Path
+from fastapi import Cookie, Depends, Header, HTTPException, Path
 from sqlalchemy.orm import Session
 
 from ..core.config import Settings, get_settings
@@ -15,8 +17,19 @@ IdPath = Annotated[int, Path(ge=1, le=MAX_ID)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 
 
-def require_token(settings: SettingsDep, authorization: Annotated[str | None, Header()] = None) -> None:
-    """With ``ARMCAL_API_TOKEN`` set, require ``Authorization: Bearer <token>``."""
-    if settings.api_token and authorization != f"Bearer {settings.api_token}":
+TOKEN_COOKIE = "armcal_token"
+
+
+def require_token(settings: SettingsDep, authorization: Annotated[str | None, Header()] = None,
+                  cookie_token: Annotated[str | None, Cookie(alias=TOKEN_COOKIE)] = None) -> None:
+    """With ``ARMCAL_API_TOKEN`` set, require ``Authorization: Bearer <token>`` (scripts) or the
+    dashboard's ``armcal_token`` cookie (URL-encoded, set by the page as SameSite=Strict, so
+    EventSource streams and download links carry it too)."""
+    if not settings.api_token:
+        return
+    expected = settings.api_token.encode()
+    given = [authorization.removeprefix("Bearer ").encode() if authorization and authorization.startswith("Bearer ")
+             else None, unquote(cookie_token).encode() if cookie_token else None]
+    if not any(g is not None and hmac.compare_digest(g, expected) for g in given):
         raise HTTPException(status_code=401, detail="authorization: a valid 'Bearer <token>' is needed",
                             headers={"WWW-Authenticate": "Bearer"})

@@ -30,6 +30,7 @@ export async function api(path, options = {}) {
   } catch (err) {
     throw new ApiError(0, `the server cannot be reached (${err.message})`);
   }
+  if (response.status === 401) askForToken();
   const text = await response.text();
   let body = null;
   try { body = text ? JSON.parse(text) : null; } catch { body = text; }
@@ -37,6 +38,34 @@ export async function api(path, options = {}) {
     throw new ApiError(response.status, body && body.detail !== undefined ? body.detail : `HTTP ${response.status}`);
   }
   return body;
+}
+
+const TOKEN_COOKIE = "armcal_token";
+
+/**
+ * The server was started with ARMCAL_API_TOKEN: a dialog asks for the token once and keeps it
+ * in a SameSite=Strict cookie for this site (so API calls, event streams and downloads carry it).
+ */
+export function askForToken() {
+  if (document.getElementById("token-dialog")) return;
+  const rejected = document.cookie.split("; ").some((c) => c.startsWith(`${TOKEN_COOKIE}=`));
+  const input = h("input", { type: "password", id: "token", name: "token", required: true,
+    autocomplete: "current-password", "aria-describedby": "token-hint" });
+  const form = h("form", { method: "dialog" },
+    h("h2", { id: "token-h" }, "API token needed"),
+    h("p", { id: "token-hint", class: rejected ? "error" : "small" }, rejected
+      ? "The stored token was not accepted by this server. Enter the current one."
+      : "This server protects its API (ARMCAL_API_TOKEN). Enter the token; this browser keeps it for this site."),
+    h("label", { for: "token" }, "API token"), input,
+    h("div", { class: "toolbar", style: "margin-top:.8rem" }, h("button", { type: "submit", id: "token-submit" }, "Use token")));
+  form.addEventListener("submit", (ev) => {
+    ev.preventDefault();
+    document.cookie = `${TOKEN_COOKIE}=${encodeURIComponent(input.value)}; path=/; SameSite=Strict`;
+    location.reload();
+  });
+  const dialog = h("dialog", { id: "token-dialog", "aria-labelledby": "token-h" }, form);
+  document.body.append(dialog);
+  dialog.showModal();
 }
 
 export const postJSON = (path, body) => api(path, {

@@ -1,5 +1,5 @@
 // "/": the sessions list and the upload form (file picker and drag-and-drop).
-import { api, fmt, fmtDate, h, setError, stateBox, algorithms, methodLabel, formatDetail } from "./common.js";
+import { api, askForToken, fmt, fmtDate, h, setError, stateBox, algorithms, methodLabel, formatDetail } from "./common.js";
 
 const app = document.getElementById("app");
 
@@ -95,6 +95,7 @@ function uploadForm(robots) {
     status.textContent = "Uploading and checking…";
     try {
       const response = await fetch("/api/v1/sessions", { method: "POST", body: data });
+      if (response.status === 401) askForToken();
       const body = await response.json().catch(() => ({}));
       if (!response.ok) {
         fileError.textContent = formatDetail(body.detail ?? `HTTP ${response.status}`);
