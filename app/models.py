@@ -32,6 +32,7 @@ class Robot(Base):
     """A robot model file: shipped (``builtin``) or a user's."""
 
     __tablename__ = "robot"
+    __table_args__ = {"sqlite_autoincrement": True}   # ids are never reused (they are in URLs)
 
     id: Mapped[int] = mapped_column(primary_key=True)
     key: Mapped[str] = mapped_column(String(64), unique=True)
@@ -47,6 +48,7 @@ class MeasurementSession(Base):
     """One uploaded data set with the setup guesses its runs use."""
 
     __tablename__ = "measurement_session"
+    __table_args__ = {"sqlite_autoincrement": True}
 
     id: Mapped[int] = mapped_column(primary_key=True)
     name: Mapped[str] = mapped_column(String(200))
@@ -90,7 +92,7 @@ class CalibrationJob(Base):
     """One method run on one session; this row is the truth about the job's state."""
 
     __tablename__ = "calibration_job"
-    __table_args__ = (Index("ix_calibration_job_status", "status"),)
+    __table_args__ = (Index("ix_calibration_job_status", "status"), {"sqlite_autoincrement": True})
 
     id: Mapped[int] = mapped_column(primary_key=True)
     session_id: Mapped[int] = mapped_column(ForeignKey("measurement_session.id", ondelete="CASCADE"),

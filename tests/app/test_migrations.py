@@ -56,3 +56,51 @@ def test_cli_db_upgrade_and_downgrade(tmp_path):
     assert _tables(url) == TABLES
     assert cli("downgrade", "base").returncode == 0
     assert _tables(url) == set()
+
+
+def _rows(url) -> dict[str, int]:
+    engine = create_engine(url)
+    try:
+        with engine.connect() as conn:
+            return {t: conn.exec_driver_sql(f"SELECT count(*) FROM {t}").scalar() for t in sorted(TABLES)}
+    finally:
+        engine.dispose()
+
+
+def test_0002_keeps_every_row_and_ids_are_not_reused(tmp_path):
+    """Upgrading a filled 0001 database recreates three tables without losing (or cascading away)
+    a row; afterwards a deleted last session's id is not handed out again."""
+    from sqlalchemy.orm import Session
+
+    from app.core.db import make_engine
+    from app.models import CalibrationJob, JobEvent, MeasurementSession, Robot, Sample
+
+    url = f"sqlite:///{tmp_path / 'ids.db'}"
+    migrate.upgrade("0001", url=url)
+    engine = make_engine(url)   # the service's engine: foreign keys on
+    with Session(engine) as db:
+        robot = Robot(key="r", name="r", spec={})
+        sessions = [MeasurementSession(name=f"s{i}", robot=robot, measurement="cable", n_samples=2, n_joints=6,
+                                       samples=[Sample(index=k, joints=[0.0] * 6, values=[1.0]) for k in range(2)],
+                                       jobs=[CalibrationJob(algorithm="lm", events=[JobEvent(kind="state", status="queued",
+                                                                                             progress=0.0)])])
+                    for i in range(3)]
+        db.add_all(sessions)
+        db.commit()
+    engine.dispose()
+    before = _rows(url)
+    assert before["sample"] == 6 and before["job_event"] == 3
+    migrate.upgrade("head", url=url)
+    assert _rows(url) == before
+    engine = make_engine(url)
+    with Session(engine) as db:
+        last = db.get(MeasurementSession, 3)
+        db.delete(last)
+        db.commit()
+        new = MeasurementSession(name="new", robot_id=1, measurement="cable", n_samples=0, n_joints=6)
+        db.add(new)
+        db.commit()
+        assert new.id == 4
+    engine.dispose()
+    migrate.downgrade("0001", url=url)
+    assert _rows(url)["sample"] == 4
