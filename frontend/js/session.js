@@ -163,6 +163,28 @@ function jobsTable(jobs, results, algos) {
     }))));
 }
 
+/** Delete the session with its runs, after a confirmation; the API refuses while runs are unfinished. */
+function deleteCard(s) {
+  const message = h("div", { class: "error", id: "delete-error", role: "alert" });
+  const button = h("button", { type: "button", class: "secondary danger", id: "delete-session" }, "Delete session…");
+  button.addEventListener("click", async () => {
+    const runs = Number(document.getElementById("jobs").dataset.count || 0);
+    if (!confirm(`Delete session ${s.id} "${s.name}" with its ${s.n_samples} points and ${runs} run(s)? This cannot be undone.`)) return;
+    button.disabled = true;
+    message.textContent = "";
+    try {
+      await api(`/sessions/${s.id}`, { method: "DELETE" });
+      location.assign("/");
+    } catch (err) {
+      message.textContent = err.message;
+      button.disabled = false;
+    }
+  });
+  return h("section", { class: "card", "aria-labelledby": "del-h" }, h("h2", { id: "del-h" }, "Delete"),
+    h("p", { class: "small muted" }, "Removes the session, its points, runs and results. Unfinished runs must be cancelled first."),
+    button, message);
+}
+
 let pollTimer = null;
 async function refreshJobs(algos) {
   const box = document.getElementById("jobs");
@@ -178,6 +200,7 @@ async function refreshJobs(algos) {
     box.replaceChildren(jobsTable(jobs, results, algos));
     const active = jobs.filter((j) => !FINAL.has(j.status)).length;
     box.dataset.active = String(active);
+    box.dataset.count = String(jobs.length);
     box.dataset.allFinal = active === 0 ? "true" : "false";
     compareLink.hidden = done.length < 1;
     compareLink.href = `/compare?job_ids=${done.slice().reverse().join(",")}`;
@@ -217,7 +240,8 @@ async function main() {
     h("section", { class: "card", "aria-labelledby": "runs-h" },
       h("div", { class: "toolbar" }, h("h2", { id: "runs-h", style: "margin:0" }, "Runs"),
         h("a", { class: "button secondary", id: "compare-session", hidden: true, href: "#" }, "Compare")),
-      h("div", { id: "jobs" }, stateBox("Loading runs…"))));
+      h("div", { id: "jobs" }, stateBox("Loading runs…"))),
+    deleteCard(s));
   app.dataset.ready = "true";
   renderPlot(document.getElementById("plot-positions"), `/sessions/${sessionId}/plots/positions`);
   renderPlot(document.getElementById("plot-measurements"), `/sessions/${sessionId}/plots/measurements`);

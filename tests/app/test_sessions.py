@@ -106,3 +106,18 @@ def test_delete_session_takes_its_jobs(service, paper_csv, setup_fields):
     assert service.client.get(f"/jobs/{job['id']}").status_code == 404
     assert service.client.get(f"/sessions/{ms['id']}/samples").status_code == 404
     assert service.client.delete(f"/sessions/{ms['id']}").status_code == 404
+
+
+def test_delete_is_refused_while_a_job_is_unfinished(tmp_path, paper_csv, setup_fields):
+    from .conftest import Service
+    svc = Service(tmp_path)   # no worker: the job stays queued
+    try:
+        ms = svc.upload(paper_csv.read_bytes(), name="busy", **setup_fields).json()
+        (job,) = svc.client.post("/jobs", json={"session_id": ms["id"], "algorithm": "lm"}).json()
+        r = svc.client.delete(f"/sessions/{ms['id']}")
+        assert r.status_code == 409 and f"unfinished job(s) ({job['id']})" in r.json()["detail"]
+        assert svc.client.get(f"/sessions/{ms['id']}/samples").json()["count"] == 120
+        svc.client.post(f"/jobs/{job['id']}/cancel")
+        assert svc.client.delete(f"/sessions/{ms['id']}").status_code == 200
+    finally:
+        svc.stop()

@@ -290,3 +290,34 @@ def test_10k_point_session_job_page_render_time(page, web, setup_fields, timings
     t0 = time.monotonic()
     page.page.evaluate("Plotly.relayout(document.querySelector('#plot-errors .plot-target'), {'xaxis.range': [0, 2000]})")
     timings["job_page_10k_points"]["zoom_relayout_seconds"] = round(time.monotonic() - t0, 3)
+
+
+def test_delete_session_from_its_page(page, web, paper_csv, setup_fields):
+    """Cancel keeps the session; confirm deletes it with its run and returns to the list; a failed
+    delete (here: already gone) shows the API's reason next to the button."""
+    ms = web.upload(paper_csv.read_bytes(), name="to be deleted", **setup_fields).json()
+    (job,) = web.client.post("/jobs", json={"session_id": ms["id"], "algorithm": "lm"}).json()
+    assert web.wait_job(job["id"])["status"] == "succeeded"
+    page.goto(f"/sessions/{ms['id']}")
+    page.page.wait_for_selector("#jobs[data-all-final='true']", state="attached")
+    questions = []
+    page.page.once("dialog", lambda d: (questions.append(d.message), d.dismiss()))
+    page.page.click("#delete-session")
+    assert "1 run(s)" in questions[0] and "to be deleted" in questions[0]
+    assert web.client.get(f"/sessions/{ms['id']}").status_code == 200
+    page.page.once("dialog", lambda d: d.accept())
+    page.page.click("#delete-session")
+    page.page.wait_for_url(web.url + "/")
+    assert web.client.get(f"/sessions/{ms['id']}").status_code == 404
+    assert web.client.get(f"/jobs/{job['id']}").status_code == 404
+
+    other = web.upload(paper_csv.read_bytes(), name="deleted elsewhere", **setup_fields).json()
+    page.goto(f"/sessions/{other['id']}")
+    page.page.wait_for_selector("#jobs[data-all-final='true']", state="attached")
+    assert page.page.is_hidden("#compare-session"), "a 'Compare' button with no finished run"
+    web.client.delete(f"/sessions/{other['id']}")
+    page.allow_http_error(404)
+    page.page.once("dialog", lambda d: d.accept())
+    page.page.click("#delete-session")
+    page.page.wait_for_selector("#delete-error:has-text('no session')")
+    page.screenshot("session-delete-error")

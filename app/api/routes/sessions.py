@@ -129,8 +129,14 @@ def read_samples(db: SessionDep, session_id: IdPath, skip: Annotated[int, Query(
 
 @router.delete("/{session_id}")
 def delete_session(db: SessionDep, session_id: IdPath) -> dict:
-    """Delete the session with its samples, jobs and results (one transaction)."""
+    """Delete the session with its samples, jobs and results (one transaction). Refused (409)
+    while any of its jobs is queued or running: cancel them or let them finish first."""
     ms = get_session_or_404(db, session_id)
+    unfinished = sorted(j.id for j in ms.jobs if j.status in ("queued", "running"))
+    if unfinished:
+        raise HTTPException(status_code=409, detail=(
+            f"session: session {session_id} has {len(unfinished)} unfinished job(s) "
+            f"({', '.join(map(str, unfinished))}); cancel them or wait until they end, then delete"))
     n_jobs = len(ms.jobs)
     crud.delete_session(db, session=ms)
     return {"message": f"session {session_id} deleted with {n_jobs} job(s)"}
