@@ -255,12 +255,16 @@ def compare_errors(jobs: list[CalibrationJob]) -> dict:
     for j in jobs:
         cols = point_columns(j.result)
         color = method_color(j.algorithm)
-        fig.add_trace(go.Scattergl(
-            x=cols["index"], y=cols["after"], mode="markers", name=_label(j),
-            marker={"color": color, "size": 6,
-                    "symbol": np.where(cols["split"] == "test", "diamond-open", "circle").tolist(),
-                    "line": {"width": 1, "color": color}},
-            hovertemplate="point %{x}: %{y:.4f} mm<extra>" + _label(j) + "</extra>"))
+        # one trace per split (typed arrays, no per-point symbol list); the legend toggles both
+        shown = [split for split in ("train", "test") if np.any(cols["split"] == split)]
+        for split in shown:
+            mask = cols["split"] == split
+            fig.add_trace(go.Scattergl(
+                x=cols["index"][mask], y=cols["after"][mask], mode="markers", name=_label(j),
+                legendgroup=f"job{j.id}", showlegend=split == shown[0],
+                marker={"color": color, "size": 6, "symbol": "diamond-open" if split == "test" else "circle",
+                        "line": {"width": 1, "color": color}},
+                hovertemplate=f"point %{{x}} ({split}): %{{y:.4f}} mm<extra>{_label(j)}</extra>"))
     _style(fig, title="comparison: error per point after calibration (◇ test)", xaxis_title="point index",
            yaxis_title="error [mm]")
     return figure_json(fig)
