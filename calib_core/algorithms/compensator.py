@@ -375,6 +375,14 @@ class ResidualModel:
         raise NotImplementedError
 
 
+def cv_folds(weight: np.ndarray, k: int, rng: np.random.Generator) -> list[np.ndarray]:
+    """``k`` folds (index arrays) of the samples with non-zero weight, permuted by ``rng``."""
+    active = np.flatnonzero(weight > 0)
+    if not 2 <= k <= len(active):
+        raise ValueError(f"cv_folds: expected 2 <= cv_folds <= {len(active)} (weighted samples), got {k}")
+    return np.array_split(active[rng.permutation(len(active))], k)
+
+
 class NetworkResidual(ResidualModel):
     """Residual (N, dim) mm = (network(standardised features(q)) + basis @ beta) * y_scale.
 
@@ -383,19 +391,45 @@ class NetworkResidual(ResidualModel):
     checkpoint kept; with ``refit`` it is then retrained from the same initial
     weights on the whole training set for the best iteration count.
     ``n_networks`` networks (each its own initial weights and inner split) are
-    averaged.
+    averaged. ``features='auto'`` first chooses the map among ``AUTO_FEATURES`` by
+    ``cv_folds``-fold cross-validation on the training set (one network per fold);
+    the choice is ``features_``.
     """
+
+    AUTO_FEATURES = ("kernel_trig", "trig")
 
     def __init__(self, features: str, hidden, activation: str, penalty: str, alpha: float,
                  max_iter: int, validation_fraction: float, refit: bool, n_networks: int,
-                 output_gain: float = 0.1):
+                 output_gain: float = 0.1, cv_folds: int = 3):
         self.features, self.hidden, self.activation = features, tuple(hidden), activation
         self.penalty, self.alpha, self.max_iter = penalty, alpha, max_iter
         self.validation_fraction, self.refit, self.n_networks = validation_fraction, refit, n_networks
-        self.output_gain = output_gain
+        self.output_gain, self.cv_folds = output_gain, cv_folds
+
+    def _choose_features(self, joints, residual, weight, rng, basis) -> str:
+        """The map of ``AUTO_FEATURES`` with the lowest cross-validated RMSE (``cv_rmse_mm_``)."""
+        folds = cv_folds(weight, self.cv_folds, rng)
+        self.cv_rmse_mm_ = {}
+        for kind in self.AUTO_FEATURES:
+            sse = 0.0
+            for fold in folds:
+                w_fit = weight.copy()
+                w_fit[fold] = 0.0
+                model = NetworkResidual(kind, self.hidden, self.activation, self.penalty, self.alpha, self.max_iter,
+                                        self.validation_fraction, self.refit, 1, self.output_gain)
+                model.fit(joints, residual, w_fit, rng, basis)
+                held = residual[fold] - model.predict(joints[fold], None if basis is None else basis[fold])
+                sse += float(np.sum(weight[fold] * np.sum(held ** 2, axis=1)))
+            self.cv_rmse_mm_[kind] = float(np.sqrt(sse / np.sum(weight)))
+        return min(self.cv_rmse_mm_, key=self.cv_rmse_mm_.get)
 
     def fit(self, joints, residual, weight, rng, basis=None):
-        X_raw = joint_features(joints, self.features)
+        if self.features == "auto":
+            self.features_ = self._choose_features(joints, residual, weight, rng, basis)
+        else:
+            joint_features(joints[:1], self.features)   # a bad name fails here, before any training
+            self.features_ = self.features
+        X_raw = joint_features(joints, self.features_)
         self.scaler_ = Standardizer.fit(X_raw, weight)
         X = self.scaler_(X_raw)
         self.y_scale_ = float(np.sqrt(weighted_mse(residual, weight))) or 1.0
@@ -423,7 +457,7 @@ class NetworkResidual(ResidualModel):
         return self
 
     def predict(self, joints, basis=None):
-        X = self.scaler_(joint_features(np.asarray(joints, dtype=float), self.features))
+        X = self.scaler_(joint_features(np.asarray(joints, dtype=float), self.features_))
         k = self.net_.n_params
         theta = np.mean(self.thetas_, axis=0)
         out = np.mean([self.net_.forward(t[:k], X) for t in self.thetas_], axis=0)
@@ -433,9 +467,12 @@ class NetworkResidual(ResidualModel):
 
     def summary(self) -> dict:
         """JSON-able training figures (validation MSE in mm^2)."""
-        return {"n_iter": [r.n_iter for r in self.reports_],
-                "best_iter": [r.best_iter for r in self.reports_],
-                "val_mse_mm2": [r.val_mse * self.y_scale_ ** 2 for r in self.reports_]}
+        out = {"features": self.features_, "n_iter": [r.n_iter for r in self.reports_],
+               "best_iter": [r.best_iter for r in self.reports_],
+               "val_mse_mm2": [r.val_mse * self.y_scale_ ** 2 for r in self.reports_]}
+        if self.features == "auto":
+            out["cv_rmse_mm"] = self.cv_rmse_mm_
+        return out
 
 
 def _base_predictor(base):
@@ -578,6 +615,6 @@ class Compensated(Calibrator):
         return self.compensator_.predict(joints)
 
 
-__all__ = ["joint_features", "Standardizer", "inner_split", "Network", "train_network", "squared_loss",
+__all__ = ["joint_features", "Standardizer", "inner_split", "cv_folds", "Network", "train_network", "squared_loss",
            "geometric_basis", "ResidualModel", "NetworkResidual", "ResidualCompensator", "compensate", "Compensated", "weighted_mse",
            "lbfgs"]

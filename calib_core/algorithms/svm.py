@@ -17,6 +17,11 @@ also carries the incoming model's first-order geometric term ``J(q) beta``
 (``geometric_basis``; see :func:`compensator.geometric_basis`), penalised by
 the same lambda. Five networks from different initial weights and inner
 splits are averaged.
+
+The kernel products extrapolate badly on some ~100-pose sets (paper preset seed 2:
+1.0 mm test RMSE with them, 0.41 mm with ``'trig'`` alone) yet help on the 785 real
+laser-tracker points, so by default (``features='auto'``) 3-fold cross-validation
+on the training set chooses between ``'kernel_trig'`` and ``'trig'``.
 """
 from __future__ import annotations
 
@@ -33,8 +38,13 @@ class KernelNetwork(ResidualCompensator):
     lam : float
         lambda_1 of Eq. 18: L2 coefficient on the output weights w2, in units of the
         scaled loss (residual divided by its RMS; default 1e-3).
-    features : str
-        Feature map (see :func:`compensator.joint_features`); default ``'kernel_trig'``.
+    features : {'auto', 'kernel_trig', 'kernel', 'trig', 'trig2', 'angles'}
+        Feature map (see :func:`compensator.joint_features`). ``'auto'`` (default) picks
+        ``'kernel_trig'`` (the paper's kernel plus sines and cosines) or ``'trig'`` by
+        cross-validation on the training set: the kernel products extrapolate badly on
+        some ~100-pose sets and help on larger ones.
+    cv_folds : int
+        Folds of that cross-validation (default 3; one network per fold and candidate).
     max_iter : int
         Most L-BFGS iterations per network (default 400).
     validation_fraction : float
@@ -56,12 +66,13 @@ class KernelNetwork(ResidualCompensator):
     key = "svm"
     kind = "compensator"
 
-    def __init__(self, hidden: int = 32, lam: float = 1e-3, features: str = "kernel_trig",
+    def __init__(self, hidden: int = 32, lam: float = 1e-3, features: str = "auto", cv_folds: int = 3,
                  max_iter: int = 400, validation_fraction: float = 0.2, refit: bool = True,
                  n_networks: int = 5, geometric_basis: bool = True, random_state=0):
         self.hidden = hidden
         self.lam = lam
         self.features = features
+        self.cv_folds = cv_folds
         self.max_iter = max_iter
         self.validation_fraction = validation_fraction
         self.refit = refit
@@ -71,4 +82,5 @@ class KernelNetwork(ResidualCompensator):
 
     def _residual_model(self):
         return NetworkResidual(self.features, (self.hidden,), "sigmoid", "output", self.lam,
-                               self.max_iter, self.validation_fraction, self.refit, self.n_networks)
+                               self.max_iter, self.validation_fraction, self.refit, self.n_networks,
+                               cv_folds=self.cv_folds)

@@ -46,10 +46,25 @@ def test_paper_preset_halves_the_before_error(paper, key):
 def test_real_data_svm_beats_lm_and_reaches_target(real):
     lm = make_calibrator("lm").fit(real.train, real.model)
     _, lm_rmse = _test_rmse(real, lm)
-    _, svm_rmse = _test_rmse(real, make_calibrator("svm").fit(real.train, real.model))
+    svm = make_calibrator("svm").fit(real.train, real.model)
+    _, svm_rmse = _test_rmse(real, svm)
     _, lm_svm_rmse = _test_rmse(real, compensate(lm, real.train, "svm", n_networks=2))
     assert svm_rmse < lm_rmse and lm_svm_rmse < lm_rmse
     assert min(svm_rmse, lm_svm_rmse) <= 0.48
+    # 785 points: cross-validation keeps the paper's kernel products
+    assert svm.result_.extra["features"] == "kernel_trig"
+    assert set(svm.result_.extra["cv_rmse_mm"]) == {"kernel_trig", "trig"}
+
+
+def test_svm_cross_validation_drops_the_kernel_products_where_they_extrapolate_badly():
+    """Paper preset seed 2 (96 training poses): the q_i q_j products double the test error;
+    'auto' sees that on the training set alone and takes the trig map."""
+    dataset, truth = simulate("paper", seed=2)
+    p = prepare(dataset, truth.robot, truth.run_options)
+    auto = make_calibrator("svm", random_state=2).fit(p.train, p.model)
+    kernel = make_calibrator("svm", random_state=2, features="kernel_trig").fit(p.train, p.model)
+    assert auto.result_.extra["features"] == "trig"
+    assert _test_rmse(p, auto)[1] < 0.5 < 0.8 < _test_rmse(p, kernel)[1]
 
 
 @pytest.mark.skipif(not HAS_GA, reason="the ga method is not there yet")

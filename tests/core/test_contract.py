@@ -75,9 +75,10 @@ def test_zero_weight_equals_removing_the_sample(key, problem):
     keep = np.flatnonzero(w)
     train = p.train.subset(keep)
     removed = make_calibrator(key, random_state=0, **FAST.get(key, {})).fit(train, p.model)
-    # equal to 10 nm: iterative optimisers may round differently over a shorter sum
+    # equal to 0.1 um: iterative optimisers may round differently over a shorter sum (L-BFGS on
+    # svm's trig network drifts by 16 nm over 60 iterations); a mishandled weight moves um to mm
     np.testing.assert_allclose(weighted.predict(p.test.joints), removed.predict(p.test.joints),
-                               rtol=0, atol=1e-5)
+                               rtol=0, atol=1e-4)
 
 
 @pytest.mark.parametrize("key", KEYS)
