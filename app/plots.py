@@ -280,22 +280,22 @@ def compare_rounds(jobs: list[CalibrationJob]) -> dict:
     for j in ensembles:
         _rounds_traces(fig, j, j.result.data["ensemble_rounds"],
                        prefix=f"job {j.id}: " if len(ensembles) > 1 else "em ")
+    table = ensembles[0].result.data["ensemble_rounds"]
+    span = [table[0]["round"] - 0.3, table[-1]["round"] + 0.3]
     for j in jobs:
         if j in ensembles:
             continue
         m = j.result.data["metrics"]["after"]
         value = (m.get("test") or {}).get("rmse") or m["train"]["rmse"]
-        if value is not None:
-            fig.add_hline(y=value, line={"color": method_color(j.algorithm), "dash": "dash", "width": 1},
-                          annotation_text=_label(j), annotation_position="right",
-                          annotation_font={"color": method_color(j.algorithm), "size": 11})
-    table = ensembles[0].result.data["ensemble_rounds"]
+        if value is not None:   # a legend entry, not a text at the line: close values stay readable
+            fig.add_trace(go.Scatter(x=span, y=[value, value], mode="lines", name=f"{_label(j)}: {value:.3f}",
+                                     line={"color": method_color(j.algorithm), "dash": "dash", "width": 1},
+                                     hovertemplate=f"{_label(j)}: %{{y:.4f}} mm<extra></extra>"))
     _style(fig, title="ensemble RMSE after each round vs the other runs (test RMSE)",
            xaxis={"title": "round (base method added)", "tickmode": "array",
                   "tickvals": [r["round"] for r in table],
                   "ticktext": [f"{r['round']}: {r.get('method', '')}" for r in table]},
            yaxis_title="RMSE [mm]")
-    fig.update_layout(margin={"r": 110})
     return figure_json(fig)
 
 
