@@ -7,16 +7,32 @@ them. Without them these tests skip, unless ``ARMCAL_REQUIRE_SERVICES=1`` (CI): 
 from __future__ import annotations
 
 import os
+import time
 import uuid
 from dataclasses import dataclass, field
 
 import pytest
 from sqlalchemy import create_engine, text
+from sqlalchemy.exc import DBAPIError
 from sqlalchemy.engine import make_url
 
 from tests.app.conftest import Service, paper, paper_csv, paper_session, setup_fields  # noqa: F401
 
 POSTGRES_ENV, REDIS_ENV = "ARMCAL_TEST_POSTGRES_URL", "ARMCAL_TEST_REDIS_URL"
+
+
+def _drop_database(conn, name: str, seconds: float = 15.0) -> None:
+    """DROP DATABASE ... WITH (FORCE). Right after a test's writes an autovacuum worker (a
+    superuser process this role may not terminate) can still be in the database: retry."""
+    deadline = time.monotonic() + seconds
+    while True:
+        try:
+            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+            return
+        except DBAPIError as exc:
+            if "pg_signal_backend" not in str(exc) or time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)
 
 
 @dataclass
@@ -57,7 +73,7 @@ class Servers:
         engine = self._admin()
         with engine.connect() as conn:
             for name in self.databases:
-                conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+                _drop_database(conn, name)
         engine.dispose()
         import redis
         client = redis.Redis.from_url(self.redis_url)
