@@ -44,7 +44,7 @@ const TOKEN_COOKIE = "armcal_token";
 
 /**
  * The server was started with ARMCAL_API_TOKEN: a dialog asks for the token once and keeps it
- * in a SameSite=Strict cookie for this site (so API calls, event streams and downloads carry it).
+ * in a SameSite=Strict session cookie (so API calls, event streams and downloads carry it).
  */
 export function askForToken() {
   if (document.getElementById("token-dialog")) return;
@@ -55,7 +55,7 @@ export function askForToken() {
     h("h2", { id: "token-h" }, "API token needed"),
     h("p", { id: "token-hint", class: rejected ? "error" : "small" }, rejected
       ? "The stored token was not accepted by this server. Enter the current one."
-      : "This server protects its API (ARMCAL_API_TOKEN). Enter the token; this browser keeps it for this site."),
+      : "This server protects its API (ARMCAL_API_TOKEN). Enter the token; this browser keeps it for this site until it is closed."),
     h("label", { for: "token" }, "API token"), input,
     h("div", { class: "toolbar", style: "margin-top:.8rem" }, h("button", { type: "submit", id: "token-submit" }, "Use token")));
   form.addEventListener("submit", (ev) => {
