@@ -27,9 +27,9 @@ def require_token(settings: SettingsDep, authorization: Annotated[str | None, He
     EventSource streams and download links carry it too)."""
     if not settings.api_token:
         return
-    expected = settings.api_token.encode()
-    given = [authorization.removeprefix("Bearer ").encode() if authorization and authorization.startswith("Bearer ")
-             else None, unquote(cookie_token).encode() if cookie_token else None]
-    if not any(g is not None and hmac.compare_digest(g, expected) for g in given):
+    given = [unquote(cookie_token)] if cookie_token else []
+    if authorization and authorization.startswith("Bearer "):
+        given.append(authorization.removeprefix("Bearer "))
+    if not any(hmac.compare_digest(g.encode(), settings.api_token.encode()) for g in given):
         raise HTTPException(status_code=401, detail="authorization: a valid 'Bearer <token>' is needed",
                             headers={"WWW-Authenticate": "Bearer"})

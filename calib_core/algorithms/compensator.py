@@ -411,23 +411,23 @@ class NetworkResidual(ResidualModel):
         folds = cv_folds(weight, self.cv_folds, rng)
         self.cv_rmse_mm_ = {}
         for kind in self.AUTO_FEATURES:
-            sse = 0.0
+            out_of_fold = np.zeros_like(residual)
             for fold in folds:
                 w_fit = weight.copy()
                 w_fit[fold] = 0.0
                 model = NetworkResidual(kind, self.hidden, self.activation, self.penalty, self.alpha, self.max_iter,
                                         self.validation_fraction, self.refit, 1, self.output_gain)
                 model.fit(joints, residual, w_fit, rng, basis)
-                held = residual[fold] - model.predict(joints[fold], None if basis is None else basis[fold])
-                sse += float(np.sum(weight[fold] * np.sum(held ** 2, axis=1)))
-            self.cv_rmse_mm_[kind] = float(np.sqrt(sse / np.sum(weight)))
+                out_of_fold[fold] = model.predict(joints[fold], None if basis is None else basis[fold])
+            self.cv_rmse_mm_[kind] = float(np.sqrt(weighted_mse(residual - out_of_fold, weight)))
         return min(self.cv_rmse_mm_, key=self.cv_rmse_mm_.get)
 
     def fit(self, joints, residual, weight, rng, basis=None):
         if self.features == "auto":
             self.features_ = self._choose_features(joints, residual, weight, rng, basis)
+        elif self.features not in FEATURES:
+            raise ValueError(f"features: expected 'auto' or one of {FEATURES}, got {self.features!r}")
         else:
-            joint_features(joints[:1], self.features)   # a bad name fails here, before any training
             self.features_ = self.features
         X_raw = joint_features(joints, self.features_)
         self.scaler_ = Standardizer.fit(X_raw, weight)
