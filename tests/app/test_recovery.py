@@ -8,7 +8,7 @@ import pytest
 from .conftest import Service, read_sse
 
 # a slow enough run of a method that reports progress (EKF, several passes: a few seconds)
-SLOW = {"algorithm": "ekf", "options": {"n_passes": 60}}
+SLOW = {"algorithm": "ekf", "options": {"n_passes": 300}}   # about 3 s: still running when a test signals it
 
 
 @pytest.fixture(scope="module")
