@@ -21,6 +21,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..blas_threads import single_blas_thread
 from ..data import Dataset
 from ..measurement import CalibrationModel
 from .constraints import OptionError, check_value
@@ -246,10 +247,11 @@ class Calibrator:
         rng = check_random_state(self.random_state)
         start = time.perf_counter()
         notify(progress, 0.0, f"{self.key}: start")
-        self._fit(train, model, weight, rng, progress)
-        self.result_.fit_seconds = time.perf_counter() - start
-        self.result_.options = self.get_params()
-        self.result_.residuals = train.measurements - self.predict(train.joints)
+        with single_blas_thread():
+            self._fit(train, model, weight, rng, progress)
+            self.result_.fit_seconds = time.perf_counter() - start
+            self.result_.options = self.get_params()
+            self.result_.residuals = train.measurements - self.predict(train.joints)
         notify(progress, 1.0, f"{self.key}: done")
         return self
 

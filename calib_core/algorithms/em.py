@@ -3,31 +3,40 @@
 ``combine='stack'`` (default; a super learner, van der Laan et al. 2007):
 
 1. the training samples (non-zero weight) are cut into ``cv_folds`` folds
-   (default 10 below 200 samples, else 5);
+   (default 5);
    every member is fitted on the other folds and predicts the held-out one, so
    each member has an out-of-fold prediction of every training point; the
    test split is never used;
 2. combination weights ``a >= 0, sum a = 1`` minimise the weighted squared
    error of ``sum_m a_m oof_m`` (non-negative least squares with the sum
-   constraint as a heavy row); ``combine='select'`` instead keeps the one
-   member with the lowest out-of-fold RMSE;
+   constraint as a heavy row), and are then shrunk towards equal weights:
+   ``a = lam * fitted + (1 - lam) / M``. ``lam`` (from ``SHRINKAGES``) is chosen by
+   a 10-fold cross-validation of the combiner itself over the training points'
+   out-of-fold predictions (no member is refitted), with the one-standard-error
+   rule: the smallest ``lam`` whose mean per-point squared error is within one
+   paired standard error of the best ``lam``'s. With ~100 cable poses the
+   members' out-of-fold errors differ by less than their noise and equal weights
+   win (lam about 0); with 785 positions, or where one member is clearly better
+   (the paper preset's compliance), the fitted weights stand (lam 1).
+   ``combine='select'`` instead keeps the one member with the lowest out-of-fold RMSE;
 3. the members are refitted on the whole training set and the ensemble
    predicts ``sum_m a_m member_m(q)``.
 
-Because the weights are fitted to out-of-fold errors and the single best
-member is one of the candidate combinations, the ensemble is no worse than its
-best member up to the noise of choosing weights on ~100 points. The default
-members are chosen to differ: geometric least squares (``lm``), the extended Kalman
-filter (``ekf``: geometry shrunk towards the data sheet by its prior, better than
-``lm`` on ~100 cable poses), the physical non-geometric model (``phys``, and ``phys3``: the same with harmonics up to
-three per revolution, a variant in ``VARIANTS``), and three networks on the
-residual of ``phys3`` (``phys3+svm``, ``phys3+rbf``, ``phys3+bp``; "a+b" is
-method b compensating what a fitted member a leaves; in each fold ``phys3`` is
-fitted once and its fit reused by the three). Inside the ensemble the networks run
-lighter settings (``MEMBER_OPTIONS``) so that the K + 1 fits per member stay
-within seconds. ``staged_predict`` gives the stack of the first 1, 2, ...
-members (weights refitted on their out-of-fold predictions): the Fig. 2
-curve of the stack.
+The members are chosen to differ: geometric least squares (``lm``), the
+extended Kalman filter (``ekf``: geometry shrunk towards the data sheet by its
+prior, better than ``lm`` on ~100 cable poses), the physical non-geometric
+model (``phys``, and ``phys3``: the same with harmonics up to three per
+revolution, a variant in ``VARIANTS``), the kernel network alone (``svm``:
+geometry + network on the nominal model) and four networks on the residual of
+a fitted member (``phys3+svm``, ``phys3+rbf``, ``phys3+bp``, ``ekf+svm``; "a+b" is
+method b compensating what a fitted member a leaves; in each fold a base such as
+``phys3`` is fitted once and its fit reused). Inside the ensemble the networks
+run lighter settings (``MEMBER_OPTIONS``) so that the K + 1 fits per member stay
+within seconds. The members and the shrinkage rule were chosen on tuning seeds
+(paper preset 20-29, cable seeds 0-9 and 20-39, real-data CV repeats 100-102),
+not on the seeds ``benchmarks/bench_accuracy.py`` reports. ``staged_predict``
+gives the stack of the first 1, 2, ... members (the same combiner on their
+out-of-fold predictions): the Fig. 2 curve of the stack.
 
 ``combine='adaboost'``: the paper's boosting (Drucker 1997, AdaBoost.R2) over
 ``methods``. Round t fits base method t on the current sample weights. With
@@ -63,9 +72,10 @@ LOSSES = {
     "exponential": lambda r: 1.0 - np.exp(-r),
 }
 COMBINES = ("stack", "select", "adaboost")
-DEFAULT_MEMBERS = ("lm", "ekf", "phys", "phys3", "phys3+svm", "phys3+rbf", "phys3+bp")
+DEFAULT_MEMBERS = ("lm", "ekf", "phys", "phys3", "phys3+svm", "phys3+rbf", "phys3+bp", "svm", "ekf+svm")
+# Shares of the fitted weights the combiner may keep (the rest is equal weights).
+SHRINKAGES = (0.0, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
 MEMBER_COMPENSATORS = ("svm", "rbf", "ann", "bp")   # b of a member "a+b"
-SMALL_SET = 200   # fewer weighted training samples than this: 10 folds, else 5
 # Named member variants: name -> (method key, options).
 VARIANTS = {"phys3": ("phys", {"harmonics": (1, 2, 3)})}
 # Lighter network settings inside the stack (K + 1 fits per member); measured on the paper
@@ -102,6 +112,37 @@ def convex_weights(predictions: np.ndarray, target: np.ndarray, weight: np.ndarr
     return a / a.sum()
 
 
+def shrunk_weights(predictions: np.ndarray, target: np.ndarray, weight: np.ndarray,
+                   rng: np.random.Generator, folds: int = 10) -> tuple[np.ndarray, float]:
+    """Convex weights shrunk towards equal ones: ``lam * convex_weights + (1 - lam) / M``.
+
+    ``lam`` from ``SHRINKAGES`` by ``folds``-fold cross-validation of the combiner over the
+    weighted points (``rng`` permutes them), one-standard-error rule: the smallest ``lam``
+    whose mean per-point weighted squared error is within one standard error of the paired
+    differences to the best ``lam``'s. predictions (M, N, dim), target (N, dim), weight (N,)
+    -> (a (M,), lam).
+    """
+    m = len(predictions)
+    fitted = convex_weights(predictions, target, weight)
+    active = np.flatnonzero(weight > 0)
+    if m == 1 or len(active) < 4:
+        return fitted, 1.0
+    equal = np.full(m, 1.0 / m)
+    lams = np.array(SHRINKAGES)
+    loss = np.zeros((len(lams), len(active)))
+    for fold in np.array_split(rng.permutation(len(active)), min(folds, len(active))):
+        fit = np.delete(active, fold)
+        a = convex_weights(predictions[:, fit], target[fit], weight[fit])
+        mix = lams[:, None] * a + (1.0 - lams[:, None]) * equal          # (L, M)
+        held = active[fold]
+        r = target[held] - np.einsum("lm,mnd->lnd", mix, predictions[:, held])
+        loss[:, fold] = weight[held] * np.sum(r ** 2, axis=-1)
+    d = loss - loss[int(np.argmin(loss.sum(axis=1)))]
+    within = d.mean(axis=1) <= d.std(axis=1, ddof=1) / np.sqrt(len(active))
+    lam = float(lams[int(np.argmax(within))])
+    return lam * fitted + (1.0 - lam) * equal, lam
+
+
 class _ShiftedJoints:
     """A joint-error network (bp) on top of ``phys``: bp sees the joints phys corrected."""
 
@@ -134,14 +175,12 @@ class BoostingEnsemble(Calibrator):
         compensator b on the fitted member a (default ``DEFAULT_MEMBERS``).
     member_options : dict or None
         ``{member key or variant: {option: value}}`` over ``MEMBER_OPTIONS``.
-    cv_folds : int or None
-        Folds of the stacking cross-validation (2 <= cv_folds <= min(50, samples)). None
-        (default): 10 below ``SMALL_SET`` (200) weighted samples, else 5. With ~100
-        cable poses a member fitted on 80 % of them is much worse than on all of
-        them, more so for the members with more parameters, so 5-fold
-        out-of-fold errors favour the simple members wrongly (real cable data,
-        seeds 0-4: members lm, ekf, ukf, phys, phys3 with 5 folds +3.5 % over the best
-        member; the default members with 10 folds +0.6 %).
+    cv_folds : int
+        Folds of the stacking cross-validation (2 <= cv_folds <= min(50, samples); default 5).
+        Ten folds gave out-of-fold errors closer to the full-set fits on ~100 cable poses,
+        but with the combiner shrunk towards equal weights there the fold count no longer
+        matters (cable tuning seeds 0-9, 20-39: 0.2897 mm with 10 folds, 0.2901 with 5)
+        and 5 folds take about half the time.
     methods : tuple of str
         Base method per round of 'adaboost' (default the paper's eight).
     loss : {'linear', 'square', 'exponential'}
@@ -166,7 +205,7 @@ class BoostingEnsemble(Calibrator):
         "members": [Members(variants=tuple(VARIANTS), compensators=MEMBER_COMPENSATORS, exclude=("em",))],
         "member_options": [None, MethodOptions(aliases=tuple((n, k) for n, (k, _) in VARIANTS.items()),
                                                exclude=("em",))],
-        "cv_folds": [None, Interval(int, 2, 50)],
+        "cv_folds": [Interval(int, 2, 50)],
         "validation_fraction": [Interval(float, 0, 1, closed="left")],
         "methods": [Methods(1, 32, exclude=("em",))],
         "loss": [Choice(("linear", "square", "exponential"))],
@@ -176,7 +215,7 @@ class BoostingEnsemble(Calibrator):
     }
 
     def __init__(self, combine: str = "stack", members=DEFAULT_MEMBERS, member_options=None,
-                 cv_folds: int | None = None, methods=BASE_METHODS, loss: str = "linear", learning_rate: float = 1.0,
+                 cv_folds: int = 5, methods=BASE_METHODS, loss: str = "linear", learning_rate: float = 1.0,
                  base_options=None, member_compensator: str | None = "bp",
                  validation_fraction: float = 0.2, random_state=0):
         self.combine = combine
@@ -236,10 +275,7 @@ class BoostingEnsemble(Calibrator):
         names = list(self.members)
         seeds = {n: int(s) for n, s in zip(sorted({*names, *(n.partition("+")[0] for n in names)}),
                                            rng.integers(0, 2 ** 31, size=2 * len(names)))}
-        k = self.cv_folds
-        if k is None:
-            k = 10 if np.count_nonzero(weight) < SMALL_SET else 5
-        folds = cv_folds(weight, int(k), rng)
+        folds = cv_folds(weight, int(self.cv_folds), rng)
         oof = np.zeros((len(names),) + train.measurements.shape)
         seconds = np.zeros(len(names))
         for k, fold in enumerate(folds):
@@ -252,12 +288,15 @@ class BoostingEnsemble(Calibrator):
                 seconds[m] += fitted[name].seconds_
         y, active = train.measurements, weight > 0
         self.oof_rmse_ = np.array([np.sqrt(weighted_mse(y - p, weight)) for p in oof])
-        if self.combine == "select":
-            self.weights_ = np.eye(len(names))[int(np.argmin(self.oof_rmse_))]
-        else:
-            self.weights_ = convex_weights(oof[:, active], y[active], weight[active])
-        self.staged_weights_ = [np.pad(self.weights_ if t == len(names) else
-                                       convex_weights(oof[:t, active], y[active], weight[active]),
+        combiner_seed = int(rng.integers(2 ** 31))
+
+        def combine(t):   # weights of the first t members (and the shrinkage kept)
+            if self.combine == "select":
+                return np.eye(t)[int(np.argmin(self.oof_rmse_[:t]))], 1.0
+            return shrunk_weights(oof[:t, active], y[active], weight[active], np.random.default_rng(combiner_seed))
+
+        self.weights_, self.shrinkage_ = combine(len(names))
+        self.staged_weights_ = [np.pad(self.weights_ if t == len(names) else combine(t)[0],
                                        (0, len(names) - t)) for t in range(1, len(names) + 1)]
         notify(progress, len(folds) / (len(folds) + 1), "em: refitting the members on the training set")
         self.fitted_ = self._fit_members(train, model, weight, seeds)
@@ -273,9 +312,11 @@ class BoostingEnsemble(Calibrator):
         self.result_ = CalibrationResult(
             algorithm=self.key, kind=self.kind, values=lead.result_.values.copy(), std=lead.result_.std.copy(),
             residuals=np.empty((0, model.dim)), n_iter=len(folds) + 1, history=table,
-            message=f"{self.combine} of {len(names)} members over {len(folds)} folds; "
-                    + ", ".join(f"{n} {a:.2f}" for n, a in zip(names, self.weights_)),
+            message=f"{self.combine} of {len(names)} members over {len(folds)} folds"
+                    + (f", fitted weights kept at {self.shrinkage_:.2f} (rest equal)" if self.combine == "stack" else "")
+                    + "; " + ", ".join(f"{n} {a:.2f}" for n, a in zip(names, self.weights_)),
             extra={"combine": self.combine, "cv_folds": len(folds), "members": table,
+                   "shrinkage": self.shrinkage_,
                    "oof_rmse": float(np.sqrt(weighted_mse(y - stacked, weight))),
                    "parameters_from": names[int(np.argmax(self.weights_))]})
         physical = self.fitted_.get(names[int(np.argmax(self.weights_))].partition("+")[0])

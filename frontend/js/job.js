@@ -95,8 +95,12 @@ function membersTable(result) {
   const members = result.extra?.members;
   if (!Array.isArray(members) || !members.length) return null;
   return h("section", { class: "card", "aria-labelledby": "mem-h" }, h("h2", { id: "mem-h" }, "Ensemble members"),
-    h("p", { class: "muted small" }, `Weights fitted to ${result.extra.cv_folds}-fold out-of-fold predictions of the training set ` +
-      `(${result.extra.combine}); out-of-fold RMSE of the combination ${fmt(result.extra.oof_rmse, 4)} mm.`),
+    h("p", { class: "muted small", id: "members-note" }, `Weights fitted to ${result.extra.cv_folds}-fold out-of-fold predictions of the training set ` +
+      `(${result.extra.combine})` +
+      (typeof result.extra.shrinkage === "number"
+        ? `, ${fmt(100 * result.extra.shrinkage, 0)} % of the fitted weights kept and the rest spread equally (share chosen by cross-validating the combiner)`
+        : "") +
+      `; out-of-fold RMSE of the combination ${fmt(result.extra.oof_rmse, 4)} mm.`),
     h("div", { class: "table-wrap" }, h("table", { id: "members-table" },
       h("thead", {}, h("tr", {}, ["member", "weight", "out-of-fold RMSE [mm]", "fit [s]"]
         .map((t, i) => h("th", { scope: "col", class: i ? "num" : null }, t)))),

@@ -220,6 +220,8 @@ def test_ensemble_job_page_shows_rounds(page, web, all_jobs):
     weights = next(t for t in fig["data"] if t["type"] == "bar")
     assert weights["y"] == [m["weight"] for m in result["extra"]["members"]]
     assert page.page.locator("#members-table tbody tr").count() == len(result["extra"]["members"])
+    kept = f"{round(100 * result['extra']['shrinkage'])} % of the fitted weights kept"
+    assert kept in page.page.inner_text("#members-note")
     low = float(page.page.get_attribute("#test-interval", "data-low"))
     assert low == result["test_rmse_interval"]["low"]
     page.screenshot("job-em-1280")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from calib_core.algorithms import make_calibrator
-from calib_core.algorithms.em import convex_weights, weighted_median
+from calib_core.algorithms.em import SHRINKAGES, convex_weights, shrunk_weights, weighted_median
 from calib_core.calibrate import evaluate, prepare
 from calib_core.simulate import simulate
 
@@ -37,6 +37,51 @@ def test_convex_weights_recover_a_known_mix():
                                atol=1e-6)
 
 
+def _one_se_lambda(predictions, target, folds):
+    """The combiner's choice recomputed point by point (loops, no shared code but convex_weights)."""
+    m, n = len(predictions), len(target)
+    losses = []
+    for lam in SHRINKAGES:
+        per_point = np.zeros(n)
+        for fold in folds:
+            fit = np.setdiff1d(np.arange(n), fold)
+            a = lam * convex_weights(predictions[:, fit], target[fit], np.ones(len(fit))) + (1 - lam) / m
+            for i in fold:
+                per_point[i] = np.sum((target[i] - sum(a[j] * predictions[j, i] for j in range(m))) ** 2)
+        losses.append(per_point)
+    losses = np.array(losses)
+    best = np.argmin(losses.sum(axis=1))
+    for j in range(len(SHRINKAGES)):
+        d = losses[j] - losses[best]
+        if d.mean() <= d.std(ddof=1) / np.sqrt(n):
+            return SHRINKAGES[j]
+
+
+def test_shrunk_weights_keep_a_clear_winner_and_average_exchangeable_members():
+    rng = np.random.default_rng(1)
+    target = rng.normal(0, 1, (300, 1))
+    clear = np.stack([target + rng.normal(0, 0.1, target.shape), target + rng.normal(0, 0.5, target.shape)])
+    a, lam = shrunk_weights(clear, target, np.ones(300), np.random.default_rng(0))
+    assert lam == 1.0
+    np.testing.assert_allclose(a, convex_weights(clear, target, np.ones(300)))
+    # three members of the same quality on 40 points: fitted weights are noise, equal ones win
+    target = rng.normal(0, 1, (40, 1))
+    alike = np.stack([target + rng.normal(0, 0.3, target.shape) for _ in range(3)])
+    a, lam = shrunk_weights(alike, target, np.ones(40), np.random.default_rng(0))
+    assert lam <= 0.2 and np.all(np.abs(a - 1 / 3) < 0.1) and a.sum() == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_shrinkage_is_the_one_standard_error_rule(seed):
+    rng = np.random.default_rng(seed)
+    target = rng.normal(0, 1, (60, 2))
+    predictions = np.stack([target + rng.normal(0, s, target.shape) for s in (0.2, 0.3, 0.6)])
+    a, lam = shrunk_weights(predictions, target, np.ones(60), np.random.default_rng(5), folds=6)
+    folds = np.array_split(np.random.default_rng(5).permutation(60), 6)
+    assert lam == _one_se_lambda(predictions, target, folds)
+    np.testing.assert_allclose(a, lam * convex_weights(predictions, target, np.ones(60)) + (1 - lam) / 3)
+
+
 @pytest.fixture(scope="module")
 def paper():
     data, truth = simulate("paper", seed=0)
@@ -56,7 +101,10 @@ def test_stack_weights_members_and_staged_curve(stack, paper):
     assert weights.sum() == pytest.approx(1.0) and np.all(weights >= 0)
     # out-of-fold errors: the physical model beats plain geometry on this preset, and gets the weight
     assert table["phys"]["oof_rmse"] < table["lm"]["oof_rmse"] and table["lm"]["weight"] < 0.2
-    assert extra["oof_rmse"] <= min(m["oof_rmse"] for m in table.values()) + 1e-9
+    # the combiner keeps a share of the out-of-fold-optimal weights, the rest equal
+    assert extra["shrinkage"] in SHRINKAGES
+    if extra["shrinkage"] == 1.0:
+        assert extra["oof_rmse"] <= min(m["oof_rmse"] for m in table.values()) + 1e-9
     preds = np.stack([stack.fitted_[n].predict(paper.test.joints) for n in table])
     np.testing.assert_allclose(stack.predict(paper.test.joints), np.tensordot(weights, preds, 1))
     staged = list(stack.staged_predict(paper.test.joints))

@@ -86,7 +86,7 @@ def test_dict_stage_options_merge():
     ("em", {"member_options": {"phys3": {"harmonics": [99]}}},
      "options.member_options.phys3.harmonics: expected a list of 0 to 12 items"),
     ("em", {"member_options": {"em": {}}}, "options.member_options: unknown method 'em'"),
-    ("em", {"cv_folds": 1000}, "options.cv_folds: expected None or an int in [2, 50], got 1000"),
+    ("em", {"cv_folds": 1000}, "options.cv_folds: expected an int in [2, 50], got 1000"),
     ("em", {"validation_fraction": 1}, "options.validation_fraction: expected a number in [0, 1), got 1"),
     ("phys", {"harmonics": [0]}, "options.harmonics: expected a list of 0 to 12 items, each an int in [1, 12]"),
     ("phys", {"prior_sd": 0}, "options.prior_sd: expected None or a number in (0, 180], got 0"),
