@@ -9,13 +9,15 @@ beside the wall time: on a machine shared with other work the wall time is an up
 
 ``python benchmarks/bench_accuracy.py paper|real|cable [--json out.json]`` runs the accuracy
 comparisons on seeds and cross-validation repeats that no default was tuned on (defaults were
-tuned on paper seeds 0-4, real-data CV repeat seed 100 and cable seeds 0-9):
+tuned on paper seeds 0-4 and 20-29, real-data CV repeats 100-102 and cable seeds 0-9 and 20-39):
 
 * ``paper``: paper preset, seeds 5-14, all methods;
 * ``real``: the real 3-D positions, 5-fold CV repeated 3 times (shuffle seeds 0-2);
 * ``cable``: the same data as cable lengths: every 8th pose (120), anchor at the centroid of all 982 points
-  + (400, -300, -700) mm in the tracker frame, 10 seeds (10-19; the ensemble's fold rule
-  was chosen on seeds 0-4) of an 80/20 split, all methods.
+  + (400, -300, -700) mm in the tracker frame, 10 seeds (10-19) of an 80/20 split, all methods.
+
+``--first-seed S --seeds N`` runs the paper or cable case on other seeds (e.g. cable
+``--first-seed 40 --seeds 20``: seeds never used for tuning).
 
 ``python benchmarks/bench_accuracy.py mdh``: standard DH (``irb120``) against modified DH with
 Hayati's beta on joints 2-3 (``irb120_mdh``) on the real 3-D positions, the same 5-fold CV
@@ -93,17 +95,18 @@ def speed(repeats: int) -> dict:
     return out
 
 
-def accuracy(which: str) -> dict:
+def accuracy(which: str, first_seed: int | None = None, seeds: int = 10) -> dict:
     say = lambda line: print(line, flush=True)
     if which == "paper":
-        report = benchmark(paper_session, algorithm_keys(), seeds=10, first_seed=5, progress=say)
+        report = benchmark(paper_session, algorithm_keys(), seeds=seeds, first_seed=5 if first_seed is None else first_seed,
+                           progress=say)
     elif which == "real":
         units = cv_units(read_lasertracker(REAL), load_robot("irb120"), RunOptions(), 5, 3, 0)
         report = benchmark(units=units, methods=REAL_METHODS, progress=say)
     elif which == "cable":
         data, robot = real_cable(), load_robot("irb120")
-        report = benchmark(lambda seed: (data, robot, RunOptions(seed=seed)), algorithm_keys(), seeds=10,
-                           first_seed=10, progress=say)
+        report = benchmark(lambda seed: (data, robot, RunOptions(seed=seed)), algorithm_keys(), seeds=seeds,
+                           first_seed=10 if first_seed is None else first_seed, progress=say)
     else:
         raise ValueError(f"unknown case {which!r}")
     print(format_table(report))
@@ -158,13 +161,15 @@ def main() -> None:
     parser.add_argument("case", choices=["speed", "paper", "real", "cable", "mdh"])
     parser.add_argument("--repeats", type=int, default=3, help="runs per speed figure")
     parser.add_argument("--json", type=Path, help="also write the report as JSON")
+    parser.add_argument("--first-seed", type=int, help="paper and cable: first seed (default 5 and 10)")
+    parser.add_argument("--seeds", type=int, default=10, help="paper and cable: number of seeds (default 10)")
     args = parser.parse_args()
     if args.case == "speed":
         report = speed(args.repeats)
     elif args.case == "mdh":
         report = mdh()
     else:
-        report = accuracy(args.case)
+        report = accuracy(args.case, args.first_seed, args.seeds)
     if args.json:
         args.json.write_text(json.dumps(report, indent=1))
 

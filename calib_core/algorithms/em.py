@@ -262,8 +262,8 @@ class BoostingEnsemble(Calibrator):
                 net.fit(shifted, base.model_, sample_weight=weight)
                 member = net if shift is None else _ShiftedJoints(base, net)
             else:
-                member = compensate(base, train, comp_key, sample_weight=weight, random_state=seed,
-                                    **self._options(comp_key)[1])
+                key, options = self._options(comp_key)
+                member = compensate(base, train, key, sample_weight=weight, random_state=seed, **options)
             member.seconds_ = time.perf_counter() - start + base.seconds_
             fitted[name] = member
         return fitted
