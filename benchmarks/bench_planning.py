@@ -36,12 +36,12 @@ def _seeds(text: str) -> list[int]:
     return [int(s) for s in text.split(",")]
 
 
-def _fit(truth, train_q, test_q, test_y, rng, drop):
+def _fit(truth, train_q, test_q, test_y, rng, drop, method, options):
     y = truth.measure(train_q, rng)
     data = Dataset(joints=np.vstack([train_q, test_q]), measurements=np.vstack([y, test_y]),
                    measurement=truth.model.measurement,
                    split=np.array(["train"] * len(train_q) + ["test"] * len(test_q)))
-    run = run_calibration(data, truth.robot, "lm", replace(truth.run_options, drop_near_degenerate=drop))
+    run = run_calibration(data, truth.robot, method, replace(options, drop_near_degenerate=drop))
     model, result = run.prepared.model, run.calibrator.result_
     idx = np.flatnonzero(model.mask)
     rel = result.std[idx] / model.params.scale[idx]
@@ -52,14 +52,19 @@ def _fit(truth, train_q, test_q, test_y, rng, drop):
             "test_rmse": run.metrics["after"]["test"]["rmse"]}
 
 
-def run_seed(preset: str, seed: int, n: int, drop="auto", criterion: str = "D") -> dict:
+def run_seed(preset: str, seed: int, n: int, drop="auto", criterion: str = "D", method: str = "lm",
+             refine: bool = True) -> dict:
     spec = PRESETS[preset]
     _, truth = simulate(preset, seed=seed)
     opts = truth.run_options
+    # a run needs a training row per candidate (31 for cable with the offset): below that, the
+    # user zeroes the sensor (the preset's true offset is 0) and both arms fit without it
+    opts = replace(opts, fit_offset=opts.fit_offset and not (spec.measurement == "cable" and n < 31))
     setup = PlanSetup(spec.measurement, anchor=opts.anchor, tool=opts.tool, floor=spec.min_height,
-                      cable_range=spec.cable_range)
+                      cable_range=spec.cable_range, fit_offset=opts.fit_offset,
+                      model="physical" if method == "phys" else "geometric")
     t0 = time.perf_counter()
-    planned = plan_poses(truth.robot, setup, n, seed=seed, criterion=criterion).joints
+    planned = plan_poses(truth.robot, setup, n, seed=seed, criterion=criterion, refine=refine).joints
     plan_seconds = time.perf_counter() - t0
     rand = random_poses(truth.robot, setup, n, seed=seed)
     test_rng = np.random.default_rng(10_000 + seed)
@@ -67,14 +72,14 @@ def run_seed(preset: str, seed: int, n: int, drop="auto", criterion: str = "D") 
                           anchor=spec.anchor if spec.measurement == "cable" else None,
                           cable_range=spec.cable_range)
     test_y = truth.measure(test_q, test_rng)
-    a = _fit(truth, planned, test_q, test_y, np.random.default_rng(20_000 + seed), drop)
-    b = _fit(truth, rand, test_q, test_y, np.random.default_rng(20_000 + seed), drop)
+    a = _fit(truth, planned, test_q, test_y, np.random.default_rng(20_000 + seed), drop, method, opts)
+    b = _fit(truth, rand, test_q, test_y, np.random.default_rng(20_000 + seed), drop, method, opts)
     common = sorted(set(a["names"]) & set(b["names"]))
     pick = lambda r: np.array([r["rel"][r["names"].index(c)] for c in common])
     return {"seed": seed, "plan_rel": float(np.mean(pick(a))), "random_rel": float(np.mean(pick(b))),
             "plan_mm": a["mm"], "random_mm": b["mm"], "plan_deg": a["deg"], "random_deg": b["deg"],
             "plan_rmse": a["test_rmse"], "random_rmse": b["test_rmse"], "plan_seconds": plan_seconds,
-            "n_params": len(common)}
+            "n_params": len(common), "fit_offset": opts.fit_offset}
 
 
 def main(argv=None) -> int:
@@ -83,13 +88,18 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=40)
     ap.add_argument("--seeds", default="0-9")
     ap.add_argument("--criterion", default="D", choices=["D", "A"])
+    ap.add_argument("--method", default="lm", choices=["lm", "phys"],
+                    help="fit of both arms; the plan is for its model (phys: also compliance, harmonics)")
+    ap.add_argument("--no-refine", action="store_true", help="pool poses only (no continuous refinement)")
     ap.add_argument("--keep-near-degenerate", action="store_true",
                     help="fit without --drop-near-degenerate (default: 'auto' in both arms)")
     args = ap.parse_args(argv)
     drop = None if args.keep_near_degenerate else "auto"
-    rows = [run_seed(args.preset, s, args.n, drop, args.criterion) for s in _seeds(args.seeds)]
-    print(f"preset {args.preset}, N = {args.n} planned vs {args.n} random poses, LM "
-          f"(drop_near_degenerate={drop}), criterion {args.criterion}, 200 test poses")
+    rows = [run_seed(args.preset, s, args.n, drop, args.criterion, args.method, not args.no_refine)
+            for s in _seeds(args.seeds)]
+    print(f"preset {args.preset}, N = {args.n} planned vs {args.n} random poses, fit {args.method} "
+          f"(drop_near_degenerate={drop}{'' if rows[0]['fit_offset'] else ', no cable offset'}), "
+          f"criterion {args.criterion}{'' if args.no_refine else ' refined'}, 200 test poses")
     print(f"{'seed':>4} {'rel sd plan':>12} {'random':>8} {'sd mm plan':>11} {'random':>8} "
           f"{'sd deg plan':>12} {'random':>8} {'test RMSE plan':>15} {'random':>8} {'plan s':>7}")
     for r in rows:

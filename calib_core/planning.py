@@ -29,9 +29,17 @@ from .kinematics import Chain, forward
 from .measurement import CalibrationModel, build_model
 from .observability import indices
 from .robots import RobotModel
-from .simulate import sample_poses
+from .algorithms.bp import joint_columns
+from .algorithms.physical import joint_error_basis, joint_error_terms
+from .simulate import feasible, pose_bounds, sample_poses
 
 DEFAULT_CABLE_RANGE = (150.0, 1000.0)
+MODELS = ("geometric", "physical")
+# phys's defaults: coefficients ~ N(0, 0.1 deg^2), harmonics once and twice per turn; the prior
+# weighs as readings of this residual sd (mm), about phys's geometric-stage residual on cable data
+PHYSICAL_PRIOR_SD_DEG = 0.1
+PHYSICAL_HARMONICS = (1, 2)
+PHYSICAL_RESIDUAL_MM = 0.2
 
 
 @dataclass(frozen=True)
@@ -53,6 +61,9 @@ class PlanSetup:
         Share of each joint's range used (the last joint also within +-180 deg).
     fit_anchor, fit_tool, fit_offset : bool
         Setup unknowns identified with the kinematics (as in a run).
+    model : {'geometric', 'physical'}
+        The model the data will be fitted with: the geometry and setup (``lm`` and the other
+        geometric methods) or also ``phys``'s gravity compliance and joint harmonics.
     """
 
     measurement: str = "cable"
@@ -64,6 +75,7 @@ class PlanSetup:
     fit_anchor: bool = True
     fit_tool: bool = True
     fit_offset: bool = True
+    model: str = "geometric"
 
     def check(self) -> "PlanSetup":
         if self.measurement not in ("cable", "position"):
@@ -73,6 +85,8 @@ class PlanSetup:
         lo, hi = self.cable_range
         if not 0 <= lo < hi:
             raise ValueError(f"cable_range: expected 0 <= shortest < longest, got {self.cable_range}")
+        if self.model not in MODELS:
+            raise ValueError(f"model: expected one of {', '.join(MODELS)}, got {self.model!r}")
         if not 0 < self.limit_share <= 1:
             raise ValueError(f"limit_share: expected a share in (0, 1], got {self.limit_share}")
         return self
@@ -115,6 +129,48 @@ def pose_rows(model: CalibrationModel, joints: np.ndarray) -> np.ndarray:
     """Scaled regressor rows per pose, shape (N, dim, n): mm per typical error."""
     _, J = model.jacobian_full(model.values, joints)
     return J[:, :, model.mask] * model.params.scale[model.mask]
+
+
+@dataclass
+class PlanningRows:
+    """The regressor a plan is for: ``rows(q)`` (N, dim, k) and the prior information (k, k).
+
+    Geometric: :func:`pose_rows`, no prior. Physical: also ``phys``'s joint-error terms
+    (:func:`~calib_core.algorithms.physical.joint_error_terms`): their columns are the joint
+    columns of the Jacobian times the basis, in units of the prior sd, and the prior adds
+    ``PHYSICAL_RESIDUAL_MM^2`` on their diagonal (phys fits them with that Gaussian prior).
+    """
+
+    model: CalibrationModel
+    terms: list = field(default_factory=list)
+    scale: float = 1.0
+    residual: float = PHYSICAL_RESIDUAL_MM
+
+    @classmethod
+    def for_setup(cls, model: CalibrationModel, setup: PlanSetup) -> "PlanningRows":
+        if setup.model == "geometric":
+            return cls(model)
+        terms = joint_error_terms(model.robot.n_joints, True, PHYSICAL_HARMONICS)
+        return cls(model, terms, np.radians(PHYSICAL_PRIOR_SD_DEG))
+
+    @property
+    def names(self) -> list:
+        return list(self.model.names) + [t.name for t in self.terms]
+
+    def __call__(self, joints: np.ndarray) -> np.ndarray:
+        if not self.terms:
+            return pose_rows(self.model, joints)
+        _, J = self.model.jacobian_full(self.model.values, joints)
+        extra = np.einsum("ndj,njk->ndk", J[:, :, joint_columns(self.model)],
+                          joint_error_basis(self.terms, joints)) * self.scale
+        return np.concatenate([J[:, :, self.model.mask] * self.model.params.scale[self.model.mask], extra],
+                              axis=2)
+
+    def prior(self) -> np.ndarray:
+        k, m = len(self.names), len(self.terms)
+        P = np.zeros((k, k))
+        P[k - m:, k - m:] = self.residual ** 2 * np.eye(m)
+        return P
 
 
 def _information(rows: np.ndarray) -> np.ndarray:
@@ -196,7 +252,7 @@ def _exchange(rows: np.ndarray, chosen: list, M0: np.ndarray, max_swaps: int,
 
 
 def select_poses(rows: np.ndarray, n: int, existing: np.ndarray | None = None, *, criterion: str = "D",
-                 restarts: int = 4, max_swaps: int = 500,
+                 prior: np.ndarray | None = None, restarts: int = 4, max_swaps: int = 500,
                  rng: np.random.Generator | None = None) -> tuple[np.ndarray, dict]:
     """Indices of ``n`` candidates that (with ``existing``) maximise the criterion.
 
@@ -206,6 +262,8 @@ def select_poses(rows: np.ndarray, n: int, existing: np.ndarray | None = None, *
         Candidates' scaled regressor rows.
     existing : ndarray, shape (E, dim, k), optional
         Rows of the poses already measured (kept, counted in the information).
+    prior : ndarray, shape (k, k), optional
+        Prior information added to it (:meth:`PlanningRows.prior`).
     criterion : {'D', 'A'}
         D-optimality (log det M, equivalently O1) or A-optimality (trace M^-1: the mean
         squared parameter sd in units of the typical errors).
@@ -220,7 +278,7 @@ def select_poses(rows: np.ndarray, n: int, existing: np.ndarray | None = None, *
     k = rows.shape[2]
     M_exist = _information(existing) if existing is not None and len(existing) else np.zeros((k, k))
     ridge = 1e-9 * max(np.trace(_information(rows)) / len(rows), 1e-12) * np.eye(k)
-    M0 = M_exist + ridge
+    M0 = M_exist + ridge + (0.0 if prior is None else prior)
     best, best_value = None, -np.inf
     for r in range(max(restarts, 1)):
         first = [] if r == 0 else list(rng.choice(len(rows), size=min(2, n), replace=False))
@@ -233,6 +291,60 @@ def select_poses(rows: np.ndarray, n: int, existing: np.ndarray | None = None, *
     final = _value(M0 + _information(rows[best]), criterion)
     return np.asarray(best), {"criterion": criterion, "greedy_value": greedy_value, "value": final,
                               "swaps": swaps}
+
+
+def _criterion_weight(M: np.ndarray, criterion: str) -> np.ndarray:
+    """W (k, k) with d criterion = trace(W dM): M^-1 (D, log det M) or M^-2 (A, -trace M^-1)."""
+    Minv = np.linalg.inv(M)
+    return Minv if criterion == "D" else Minv @ Minv
+
+
+def refine_poses(rows, joints: np.ndarray, M_fixed: np.ndarray, bounds: np.ndarray,
+                 is_feasible, criterion: str = "D", iterations: int = 60, step_deg: float = 4.0,
+                 h: float = 1e-6) -> tuple[np.ndarray, dict]:
+    """Move the planned poses' joint angles continuously uphill in the criterion.
+
+    Projected gradient ascent over all poses at once: the gradient of the criterion with
+    respect to pose i's joints is ``2 trace(W G_i^T dG_i/dq)`` (W from
+    :func:`_criterion_weight`, dG/dq by forward differences of the scaled rows, one batched
+    Jacobian over all poses and joints). Each pose moves by at most ``step`` per joint
+    (its gradient scaled to that), clipped to ``bounds``; a pose whose new angles break the
+    floor or cable range stays where it is. A step is kept when the criterion grows (step x1.5),
+    else halved; stops below 0.01 deg or after ``iterations`` steps.
+
+    Parameters
+    ----------
+    joints : ndarray, shape (n, nj), rad
+    M_fixed : ndarray, shape (k, k)
+        Information of the poses that stay (existing poses, a ridge).
+    bounds : ndarray, shape (2, nj), rad
+    is_feasible : callable
+        ``(m, nj) -> bool (m,)``: the floor and cable range.
+    """
+    Q = np.array(joints, dtype=float)
+    n, nj = Q.shape
+    lo, hi = bounds
+    G = rows(Q)
+    current = _value(M_fixed + _information(G), criterion)
+    start, step, kept = current, np.radians(step_deg), 0
+    for _ in range(iterations):
+        if step < np.radians(0.01):
+            break
+        W = _criterion_weight(M_fixed + _information(G), criterion)
+        shifted = (Q[:, None, :] + h * np.eye(nj)).reshape(-1, nj)
+        dG = (rows(shifted).reshape(n, nj, *G.shape[1:]) - G[:, None]) / h
+        grad = 2.0 * np.einsum("ndi,ij,nqdj->nq", G, W, dG)
+        scale = np.abs(grad).max(axis=1, keepdims=True)
+        trial = np.clip(Q + step * grad / np.where(scale > 0, scale, 1.0), lo, hi)
+        moved = is_feasible(trial)
+        trial[~moved] = Q[~moved]
+        G_trial = rows(trial)
+        value = _value(M_fixed + _information(G_trial), criterion)
+        if value > current:
+            Q, G, current, step, kept = trial, G_trial, value, 1.5 * step, kept + 1
+        else:
+            step *= 0.5
+    return Q, {"refined_from": start, "refined_value": current, "refine_steps": kept}
 
 
 def planning_model(robot: RobotModel, setup: PlanSetup, joints: np.ndarray,
@@ -264,7 +376,8 @@ def _mean_relative_sd(M: np.ndarray) -> float:
 
 
 def plan_poses(robot: RobotModel, setup: PlanSetup, n: int, existing: Dataset | None = None,
-               seed: int = 0, n_candidates: int = 3000, restarts: int = 4, criterion: str = "D") -> Plan:
+               seed: int = 0, n_candidates: int = 3000, restarts: int = 4, criterion: str = "D",
+               refine: bool = True) -> Plan:
     """Propose ``n`` poses (optionally added to ``existing`` measured poses).
 
     The random comparison takes ``n`` poses of the same feasible pool's distribution
@@ -289,17 +402,27 @@ def plan_poses(robot: RobotModel, setup: PlanSetup, n: int, existing: Dataset | 
                          f"{setup.measurement}")
     known = existing.joints if existing is not None else np.zeros((0, robot.n_joints))
     model = planning_model(robot, setup, np.vstack([known, candidates]), existing)
-    rows = pose_rows(model, candidates)
-    old = pose_rows(model, known) if len(known) else None
-    chosen, history = select_poses(rows, n, old, criterion=criterion, restarts=restarts, rng=rng)
+    rows_of = PlanningRows.for_setup(model, setup)
+    rows = rows_of(candidates)
+    k = rows.shape[2]
+    old = rows_of(known) if len(known) else None
+    M_old = (_information(old) if old is not None else 0.0) + rows_of.prior()
+    chosen, history = select_poses(rows, n, old, criterion=criterion, prior=rows_of.prior(),
+                                   restarts=restarts, rng=rng)
     planned = candidates[chosen]
-    M_old = _information(old) if old is not None else 0.0
-    plan_G = pose_rows(model, np.vstack([known, planned])).reshape(-1, model.n)
-    rand_G = pose_rows(model, np.vstack([known, random_poses])).reshape(-1, model.n)
-    return Plan(joints=planned, names=model.names, plan_indices=indices(plan_G),
+    if refine:
+        ridge = 1e-9 * max(np.trace(_information(rows)) / len(rows), 1e-12) * np.eye(k)
+        planned, info = refine_poses(rows_of, planned, M_old + ridge, pose_bounds(robot, setup.limit_share),
+                                     lambda q: feasible(robot, q, tool, setup.floor, anchor, setup.cable_range),
+                                     criterion)
+        history.update(info)
+    prior_G = np.sqrt(rows_of.prior())[k - len(rows_of.terms):]      # the prior as readings
+    plan_G = np.vstack([rows_of(np.vstack([known, planned])).reshape(-1, k), prior_G])
+    rand_G = np.vstack([rows_of(np.vstack([known, random_poses])).reshape(-1, k), prior_G])
+    return Plan(joints=planned, names=rows_of.names, plan_indices=indices(plan_G),
                 random_indices=indices(rand_G),
-                plan_mean_sd=_mean_relative_sd(M_old + _information(rows[chosen])),
-                random_mean_sd=_mean_relative_sd(M_old + _information(pose_rows(model, random_poses))),
+                plan_mean_sd=_mean_relative_sd(M_old + _information(rows_of(planned))),
+                random_mean_sd=_mean_relative_sd(M_old + _information(rows_of(random_poses))),
                 n_existing=len(known), n_candidates=len(candidates), history=[history])
 
 
