@@ -84,7 +84,9 @@ class JobCreate(BaseModel):
     dict keyed by algorithm (``{"lm": {"max_iter": 50}}``); each is checked against the method's
     declared constraints (``GET /algorithms``); a hybrid's stage options are ``stage__option``.
     ``test_fraction`` (default 0.2) is refused for a session whose file has a split column.
-    ``time_limit_seconds`` may lower the service's per-job limit."""
+    ``time_limit_seconds`` may lower the service's per-job limit. ``drop_near_degenerate``: a
+    reading noise in mm or ``"auto"`` also drops near-degenerate parameters (each reported with
+    its reason in the result's ``identifiability.dropped``); null (default) only exact ones."""
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={"example": {
         "session_id": 1, "algorithm": "lm", "options": {}, "seed": 0}})
@@ -96,6 +98,9 @@ class JobCreate(BaseModel):
     seed: int = Field(default=0, ge=0, le=2**32 - 1)
     test_fraction: float | None = Field(default=None, ge=0.0, le=0.9)
     time_limit_seconds: float | None = Field(default=None, gt=0.0, le=7 * 24 * 3600.0)
+    # checked by calib_core.runspec.parse_noise (a bool is not a noise): the 422 names the field
+    drop_near_degenerate: Any = Field(default=None, json_schema_extra={"anyOf": [
+        {"type": "number", "exclusiveMinimum": 0, "maximum": 1000}, {"const": "auto"}, {"type": "null"}]})
 
 
 class JobPublic(BaseModel):

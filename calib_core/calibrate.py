@@ -21,7 +21,7 @@ from .measurement import CalibrationModel, build_model
 from .observability import diagnose
 from .parameters import to_display
 from .robots import RobotModel
-from .runspec import RunSpec, Setup, Split
+from .runspec import RunSpec, Setup, Split, parse_noise
 
 
 @dataclass(frozen=True)
@@ -66,13 +66,15 @@ class RunOptions:
         s = spec.setup
         return cls(anchor=s.anchor, fix_anchor=s.fix_anchor, tool=s.tool, fix_tool=s.fix_tool,
                    fit_offset=s.fit_offset, test_fraction=spec.split.fraction_for(has_split_column),
-                   seed=spec.split.seed)
+                   seed=spec.split.seed, drop_near_degenerate=spec.identify.drop_near_degenerate)
 
     def check(self) -> None:
-        """SpecError naming the field (anchor, tool, fix_anchor, seed, test_fraction)."""
+        """SpecError naming the field (anchor, tool, fix_anchor, seed, test_fraction,
+        drop_near_degenerate)."""
         Setup.parse({"anchor": self.anchor, "fix_anchor": self.fix_anchor, "tool": self.tool,
                      "fix_tool": self.fix_tool, "fit_offset": self.fit_offset})
         Split.parse({"seed": int(self.seed), "test_fraction": self.test_fraction})
+        parse_noise("drop_near_degenerate", self.drop_near_degenerate)
 
 
 @dataclass

@@ -7,7 +7,6 @@ importing it. Every subcommand sets ``func(args) -> int``.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -96,13 +95,12 @@ def run_spec(args, seed: int, algorithm: str = "lm") -> RunSpec:
         "setup": {"anchor": args.anchor, "fix_anchor": args.fix_anchor, "tool": args.tool,
                   "fix_tool": args.fix_tool, "fit_offset": not args.no_cable_offset},
         "split": {"seed": seed, "test_fraction": args.test_fraction},
-        "method": {"key": algorithm, "options": options}})
+        "method": {"key": algorithm, "options": options},
+        "identify": {"drop_near_degenerate": getattr(args, "drop_near_degenerate", None)}})
 
 
 def run_options(args, seed: int, dataset, spec: RunSpec | None = None) -> RunOptions:
-    spec = spec or run_spec(args, seed)
-    return dataclasses.replace(RunOptions.from_spec(spec, dataset.split is not None),
-                               drop_near_degenerate=args.drop_near_degenerate)
+    return RunOptions.from_spec(spec or run_spec(args, seed), dataset.split is not None)
 
 
 def cmd_calibrate(args) -> int:

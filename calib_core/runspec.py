@@ -146,22 +146,58 @@ class Method:
         return cls(key=key, options=options)
 
 
+MAX_NOISE_MM = 1e3
+
+
+def parse_noise(name: str, value) -> float | str | None:
+    """None, ``'auto'`` or a reading noise in mm (a positive finite number, at most 1000)."""
+    if value is None or value == "auto":
+        return value
+    number = None
+    if not isinstance(value, bool):
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            number = None
+    if number is None or not (math.isfinite(number) and 0 < number <= MAX_NOISE_MM):
+        raise SpecError(f"{name}: expected a reading noise in mm (> 0, at most {MAX_NOISE_MM:g}), "
+                        f"'auto' or null, got {_short(value)}")
+    return number
+
+
+@dataclass(frozen=True)
+class Identify:
+    """Which parameters are identified. ``drop_near_degenerate``: None drops only exact
+    dependencies; a noise (mm) or ``'auto'`` (the residual of a first fit) also drops the
+    parameters whose sd at that noise would exceed their typical error (:mod:`identifiability`)."""
+
+    drop_near_degenerate: float | str | None = None
+
+    @classmethod
+    def parse(cls, data: dict) -> "Identify":
+        _no_extra("identify", data, cls)
+        return cls(parse_noise("drop_near_degenerate", data.get("drop_near_degenerate")))
+
+
 @dataclass(frozen=True)
 class RunSpec:
-    """What one run is: ``setup`` + ``split`` + ``method``; JSON round trip with ``to_dict``."""
+    """What one run is: ``setup`` + ``split`` + ``method`` + ``identify``; JSON round trip with
+    ``to_dict``."""
 
     setup: Setup = field(default_factory=Setup)
     split: Split = field(default_factory=Split)
     method: Method = field(default_factory=Method)
+    identify: Identify = field(default_factory=Identify)
 
     @classmethod
     def parse(cls, data: dict) -> "RunSpec":
-        """From ``{"setup": {...}, "split": {...}, "method": {"key", "options"}}`` (all optional)."""
+        """From ``{"setup": {...}, "split": {...}, "method": {"key", "options"}, "identify": {...}}``
+        (all optional)."""
         if not isinstance(data, dict):
             raise SpecError(f"spec: expected an object, got {_short(data)}")
         _no_extra("spec", data, cls)
         parts = {}
-        for name, part in (("setup", Setup), ("split", Split), ("method", Method)):
+        for name, part in (("setup", Setup), ("split", Split), ("method", Method), ("identify", Identify)):
             value = {} if data.get(name) is None else data[name]
             if not isinstance(value, dict):
                 raise SpecError(f"{name}: expected an object, got {_short(value)}")

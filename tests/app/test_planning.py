@@ -105,3 +105,29 @@ def test_no_truth_for_a_session_that_is_not_simulated(service, paper_session):
     job = service.wait_job(r.json()[0]["id"])
     r = service.client.get(f"/jobs/{job['id']}/truth")
     assert r.status_code == 404 and "not a simulated session" in r.json()["detail"]
+
+
+def test_job_drops_near_degenerate_parameters_with_their_reason(service, realistic_session):
+    """``drop_near_degenerate`` in POST /jobs reaches the run: the reflector near the flange axis
+    leaves joint 5's angles near-degenerate; they are dropped and reported with the noise used."""
+    sid = realistic_session["id"]
+    r = service.client.post("/jobs", json={"session_id": sid, "algorithm": "lm", "drop_near_degenerate": 0.5})
+    assert r.status_code == 201, r.text
+    assert r.json()[0]["spec"]["identify"] == {"drop_near_degenerate": 0.5}
+    job = service.wait_job(r.json()[0]["id"])
+    assert job["status"] == "succeeded", job
+    result = service.client.get(f"/jobs/{job['id']}/result?points=false").json()
+    near = {d["name"]: d["reason"] for d in result["identifiability"]["dropped"]
+            if d["reason"].startswith("near-degenerate")}
+    assert {"alpha5", "theta5"} <= set(near), result["identifiability"]["dropped"]
+    assert all("at noise 0.5 mm" in reason and "typical error" in reason for reason in near.values())
+    identified = {p["name"] for p in result["parameters"]}
+    assert not identified & set(near)
+
+
+@pytest.mark.parametrize("value", [-0.1, 0, "loud", True, [0.3], 1e6, "nan"])
+def test_bad_drop_near_degenerate_is_named(service, realistic_session, value):
+    r = service.client.post("/jobs", json={"session_id": realistic_session["id"], "algorithm": "lm",
+                                           "drop_near_degenerate": value})
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"].startswith("drop_near_degenerate: expected a reading noise in mm"), r.text

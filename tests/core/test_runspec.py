@@ -5,15 +5,19 @@ import pytest
 
 from calib_core.calibrate import RunOptions
 from calib_core.cli import main
-from calib_core.runspec import RunSpec, Setup, SpecError, Split
+from calib_core.runspec import Identify, RunSpec, Setup, SpecError, Split
 
 
 def test_round_trip():
     spec = RunSpec.parse({"setup": {"anchor": "1,2,3", "tool": [0, 0, 100], "fix_anchor": True},
                           "split": {"seed": 3, "test_fraction": 0.25},
-                          "method": {"key": "epf", "options": {"ekf__n_passes": 2}}})
+                          "method": {"key": "epf", "options": {"ekf__n_passes": 2}},
+                          "identify": {"drop_near_degenerate": "auto"}})
     assert spec.setup.anchor == (1.0, 2.0, 3.0) and spec.setup.fix_anchor
+    assert spec.identify.drop_near_degenerate == "auto"
     assert RunSpec.parse(json.loads(json.dumps(spec.to_dict()))) == spec
+    # a row stored before 'identify' existed parses to the default
+    assert RunSpec.parse({"split": {"seed": 1}}).identify.drop_near_degenerate is None
 
 
 @pytest.mark.parametrize("data, message", [
@@ -32,6 +36,10 @@ def test_round_trip():
     ({"split": {"test_fraction": "half"}}, "test_fraction: expected a number in [0, 0.9]"),
     ({"method": {"key": "magic"}}, "algorithm: unknown 'magic'"),
     ({"method": {"key": "lm", "options": {"max_iter": 0}}}, "options.max_iter: expected an int in [1, 100000]"),
+    ({"identify": {"drop_near_degenerate": -0.1}}, "drop_near_degenerate: expected a reading noise in mm"),
+    ({"identify": {"drop_near_degenerate": True}}, "drop_near_degenerate: expected a reading noise in mm"),
+    ({"identify": {"drop_near_degenerate": "inf"}}, "drop_near_degenerate: expected a reading noise in mm"),
+    ({"identify": {"noise": 1}}, "identify: unknown field(s) ['noise']"),
     ({"extra": {}}, "spec: unknown field(s) ['extra']"),
     ({"setup": []}, "setup: expected an object"),
 ])
@@ -48,11 +56,14 @@ def test_test_fraction_with_split_column_refused():
 
 
 def test_run_options_from_spec_and_check():
-    spec = RunSpec(setup=Setup(anchor=(1.0, 2.0, 3.0)), split=Split(seed=4))
+    spec = RunSpec(setup=Setup(anchor=(1.0, 2.0, 3.0)), split=Split(seed=4), identify=Identify(0.3))
     opts = RunOptions.from_spec(spec, has_split_column=False)
     assert opts.anchor == (1.0, 2.0, 3.0) and opts.seed == 4 and opts.test_fraction == 0.2
+    assert opts.drop_near_degenerate == 0.3
     with pytest.raises(SpecError, match="fix_anchor"):
         RunOptions(fix_anchor=True).check()
+    with pytest.raises(SpecError, match="drop_near_degenerate"):
+        RunOptions(drop_near_degenerate="sometimes").check()
 
 
 @pytest.fixture(scope="module")

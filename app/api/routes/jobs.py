@@ -15,7 +15,7 @@ from sqlalchemy import select
 from calib_core.algorithms import algorithm_keys
 from calib_core.algorithms.base import check_options
 from calib_core.algorithms.constraints import OptionError
-from calib_core.runspec import Method, RunSpec, SpecError, Split
+from calib_core.runspec import Identify, Method, RunSpec, SpecError, Split
 
 from ... import crud, export, plots
 from ...core.config import Settings
@@ -79,6 +79,10 @@ def run_specs(job_in: JobCreate, ms: MeasurementSession, keys: list[str]) -> lis
     method; 422 naming the field (``options.lm.max_iter: expected an int in [1, 100000] ...``)."""
     options = _options(job_in, keys)
     setup = crud.session_setup(ms)
+    try:
+        identify = Identify.parse({"drop_near_degenerate": job_in.drop_near_degenerate})
+    except SpecError as exc:
+        raise HTTPException(status_code=422, detail=str(exc)) from None
     specs = []
     for key in keys:
         where = f"options.{key}" if job_in.algorithm is None else "options"
@@ -90,7 +94,7 @@ def run_specs(job_in: JobCreate, ms: MeasurementSession, keys: list[str]) -> lis
             method = Method(key, check_options(key, options[key], prefix=where))
         except (SpecError, OptionError) as exc:
             raise HTTPException(status_code=422, detail=str(exc)) from None
-        specs.append(RunSpec(setup, split, method))
+        specs.append(RunSpec(setup, split, method, identify))
     n_train = ms.n_samples - (ms.n_test if ms.has_split else
                               math.ceil(specs[0].split.fraction_for(False) * ms.n_samples))
     if ms.has_split and ms.n_test is None:
