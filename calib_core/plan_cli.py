@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .data import read_dataset
-from .planning import CRITERIA, DEFAULT_CABLE_RANGE, PlanSetup, format_plan, plan_poses
+from .planning import CRITERIA, DEFAULT_CABLE_RANGE, MODELS, PlanSetup, format_plan, plan_poses
 from .robots import list_robots, load_robot
 
 
@@ -35,9 +35,9 @@ def cmd_plan(args) -> int:
     setup = PlanSetup(measurement=args.measurement, anchor=args.anchor, tool=args.tool, floor=args.floor,
                       cable_range=args.cable_range, limit_share=args.limit_share,
                       fit_anchor=not args.fix_anchor, fit_tool=not args.fix_tool,
-                      fit_offset=not args.no_cable_offset)
+                      fit_offset=not args.no_cable_offset, model=args.model)
     plan = plan_poses(robot, setup, args.n, existing=existing, seed=args.seed,
-                      n_candidates=args.candidates, criterion=args.criterion)
+                      n_candidates=args.candidates, criterion=args.criterion, refine=not args.no_refine)
     Path(args.out).write_text(poses_csv(np.degrees(plan.joints)))
     if args.json:
         print(json.dumps({**plan.to_dict(), "out": str(args.out)}))
@@ -65,7 +65,12 @@ def add_plan_parser(sub, triple) -> None:
     pl.add_argument("--limit-share", type=float, default=0.9, help="share of each joint range to use")
     pl.add_argument("--criterion", choices=CRITERIA, default="D",
                     help="D-optimality (log det, same plan as O1) or A-optimality (mean variance)")
+    pl.add_argument("--model", choices=MODELS, default="geometric",
+                    help="the fit the plan is for: geometric (lm and the other geometric methods) or "
+                         "physical (phys: also gravity compliance and joint harmonics)")
     pl.add_argument("--candidates", type=int, default=3000, help="random feasible candidate poses")
+    pl.add_argument("--no-refine", action="store_true",
+                    help="keep the chosen candidates as they are (no continuous refinement of their angles)")
     pl.add_argument("--fix-anchor", action="store_true", help="the anchor will be taken as exact")
     pl.add_argument("--fix-tool", action="store_true", help="the tool point will be taken as exact")
     pl.add_argument("--no-cable-offset", action="store_true", help="the cable's zero offset is 0")

@@ -299,30 +299,46 @@ def _criterion_weight(M: np.ndarray, criterion: str) -> np.ndarray:
     return Minv if criterion == "D" else Minv @ Minv
 
 
+def criterion_gradient(rows, joints: np.ndarray, M_fixed: np.ndarray, criterion: str = "D",
+                       G: np.ndarray | None = None, h: float = 1e-6) -> np.ndarray:
+    """d criterion / d joints (n, nj) of the information ``M_fixed + sum_i G_i^T G_i``.
+
+    ``2 trace(W G_i^T dG_i/dq_j)`` with W from :func:`_criterion_weight` and dG/dq by forward
+    differences of the rows (one batched call over all n x nj shifted poses); rad^-1.
+    """
+    Q = np.asarray(joints, dtype=float)
+    n, nj = Q.shape
+    G = rows(Q) if G is None else G
+    W = _criterion_weight(M_fixed + _information(G), criterion)
+    shifted = (Q[:, None, :] + h * np.eye(nj)).reshape(-1, nj)
+    dG = (rows(shifted).reshape(n, nj, *G.shape[1:]) - G[:, None]) / h
+    return 2.0 * np.einsum("ndi,ij,nqdj->nq", G, W, dG)
+
+
 def refine_poses(rows, joints: np.ndarray, M_fixed: np.ndarray, bounds: np.ndarray,
                  is_feasible, criterion: str = "D", iterations: int = 60, step_deg: float = 4.0,
                  h: float = 1e-6) -> tuple[np.ndarray, dict]:
     """Move the planned poses' joint angles continuously uphill in the criterion.
 
-    Projected gradient ascent over all poses at once: the gradient of the criterion with
-    respect to pose i's joints is ``2 trace(W G_i^T dG_i/dq)`` (W from
-    :func:`_criterion_weight`, dG/dq by forward differences of the scaled rows, one batched
-    Jacobian over all poses and joints). Each pose moves by at most ``step`` per joint
-    (its gradient scaled to that), clipped to ``bounds``; a pose whose new angles break the
-    floor or cable range stays where it is. A step is kept when the criterion grows (step x1.5),
-    else halved; stops below 0.01 deg or after ``iterations`` steps.
+    Projected gradient ascent over all poses at once (:func:`criterion_gradient`): each pose
+    moves by at most ``step`` (first ``step_deg``) per joint, its gradient scaled to that,
+    clipped to ``bounds``; a pose whose new angles break the floor or cable range stays where
+    it is. A step is kept when the criterion grows (then step x1.5), else halved; stops below
+    0.01 deg or after ``iterations`` steps. The exchange picks among a finite pool; this takes
+    each pick to the nearby local optimum (on the realistic preset, N = 40: log det +2.8).
 
     Parameters
     ----------
+    rows : callable
+        ``(m, nj) -> (m, dim, k)`` scaled regressor rows (a :class:`PlanningRows`).
     joints : ndarray, shape (n, nj), rad
     M_fixed : ndarray, shape (k, k)
-        Information of the poses that stay (existing poses, a ridge).
+        Information of what stays: existing poses, the prior, a ridge.
     bounds : ndarray, shape (2, nj), rad
     is_feasible : callable
         ``(m, nj) -> bool (m,)``: the floor and cable range.
     """
     Q = np.array(joints, dtype=float)
-    n, nj = Q.shape
     lo, hi = bounds
     G = rows(Q)
     current = _value(M_fixed + _information(G), criterion)
@@ -330,10 +346,7 @@ def refine_poses(rows, joints: np.ndarray, M_fixed: np.ndarray, bounds: np.ndarr
     for _ in range(iterations):
         if step < np.radians(0.01):
             break
-        W = _criterion_weight(M_fixed + _information(G), criterion)
-        shifted = (Q[:, None, :] + h * np.eye(nj)).reshape(-1, nj)
-        dG = (rows(shifted).reshape(n, nj, *G.shape[1:]) - G[:, None]) / h
-        grad = 2.0 * np.einsum("ndi,ij,nqdj->nq", G, W, dG)
+        grad = criterion_gradient(rows, Q, M_fixed, criterion, G, h)
         scale = np.abs(grad).max(axis=1, keepdims=True)
         trial = np.clip(Q + step * grad / np.where(scale > 0, scale, 1.0), lo, hi)
         moved = is_feasible(trial)

@@ -20,6 +20,8 @@ export function planCard(session) {
   const floor = h("input", { type: "number", id: "plan-floor", step: "any", value: "80", "aria-describedby": "plan-floor-hint" });
   const criterion = h("select", { id: "plan-criterion", "aria-describedby": "plan-criterion-hint" },
     h("option", { value: "D", selected: true }, "D-optimal (= O1)"), h("option", { value: "A" }, "A-optimal (mean variance)"));
+  const model = h("select", { id: "plan-model", "aria-describedby": "plan-model-hint" },
+    h("option", { value: "geometric", selected: true }, "geometric (lm and the other methods)"), h("option", { value: "physical" }, "physical (phys)"));
   const lo = h("input", { type: "number", id: "plan-cable-lo", step: "any", value: "150" });
   const hi = h("input", { type: "number", id: "plan-cable-hi", step: "any", value: "1000" });
   const out = h("div", { id: "plan-result", "aria-live": "polite" });
@@ -29,12 +31,13 @@ export function planCard(session) {
       field("plan-n", "number of new poses", n),
       field("plan-floor", "floor height [mm]", floor, "the tool point stays above this base-frame height"),
       field("plan-criterion", "criterion", criterion, "D maximises log det of the information, A minimises the mean variance"),
+      field("plan-model", "plan for the fit", model, "physical: also phys's gravity compliance and joint harmonics"),
       cable ? field("plan-cable-lo", "shortest cable [mm]", lo) : null,
       cable ? field("plan-cable-hi", "longest cable [mm]", hi) : null),
     h("div", { class: "toolbar" }, button));
   form.addEventListener("submit", async (ev) => {
     ev.preventDefault();
-    const body = { n: Number(n.value), floor: Number(floor.value), criterion: criterion.value };
+    const body = { n: Number(n.value), floor: Number(floor.value), criterion: criterion.value, model: model.value };
     if (cable) body.cable_range = [Number(lo.value), Number(hi.value)];
     button.disabled = true;
     out.replaceChildren(stateBox("Planning…"));

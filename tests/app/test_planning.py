@@ -64,9 +64,20 @@ def test_plan_csv_download(service, realistic_session):
     assert rows[0] == [f"q{j}" for j in range(1, 7)] and len(rows) == 6
 
 
+def test_plan_for_the_physical_model(service, realistic_session):
+    r = service.client.post(f"/sessions/{realistic_session['id']}/plan",
+                            json={"n": 6, "seed": 2, "model": "physical", "candidates": 600})
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["model"] == "physical" and len(body["joints_deg"]) == 6
+    assert "compliance2_sin(q2)" in body["names"] and "harmonic1_cos1" in body["names"]
+    assert body["plan"]["log_det"] > body["random"]["log_det"]
+
+
 @pytest.mark.parametrize("body, field", [({"n": 0}, "n"), ({"n": 5, "colour": 1}, "colour"),
                                          ({"n": 5, "cable_range": [900, 100]}, "cable_range"),
-                                         ({"n": 5, "criterion": "E"}, "criterion")])
+                                         ({"n": 5, "criterion": "E"}, "criterion"),
+                                         ({"n": 5, "model": "neural"}, "model")])
 def test_plan_bad_requests_name_the_field(service, realistic_session, body, field):
     r = service.client.post(f"/sessions/{realistic_session['id']}/plan", json=body)
     assert r.status_code == 422 and field in r.text

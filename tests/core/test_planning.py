@@ -1,5 +1,7 @@
-"""Pose planning: the exchange reaches the exhaustive optimum on a small case, plans respect the
-limits, add to existing poses, beat random poses; the armcal plan command."""
+"""Pose planning: the exchange reaches the exhaustive optimum on a small case, the refinement's
+gradient matches differences of the criterion and raises it within the limits, the physical
+model's columns are the joint errors' effect, plans add to existing poses and beat random poses;
+the armcal plan command."""
 import csv
 import itertools
 import subprocess
@@ -10,8 +12,8 @@ import pytest
 
 from calib_core.kinematics import Chain, forward
 from calib_core.observability import indices
-from calib_core.planning import (PlanSetup, plan_poses, planning_model, pose_rows, random_poses,
-                                 select_poses)
+from calib_core.planning import (PlanningRows, PlanSetup, _information, _value, criterion_gradient,
+                                 plan_poses, planning_model, pose_rows, random_poses, select_poses)
 from calib_core.robots import load_robot
 from calib_core.simulate import PRESETS, simulate
 
@@ -113,3 +115,76 @@ def test_plan_command(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "calib_core", "plan", "--measurement", "cable", "--n", "5",
                           "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--anchor" in bad.stderr
+
+
+def _feasible(q, setup):
+    lo, hi = (ROBOT.joint_limits * setup.limit_share).T
+    p = forward(Chain.from_robot(ROBOT), ROBOT.parameter_vector, q, np.asarray(setup.tool))
+    length = np.linalg.norm(p - np.asarray(setup.anchor), axis=1)
+    return (np.all((q >= lo) & (q <= hi), axis=1) & (np.abs(q[:, -1]) <= np.pi) & (p[:, 2] > setup.floor)
+            & (length > setup.cable_range[0]) & (length < setup.cable_range[1]))
+
+
+@pytest.mark.parametrize("criterion, model", [("D", "geometric"), ("A", "geometric"), ("D", "physical")])
+def test_criterion_gradient_matches_central_differences(criterion, model):
+    q = random_poses(ROBOT, CABLE, 30, seed=4, n_candidates=200)
+    rows = PlanningRows.for_setup(planning_model(ROBOT, CABLE, q), PlanSetup(**{**vars(CABLE), "model": model}))
+    prior = rows.prior() + 1e-6 * np.eye(len(rows.names))
+    grad = criterion_gradient(rows, q, prior, criterion)
+    h = 1e-5
+    for i, j in [(0, 0), (3, 1), (7, 2), (11, 4), (29, 3)]:
+        values = []
+        for sign in (1, -1):
+            shifted = q.copy()
+            shifted[i, j] += sign * h
+            values.append(_value(prior + _information(rows(shifted)), criterion))
+        assert grad[i, j] == pytest.approx((values[0] - values[1]) / (2 * h), rel=2e-3, abs=1e-6)
+
+
+@pytest.mark.parametrize("model", ["geometric", "physical"])
+def test_refined_plan_has_larger_log_det_and_stays_feasible(model):
+    setup = PlanSetup(**{**vars(CABLE), "model": model})
+    pool_only = plan_poses(ROBOT, setup, 30, seed=2, n_candidates=1500, refine=False)
+    refined = plan_poses(ROBOT, setup, 30, seed=2, n_candidates=1500)
+    info = refined.history[0]
+    assert info["refine_steps"] > 0 and info["refined_value"] > info["refined_from"] + 0.5
+    assert info["refined_from"] == pytest.approx(pool_only.history[0]["value"], abs=1e-6)
+    assert refined.plan_indices["log_det"] > pool_only.plan_indices["log_det"] + 0.5
+    assert refined.plan_mean_sd < pool_only.plan_mean_sd
+    assert np.all(_feasible(refined.joints, setup))
+    assert not np.allclose(refined.joints, pool_only.joints)
+    assert refined.random_indices == pool_only.random_indices     # the same random comparison
+
+
+def test_physical_columns_are_the_effect_of_the_joint_errors():
+    """A joint-error coefficient c_k moves the joints by B_k(q) c_k: its column (per prior sd)
+    is the measurement's difference quotient along that move."""
+    q = random_poses(ROBOT, CABLE, 6, seed=1, n_candidates=100)
+    model = planning_model(ROBOT, CABLE, q)
+    rows = PlanningRows.for_setup(model, PlanSetup(**{**vars(CABLE), "model": "physical"}))
+    G = rows(q)
+    n = model.n
+    assert G.shape == (6, 1, n + len(rows.terms)) and rows.names[n:] == [t.name for t in rows.terms]
+    np.testing.assert_allclose(G[:, :, :n], pose_rows(model, q))
+    h = 1e-6 / rows.scale            # coefficient step (prior sds) that moves a joint by <= 1e-6 rad
+    for k, term in enumerate(rows.terms):
+        arg = term.order * q[:, list(term.angle)].sum(axis=1)
+        move = h * rows.scale * (np.cos(arg) if term.trig == "cos" else np.sin(arg))
+        up, down = q.copy(), q.copy()
+        up[:, term.joint] += move
+        down[:, term.joint] -= move
+        diff = (model.predict(None, up) - model.predict(None, down)) / (2 * h)
+        np.testing.assert_allclose(G[:, :, n + k], diff, rtol=1e-5, atol=1e-7)
+    prior = rows.prior()
+    assert np.all(np.diag(prior)[:n] == 0) and np.all(np.diag(prior)[n:] > 0)
+
+
+def test_physical_plan_adds_to_an_existing_session():
+    data, truth = simulate("realistic", seed=5)
+    setup = PlanSetup("cable", tool=truth.run_options.tool, floor=80.0, model="physical",
+                      cable_range=PRESETS["realistic"].cable_range)
+    plan = plan_poses(ROBOT, setup, 8, existing=data, seed=0, n_candidates=800)
+    assert len(plan.joints) == 8 and any(name.startswith("compliance2") for name in plan.names)
+    assert plan.plan_indices["log_det"] > plan.random_indices["log_det"]
+    with pytest.raises(ValueError, match="model: expected one of geometric, physical"):
+        plan_poses(ROBOT, PlanSetup(**{**vars(CABLE), "model": "neural"}), 5)

@@ -31,6 +31,9 @@ class PlanRequest(BaseModel):
     cable_range: tuple[float, float] = Field(DEFAULT_CABLE_RANGE, description="shortest, longest cable, mm")
     limit_share: float = Field(0.9, gt=0, le=1, description="share of each joint range used")
     criterion: Literal["D", "A"] = Field("D", description="D-optimality (= O1) or A-optimality")
+    model: Literal["geometric", "physical"] = Field(
+        "geometric", description="the fit the plan is for: geometric (lm, ...) or physical (phys: also "
+                                 "gravity compliance and joint harmonics)")
     candidates: int = Field(3000, ge=100, le=20000, description="random feasible candidate poses")
     format: Literal["json", "csv"] = "json"
 
@@ -54,7 +57,8 @@ def plan_session(db: SessionDep, session_id: IdPath, body: PlanRequest) -> Respo
     setup = PlanSetup(measurement=ms.measurement, anchor=None if ms.anchor is None else tuple(ms.anchor),
                       tool=None if ms.tool is None else tuple(ms.tool), floor=body.floor,
                       cable_range=tuple(body.cable_range), limit_share=body.limit_share,
-                      fit_anchor=not ms.fix_anchor, fit_tool=not ms.fix_tool, fit_offset=ms.fit_offset)
+                      fit_anchor=not ms.fix_anchor, fit_tool=not ms.fix_tool, fit_offset=ms.fit_offset,
+                      model=body.model)
     try:
         plan = plan_poses(robot, setup, body.n, existing=dataset, seed=body.seed,
                           n_candidates=body.candidates, criterion=body.criterion)
@@ -64,7 +68,8 @@ def plan_session(db: SessionDep, session_id: IdPath, body: PlanRequest) -> Respo
         return Response(poses_csv(np.degrees(plan.joints)), media_type="text/csv",
                         headers={"Content-Disposition":
                                  f'attachment; filename="session{session_id}-plan{body.n}.csv"'})
-    return JSONResponse({"session_id": session_id, "criterion": body.criterion, **plan.to_dict()})
+    return JSONResponse({"session_id": session_id, "criterion": body.criterion, "model": body.model,
+                         **plan.to_dict()})
 
 
 @router.get("/sessions/{session_id}/simulation")
