@@ -1,19 +1,25 @@
 """Planned poses against random poses on the ``realistic`` preset, paired over seeds.
 
 Per seed: the simulated robot of ``simulate("realistic", seed)``; N poses planned by
-``armcal plan`` (D-optimal, from the user's anchor and tool guesses) and N random poses from the
-same feasible distribution (same joint limits, floor and cable range, same seed); both measured
-by the same simulated sensor, fitted by LM, and tested on the same 200 random test poses. Prints
-per seed and the paired mean +- sd of
+``armcal plan`` (D-optimal by default, refined, from the user's anchor and tool guesses, for the
+model of ``--method``: geometric for lm, physical for phys) and N random poses from the same
+feasible distribution (same joint limits, floor and cable range, same seed); both measured by
+the same simulated sensor, fitted by the same method with the same options, and tested on the
+same 200 random test poses. Below 31 poses a cable run cannot fit its 31 candidates, so both
+arms (and the plan) leave the cable offset out (the preset's true offset is 0). Prints per seed
+and the paired mean +- sd of
 
-* mean relative sd: the mean over the identified parameters of LM's reported sd divided by the
-  parameter's typical error size (mm / mm, deg / deg), and the means of the length (mm) and angle
-  (deg) parameters alone;
-* test RMSE (mm) after calibration.
+* mean relative sd: the mean over the parameters identified in both arms of the method's
+  reported sd divided by the parameter's typical error size (mm / mm, deg / deg), and the means
+  of the length (mm) and angle (deg) parameters alone;
+* test RMSE (mm) after calibration;
+* planning time (s).
 
-    python benchmarks/bench_planning.py [--n 40] [--criterion D|A] [--seeds 0-9] [--preset realistic]
+    python benchmarks/bench_planning.py [--n 40] [--method lm|phys] [--criterion D|A] [--no-refine]
+                                        [--seeds 0-9] [--preset realistic]
 
-Seeds 0-9 are the reported ones; the planner's options were chosen on seeds 100-104.
+Seeds 0-9 are the reported ones (figures in :mod:`calib_core.planning`); the planner's options
+(refinement, the physical model and its prior) were chosen on seeds 100-109 only.
 """
 from __future__ import annotations
 

@@ -1,20 +1,47 @@
 """Pose planning: which poses to measure so that the identified parameters are well determined.
 
 The information of a set of poses about the identified parameters is
-``M = sum_i G_i^T G_i`` with ``G_i`` (dim, n) pose i's rows of the scaled
+``M = P + sum_i G_i^T G_i`` with ``G_i`` (dim, k) pose i's rows of the scaled
 regressor (:mod:`observability`) at the start model (nominal kinematics, the
-setup guesses). A D-optimal plan maximises ``log det M``; for a fixed number of
-readings and parameters that is the same as maximising O1, so the two criteria
-give one plan. Poses are chosen from a pool of random candidates that satisfy
-the joint limits, the floor height and (cable) the sensor's length range:
+setup guesses) and P a prior (zero for the geometric model). A D-optimal plan
+maximises ``log det M``; for a fixed number of readings and parameters that is
+the same as maximising O1, so the two criteria give one plan (``criterion='A'``
+minimises ``trace M^-1`` instead). Poses satisfy the joint limits, the floor
+height and (cable) the sensor's length range:
 
-1. greedy: add the candidate with the largest ``log det(I + G_c M^-1 G_c^T)``,
-   starting from the existing session's poses (or a tiny ridge), several times
-   with random first picks (restarts), keeping the best;
-2. exchange (DETMAX-style excursions): add the best candidate, remove the
-   planned pose whose removal costs least; keep the swap while ``log det M`` grows.
+1. greedy from a pool of random feasible candidates: add the candidate with the largest
+   ``log det(I + G_c M^-1 G_c^T)``, from the existing session's poses (or a tiny ridge),
+   several times with random first picks (restarts), keeping the best;
+2. exchange (DETMAX-style excursions): add the best candidate, remove the planned pose
+   whose removal costs least; keep the swap while ``log det M`` grows;
+3. refinement (:func:`refine_poses`): projected gradient ascent of the criterion in the
+   planned poses' joint angles, inside the limits, floor and cable range.
 
-Every step is batched over all candidates (one ``einsum`` per step).
+Every step is batched over all candidates or poses (one ``einsum`` per step).
+
+``model`` says which fit the plan is for. ``geometric``: the geometry and setup unknowns
+(``lm`` and the other geometric methods). ``physical``: also ``phys``'s gravity-compliance and
+joint-harmonic coefficients (:class:`PlanningRows`), with phys's Gaussian prior as P, so that
+the plan also separates the non-geometric joint errors from the geometry.
+
+Measured (``python benchmarks/bench_planning.py --n N --method M [--criterion A]``,
+``realistic`` preset, N planned against N random poses with the same limits, sensor and fit,
+paired over seeds 0-9; every setting here was chosen on seeds 100-109): reduction of the mean
+reported parameter sd / paired test RMSE difference (mm, planned - random)
+
+==========================  =================  =================  =================
+plan for / fit, criterion   N = 30             N = 40             N = 60
+==========================  =================  =================  =================
+physical / phys, D          34.6 % / -0.208    49.2 % / -0.168    39.2 % / -0.050
+geometric / lm, D           40.0 % / +0.043    27.4 % / -0.111    28.3 % / +0.037
+geometric / lm, A           62.3 % / -0.172    52.9 % / -0.150    48.0 % / -0.002
+==========================  =================  =================  =================
+
+With an lm fit the preset's gravity compliance (which lm cannot model) is largest at the
+stretched poses a D-optimal plan favours: lm's residual there is about 1.3 times that on
+random poses, which eats part of the sd gain, and at N = 60 the geometry bent to those
+poses predicts random test poses worse. Planning for (and fitting) the physical model
+removes that error source; the A criterion spreads the poses more evenly.
 """
 from __future__ import annotations
 
