@@ -144,10 +144,11 @@ class Plan:
     n_existing: int = 0
     n_candidates: int = 0
     history: list = field(default_factory=list)
+    n_joint_terms: int = 0          # physical model: the last names are phys's coefficients
 
     def to_dict(self) -> dict:
         return jsonable({"joints_deg": np.degrees(self.joints), "names": self.names,
-                         "n_existing": self.n_existing, "n_candidates": self.n_candidates,
+                         "n_joint_terms": self.n_joint_terms, "n_existing": self.n_existing, "n_candidates": self.n_candidates,
                          "plan": {**self.plan_indices, "mean_relative_sd": self.plan_mean_sd},
                          "random": {**self.random_indices, "mean_relative_sd": self.random_mean_sd}})
 
@@ -463,7 +464,8 @@ def plan_poses(robot: RobotModel, setup: PlanSetup, n: int, existing: Dataset | 
                 random_indices=indices(rand_G),
                 plan_mean_sd=_mean_relative_sd(M_old + _information(rows_of(planned))),
                 random_mean_sd=_mean_relative_sd(M_old + _information(rows_of(random_poses))),
-                n_existing=len(known), n_candidates=len(candidates), history=[history])
+                n_existing=len(known), n_candidates=len(candidates), history=[history],
+                n_joint_terms=len(rows_of.terms))
 
 
 def random_poses(robot: RobotModel, setup: PlanSetup, n: int, seed: int = 0,
@@ -481,7 +483,8 @@ def format_plan(plan: Plan) -> str:
     """The plan's indices against random poses, one line each."""
     p, r = plan.plan_indices, plan.random_indices
     lines = [f"{len(plan.joints)} planned poses ({plan.n_existing} existing, {plan.n_candidates} "
-             f"candidates) for {len(plan.names)} identified parameters",
+             f"candidates) for {len(plan.names)} identified parameters"
+             + (f" ({plan.n_joint_terms} of them phys's joint-error coefficients)" if plan.n_joint_terms else ""),
              f"{'index':<34}{'plan':>12}{'random':>12}"]
     for key, label in (("O1", "O1 (D-optimality)"), ("O3", "O3 (smallest singular value)"),
                        ("O4", "O4 (noise amplification)"),
