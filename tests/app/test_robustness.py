@@ -223,7 +223,8 @@ def test_job_stores_its_run_spec(svc, session):
                                      "fix_tool": False, "fit_offset": True},
                            "split": {"seed": 5, "test_fraction": None},
                            "method": {"key": "epf", "options": {"ekf__n_passes": 1, "pf__n_particles": 100,
-                                                                "pf__n_passes": 1}}}
+                                                                "pf__n_passes": 1}},
+                           "identify": {"drop_near_degenerate": None}}
     done = svc.wait_job(job["id"], timeout=60)
     assert done["status"] == "succeeded", done
     result = svc.client.get(f"/jobs/{job['id']}/result").json()

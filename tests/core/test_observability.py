@@ -5,6 +5,7 @@ import pytest
 
 from calib_core import observability as obs
 from calib_core.calibrate import RunOptions, prepare, run_calibration
+from calib_core.identifiability import analyse
 from calib_core.lasertracker import to_cable
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate
@@ -130,8 +131,10 @@ def test_noise_option_is_checked():
     from dataclasses import replace
     with pytest.raises(ValueError, match="drop_near_degenerate"):
         prepare(data, truth.robot, replace(truth.run_options, drop_near_degenerate="often"))
-    with pytest.raises(ValueError, match="noise_sd"):
+    with pytest.raises(ValueError, match="drop_near_degenerate: expected a reading noise in mm"):
         prepare(data, truth.robot, replace(truth.run_options, drop_near_degenerate=-1.0))
+    with pytest.raises(ValueError, match="noise_sd"):
+        analyse(truth.model, data.joints, noise_sd=-1.0)
 
 
 def test_calibrate_command_drops_near_degenerate_parameters_and_labels_fitted_starts(tmp_path):
