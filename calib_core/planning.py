@@ -128,9 +128,11 @@ class Plan:
     joints : ndarray, shape (n_new, nj), rad
         The proposed poses, in the order to measure them.
     names : list of str
-        Identified parameters the plan is for.
+        Identified parameters the plan is for (physical model: the last ``n_joint_terms``
+        are phys's joint-error coefficients).
     plan_indices, random_indices : dict
-        :func:`observability.indices` of (existing +) planned and (existing +) random poses.
+        :func:`observability.indices` of (existing +) planned and (existing +) random poses
+        (physical model: the prior counted as one reading per coefficient).
     plan_mean_sd, random_mean_sd : float
         Predicted mean parameter sd in units of the noise and of each parameter's typical error.
     """
