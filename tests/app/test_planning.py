@@ -64,9 +64,20 @@ def test_plan_csv_download(service, realistic_session):
     assert rows[0] == [f"q{j}" for j in range(1, 7)] and len(rows) == 6
 
 
+def test_plan_for_the_physical_model(service, realistic_session):
+    r = service.client.post(f"/sessions/{realistic_session['id']}/plan",
+                            json={"n": 6, "seed": 2, "model": "physical", "candidates": 600})
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["model"] == "physical" and len(body["joints_deg"]) == 6
+    assert "compliance2_sin(q2)" in body["names"] and "harmonic1_cos1" in body["names"]
+    assert body["plan"]["log_det"] > body["random"]["log_det"]
+
+
 @pytest.mark.parametrize("body, field", [({"n": 0}, "n"), ({"n": 5, "colour": 1}, "colour"),
                                          ({"n": 5, "cable_range": [900, 100]}, "cable_range"),
-                                         ({"n": 5, "criterion": "E"}, "criterion")])
+                                         ({"n": 5, "criterion": "E"}, "criterion"),
+                                         ({"n": 5, "model": "neural"}, "model")])
 def test_plan_bad_requests_name_the_field(service, realistic_session, body, field):
     r = service.client.post(f"/sessions/{realistic_session['id']}/plan", json=body)
     assert r.status_code == 422 and field in r.text
@@ -105,3 +116,29 @@ def test_no_truth_for_a_session_that_is_not_simulated(service, paper_session):
     job = service.wait_job(r.json()[0]["id"])
     r = service.client.get(f"/jobs/{job['id']}/truth")
     assert r.status_code == 404 and "not a simulated session" in r.json()["detail"]
+
+
+def test_job_drops_near_degenerate_parameters_with_their_reason(service, realistic_session):
+    """``drop_near_degenerate`` in POST /jobs reaches the run: the reflector near the flange axis
+    leaves joint 5's angles near-degenerate; they are dropped and reported with the noise used."""
+    sid = realistic_session["id"]
+    r = service.client.post("/jobs", json={"session_id": sid, "algorithm": "lm", "drop_near_degenerate": 0.5})
+    assert r.status_code == 201, r.text
+    assert r.json()[0]["spec"]["identify"] == {"drop_near_degenerate": 0.5}
+    job = service.wait_job(r.json()[0]["id"])
+    assert job["status"] == "succeeded", job
+    result = service.client.get(f"/jobs/{job['id']}/result?points=false").json()
+    near = {d["name"]: d["reason"] for d in result["identifiability"]["dropped"]
+            if d["reason"].startswith("near-degenerate")}
+    assert {"alpha5", "theta5"} <= set(near), result["identifiability"]["dropped"]
+    assert all("at noise 0.5 mm" in reason and "typical error" in reason for reason in near.values())
+    identified = {p["name"] for p in result["parameters"]}
+    assert not identified & set(near)
+
+
+@pytest.mark.parametrize("value", [-0.1, 0, "loud", True, [0.3], 1e6, "nan"])
+def test_bad_drop_near_degenerate_is_named(service, realistic_session, value):
+    r = service.client.post("/jobs", json={"session_id": realistic_session["id"], "algorithm": "lm",
+                                           "drop_near_degenerate": value})
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"].startswith("drop_near_degenerate: expected a reading noise in mm"), r.text
