@@ -2,7 +2,7 @@
 
 Per seed: the simulated robot of ``simulate("realistic", seed)``; N poses planned by
 ``armcal plan`` (D-optimal by default, refined, from the user's anchor and tool guesses, for the
-model of ``--method``: geometric for lm, physical for phys) and N random poses from the same
+model of ``--method``: physical for phys, the default, geometric for lm) and N random poses from the same
 feasible distribution (same joint limits, floor and cable range, same seed); both measured by
 the same simulated sensor, fitted by the same method with the same options, and tested on the
 same 200 random test poses. Below 31 poses a cable run cannot fit its 31 candidates, so both
@@ -15,7 +15,7 @@ and the paired mean +- sd of
 * test RMSE (mm) after calibration;
 * planning time (s).
 
-    python benchmarks/bench_planning.py [--n 40] [--method lm|phys] [--criterion D|A] [--no-refine]
+    python benchmarks/bench_planning.py [--n 40] [--method phys|lm] [--criterion D|A] [--no-refine]
                                         [--seeds 0-9] [--preset realistic]
 
 Seeds 0-9 are the reported ones (figures in :mod:`calib_core.planning`); the planner's options
@@ -94,7 +94,7 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=40)
     ap.add_argument("--seeds", default="0-9")
     ap.add_argument("--criterion", default="D", choices=["D", "A"])
-    ap.add_argument("--method", default="lm", choices=["lm", "phys"],
+    ap.add_argument("--method", default="phys", choices=["lm", "phys"],
                     help="fit of both arms; the plan is for its model (phys: also compliance, harmonics)")
     ap.add_argument("--no-refine", action="store_true", help="pool poses only (no continuous refinement)")
     ap.add_argument("--keep-near-degenerate", action="store_true",

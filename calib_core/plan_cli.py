@@ -65,9 +65,9 @@ def add_plan_parser(sub, triple) -> None:
     pl.add_argument("--limit-share", type=float, default=0.9, help="share of each joint range to use")
     pl.add_argument("--criterion", choices=CRITERIA, default="D",
                     help="D-optimality (log det, same plan as O1) or A-optimality (mean variance)")
-    pl.add_argument("--model", choices=MODELS, default="geometric",
-                    help="the fit the plan is for: geometric (lm and the other geometric methods) or "
-                         "physical (phys: also gravity compliance and joint harmonics)")
+    pl.add_argument("--model", choices=MODELS, default="physical",
+                    help="the fit the plan is for: physical (default; phys and em: the geometry, gravity "
+                         "compliance and joint harmonics) or geometric (lm and the other geometric methods)")
     pl.add_argument("--candidates", type=int, default=3000, help="random feasible candidate poses")
     pl.add_argument("--no-refine", action="store_true",
                     help="keep the chosen candidates as they are (no continuous refinement of their angles)")

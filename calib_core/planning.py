@@ -19,23 +19,26 @@ height and (cable) the sensor's length range:
 
 Every step is batched over all candidates or poses (one ``einsum`` per step).
 
-``model`` says which fit the plan is for. ``geometric``: the geometry and setup unknowns
-(``lm`` and the other geometric methods). ``physical``: also ``phys``'s gravity-compliance and
-joint-harmonic coefficients (:class:`PlanningRows`), with phys's Gaussian prior as P, so that
-the plan also separates the non-geometric joint errors from the geometry.
+``model`` says which fit the plan is for. ``physical`` (default): the geometry and setup
+unknowns and ``phys``'s gravity-compliance and joint-harmonic coefficients
+(:class:`PlanningRows`), with phys's Gaussian prior as P, so that the plan also separates the
+non-geometric joint errors from the geometry (for ``phys`` and ``em``, whose members include
+it). ``geometric``: the geometry and setup unknowns alone (``lm`` and the other geometric
+methods). The physical model is the default because a real arm has those errors and a
+D-optimal plan for the geometry alone puts poses where they are largest (below).
 
 Measured (``python benchmarks/bench_planning.py --n N --method M [--criterion A]``,
 ``realistic`` preset, N planned against N random poses with the same limits, sensor and fit,
 paired over seeds 0-9; every setting here was chosen on seeds 100-109): reduction of the mean
 reported parameter sd / paired test RMSE difference (mm, planned - random)
 
-==========================  =================  =================  =================
-plan for / fit, criterion   N = 30             N = 40             N = 60
-==========================  =================  =================  =================
-physical / phys, D          34.6 % / -0.208    49.2 % / -0.168    39.2 % / -0.050
-geometric / lm, D           40.0 % / +0.043    27.4 % / -0.111    28.3 % / +0.037
-geometric / lm, A           62.3 % / -0.172    52.9 % / -0.150    48.0 % / -0.002
-==========================  =================  =================  =================
+===========================  =================  =================  =================
+plan for / fit, criterion    N = 30             N = 40             N = 60
+===========================  =================  =================  =================
+physical / phys, D (default) 34.6 % / -0.208    49.2 % / -0.168    39.2 % / -0.050
+geometric / lm, D            40.0 % / +0.043    27.4 % / -0.111    28.3 % / +0.037
+geometric / lm, A            62.3 % / -0.172    52.9 % / -0.150    48.0 % / -0.002
+===========================  =================  =================  =================
 
 With an lm fit the preset's gravity compliance (which lm cannot model) is largest at the
 stretched poses a D-optimal plan favours: lm's residual there is about 1.3 times that on
@@ -102,7 +105,7 @@ class PlanSetup:
     fit_anchor: bool = True
     fit_tool: bool = True
     fit_offset: bool = True
-    model: str = "geometric"
+    model: str = "physical"
 
     def check(self) -> "PlanSetup":
         if self.measurement not in ("cable", "position"):

@@ -21,7 +21,7 @@ export function planCard(session) {
   const criterion = h("select", { id: "plan-criterion", "aria-describedby": "plan-criterion-hint" },
     h("option", { value: "D", selected: true }, "D-optimal (= O1)"), h("option", { value: "A" }, "A-optimal (mean variance)"));
   const model = h("select", { id: "plan-model", "aria-describedby": "plan-model-hint" },
-    h("option", { value: "geometric", selected: true }, "geometric (lm and the other methods)"), h("option", { value: "physical" }, "physical (phys)"));
+    h("option", { value: "physical", selected: true }, "physical (phys, em)"), h("option", { value: "geometric" }, "geometric (lm and the other methods)"));
   const lo = h("input", { type: "number", id: "plan-cable-lo", step: "any", value: "150" });
   const hi = h("input", { type: "number", id: "plan-cable-hi", step: "any", value: "1000" });
   const out = h("div", { id: "plan-result", "aria-live": "polite" });

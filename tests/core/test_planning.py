@@ -19,7 +19,7 @@ from calib_core.simulate import PRESETS, simulate
 
 ROBOT = load_robot("irb120")
 CABLE = PlanSetup("cable", anchor=(350.0, -450.0, 50.0), tool=(0.0, 0.0, 118.0), floor=100.0,
-                  cable_range=(200.0, 1050.0))
+                  cable_range=(200.0, 1050.0), model="geometric")
 
 
 def _brute(rows, n, criterion):
@@ -79,6 +79,15 @@ def test_plan_is_feasible_and_better_than_random_poses():
     G = pose_rows(model, rand).reshape(-1, model.n)
     assert model.names == plan.names
     assert indices(G)["log_det"] == pytest.approx(plan.random_indices["log_det"])
+
+
+def test_default_plan_is_for_the_physical_model_and_beats_random_poses():
+    setup = PlanSetup("cable", anchor=CABLE.anchor, tool=CABLE.tool, floor=100.0, cable_range=(200.0, 1050.0))
+    assert setup.model == "physical"
+    plan = plan_poses(ROBOT, setup, 40, seed=2, n_candidates=1500)
+    assert plan.n_joint_terms > 0 and plan.names[-plan.n_joint_terms:] != plan.names[:plan.n_joint_terms]
+    assert plan.plan_indices["log_det"] > plan.random_indices["log_det"] + 10
+    assert plan.plan_mean_sd < 0.9 * plan.random_mean_sd
 
 
 def test_adding_to_an_existing_session():

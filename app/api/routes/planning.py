@@ -32,8 +32,8 @@ class PlanRequest(BaseModel):
     limit_share: float = Field(0.9, gt=0, le=1, description="share of each joint range used")
     criterion: Literal["D", "A"] = Field("D", description="D-optimality (= O1) or A-optimality")
     model: Literal["geometric", "physical"] = Field(
-        "geometric", description="the fit the plan is for: geometric (lm, ...) or physical (phys: also "
-                                 "gravity compliance and joint harmonics)")
+        "physical", description="the fit the plan is for: physical (phys, em: also gravity compliance and "
+                                "joint harmonics) or geometric (lm and the other geometric methods)")
     candidates: int = Field(3000, ge=100, le=20000, description="random feasible candidate poses")
     format: Literal["json", "csv"] = "json"
 
