@@ -237,9 +237,7 @@ def prepare(dataset: Dataset, robot: RobotModel, options: RunOptions = RunOption
     before = LevenbergMarquardt().fit(train, start.with_mask(setup_mask)).model_
     report = analyse(before.with_mask(start.mask), train.joints)
     noise = options.drop_near_degenerate
-    if isinstance(noise, str):
-        if noise != "auto":
-            raise ValueError(f"drop_near_degenerate: expected a noise in mm or 'auto', got {noise!r}")
+    if noise == "auto":          # (options.check() refused any other text)
         # the residual per reading of an LM fit of the exactly identifiable set
         residual = LevenbergMarquardt().fit(train, before.with_mask(report.mask)).result_.residuals
         noise = float(np.sqrt(np.mean(residual ** 2)))

@@ -210,6 +210,12 @@ def _information(rows: np.ndarray) -> np.ndarray:
     return np.einsum("kdi,kdj->ij", rows, rows)
 
 
+def _ridge(rows: np.ndarray) -> np.ndarray:
+    """A tiny ridge (k, k) that keeps M invertible before k poses are chosen: 1e-9 of a mean pose's information."""
+    k = rows.shape[2]
+    return 1e-9 * max(np.trace(_information(rows)) / len(rows), 1e-12) * np.eye(k)
+
+
 CRITERIA = ("D", "A")
 
 
@@ -310,8 +316,7 @@ def select_poses(rows: np.ndarray, n: int, existing: np.ndarray | None = None, *
         raise ValueError(f"n: expected 1 to {len(rows)} new poses, got {n}")
     k = rows.shape[2]
     M_exist = _information(existing) if existing is not None and len(existing) else np.zeros((k, k))
-    ridge = 1e-9 * max(np.trace(_information(rows)) / len(rows), 1e-12) * np.eye(k)
-    M0 = M_exist + ridge + (0.0 if prior is None else prior)
+    M0 = M_exist + _ridge(rows) + (0.0 if prior is None else prior)
     best, best_value = None, -np.inf
     for r in range(max(restarts, 1)):
         first = [] if r == 0 else list(rng.choice(len(rows), size=min(2, n), replace=False))
@@ -393,6 +398,14 @@ def refine_poses(rows, joints: np.ndarray, M_fixed: np.ndarray, bounds: np.ndarr
     return Q, {"refined_from": start, "refined_value": current, "refine_steps": kept}
 
 
+def _tool(robot: RobotModel, setup: PlanSetup) -> np.ndarray:
+    return robot.tool if setup.tool is None else np.asarray(setup.tool, dtype=float)
+
+
+def _anchor(setup: PlanSetup):
+    return setup.anchor if setup.measurement == "cable" else None
+
+
 def planning_model(robot: RobotModel, setup: PlanSetup, joints: np.ndarray,
                    existing: Dataset | None = None) -> CalibrationModel:
     """The start model (nominal kinematics, setup guesses) with the identifiable mask.
@@ -400,7 +413,7 @@ def planning_model(robot: RobotModel, setup: PlanSetup, joints: np.ndarray,
     With ``existing`` data the setup is initialised from it as a run would
     (multilateration/Kabsch); otherwise from the guesses, the tracker frame the identity.
     """
-    tool = robot.tool if setup.tool is None else np.asarray(setup.tool, dtype=float)
+    tool = _tool(robot, setup)
     if existing is not None and len(existing) >= 4:
         data_q, data_y = existing.joints, existing.measurements
     else:
@@ -435,11 +448,8 @@ def plan_poses(robot: RobotModel, setup: PlanSetup, n: int, existing: Dataset | 
         setup = replace(setup, anchor=tuple(guess.values[guess.params.group_mask("anchor")]))
     setup.check()
     rng = np.random.default_rng(seed)
-    tool = robot.tool if setup.tool is None else np.asarray(setup.tool, dtype=float)
-    anchor = setup.anchor if setup.measurement == "cable" else None
-    pool = sample_poses(robot, n_candidates + n, rng, tool, setup.floor, anchor=anchor,
-                        cable_range=setup.cable_range, limit_share=setup.limit_share)
-    candidates, random_poses = pool[:n_candidates], pool[n_candidates:]
+    tool, anchor = _tool(robot, setup), _anchor(setup)
+    candidates, random_poses = _pool(robot, setup, n, rng, n_candidates)
     if existing is not None and existing.n_joints != robot.n_joints:
         raise ValueError(f"existing: the data has {existing.n_joints} joint columns but {robot.key} "
                          f"has {robot.n_joints} joints")
@@ -451,24 +461,25 @@ def plan_poses(robot: RobotModel, setup: PlanSetup, n: int, existing: Dataset | 
     rows_of = PlanningRows.for_setup(model, setup)
     rows = rows_of(candidates)
     k = rows.shape[2]
-    old = rows_of(known) if len(known) else None
-    M_old = (_information(old) if old is not None else 0.0) + rows_of.prior()
-    chosen, history = select_poses(rows, n, old, criterion=criterion, prior=rows_of.prior(),
+    prior = rows_of.prior()
+    old = rows_of(known) if len(known) else np.zeros((0,) + rows.shape[1:])
+    M_old = _information(old) + prior
+    chosen, history = select_poses(rows, n, old if len(old) else None, criterion=criterion, prior=prior,
                                    restarts=restarts, rng=rng)
-    planned = candidates[chosen]
+    planned, planned_rows = candidates[chosen], rows[chosen]
     if refine:
-        ridge = 1e-9 * max(np.trace(_information(rows)) / len(rows), 1e-12) * np.eye(k)
-        planned, info = refine_poses(rows_of, planned, M_old + ridge, pose_bounds(robot, setup.limit_share),
+        planned, info = refine_poses(rows_of, planned, M_old + _ridge(rows), pose_bounds(robot, setup.limit_share),
                                      lambda q: feasible(robot, q, tool, setup.floor, anchor, setup.cable_range),
                                      criterion)
+        planned_rows = rows_of(planned)
         history.update(info)
-    prior_G = np.sqrt(rows_of.prior())[k - len(rows_of.terms):]      # the prior as readings
-    plan_G = np.vstack([rows_of(np.vstack([known, planned])).reshape(-1, k), prior_G])
-    rand_G = np.vstack([rows_of(np.vstack([known, random_poses])).reshape(-1, k), prior_G])
-    return Plan(joints=planned, names=rows_of.names, plan_indices=indices(plan_G),
-                random_indices=indices(rand_G),
-                plan_mean_sd=_mean_relative_sd(M_old + _information(rows_of(planned))),
-                random_mean_sd=_mean_relative_sd(M_old + _information(rows_of(random_poses))),
+    random_rows = rows_of(random_poses)
+    prior_G = np.sqrt(prior)[k - len(rows_of.terms):]      # the prior as readings
+    readings = lambda new: np.vstack([old.reshape(-1, k), new.reshape(-1, k), prior_G])
+    return Plan(joints=planned, names=rows_of.names, plan_indices=indices(readings(planned_rows)),
+                random_indices=indices(readings(random_rows)),
+                plan_mean_sd=_mean_relative_sd(M_old + _information(planned_rows)),
+                random_mean_sd=_mean_relative_sd(M_old + _information(random_rows)),
                 n_existing=len(known), n_candidates=len(candidates), history=[history],
                 n_joint_terms=len(rows_of.terms))
 
@@ -476,12 +487,15 @@ def plan_poses(robot: RobotModel, setup: PlanSetup, n: int, existing: Dataset | 
 def random_poses(robot: RobotModel, setup: PlanSetup, n: int, seed: int = 0,
                  n_candidates: int = 3000) -> np.ndarray:
     """The ``n`` random poses :func:`plan_poses` compares against (same seed, same pool)."""
-    rng = np.random.default_rng(seed)
-    tool = robot.tool if setup.tool is None else np.asarray(setup.tool, dtype=float)
-    anchor = setup.anchor if setup.measurement == "cable" else None
-    pool = sample_poses(robot, n_candidates + n, rng, tool, setup.floor, anchor=anchor,
+    return _pool(robot, setup, n, np.random.default_rng(seed), n_candidates)[1]
+
+
+def _pool(robot: RobotModel, setup: PlanSetup, n: int, rng: np.random.Generator,
+          n_candidates: int) -> tuple[np.ndarray, np.ndarray]:
+    """Feasible random poses: ``n_candidates`` candidates (rad) and the ``n`` random ones after them."""
+    pool = sample_poses(robot, n_candidates + n, rng, _tool(robot, setup), setup.floor, anchor=_anchor(setup),
                         cable_range=setup.cable_range, limit_share=setup.limit_share)
-    return pool[n_candidates:]
+    return pool[:n_candidates], pool[n_candidates:]
 
 
 def format_plan(plan: Plan) -> str:

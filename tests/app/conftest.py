@@ -23,6 +23,19 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+
+def poll_job(client: httpx.Client, job_id: int, done, timeout: float = 60, interval: float = 0.05,
+             explain=lambda: "") -> dict:
+    """``GET /jobs/{id}`` until ``done(job)``; TimeoutError with the last state and ``explain()``."""
+    deadline = time.monotonic() + timeout
+    while True:
+        job = client.get(f"/jobs/{job_id}").json()
+        if done(job):
+            return job
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"job {job_id} not there after {timeout} s: {job}\n{explain()}")
+        time.sleep(interval)
+
 class Service:
     """``armcal serve --workers 0`` (API only) plus ``armcal worker`` processes, all real."""
 
@@ -88,13 +101,7 @@ class Service:
         return self.client.post("/sessions", files={"file": (filename, content)}, data=data)
 
     def wait_job(self, job_id: int, states=("succeeded", "failed", "cancelled"), timeout: float = 60) -> dict:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            job = self.client.get(f"/jobs/{job_id}").json()
-            if job["status"] in states:
-                return job
-            time.sleep(0.05)
-        raise TimeoutError(f"job {job_id} still {job['status']}")
+        return poll_job(self.client, job_id, lambda job: job["status"] in states, timeout)
 
 
 def read_sse(response: httpx.Response) -> list[dict]:

@@ -5,7 +5,7 @@ import time
 import httpx
 import pytest
 
-from .conftest import Service, read_sse
+from .conftest import Service, poll_job, read_sse
 
 # a slow enough run of a method that reports progress (EKF, several passes: a few seconds)
 SLOW = {"algorithm": "ekf", "options": {"n_passes": 300}}   # about 3 s: still running when a test signals it
@@ -20,14 +20,10 @@ def svc(tmp_path_factory):
 
 def _wait_running(svc, job_id, attempt=1, timeout=60):
     """Until the job runs its ``attempt`` and has reported progress."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job = svc.client.get(f"/jobs/{job_id}").json()
-        if job["status"] == "running" and job["attempts"] == attempt and job["progress"] > 0:
-            return job
+    def started(job):
         assert job["status"] in ("queued", "running"), job
-        time.sleep(0.05)
-    raise TimeoutError(job)
+        return job["status"] == "running" and job["attempts"] == attempt and job["progress"] > 0
+    return poll_job(svc.client, job_id, started, timeout)
 
 
 def test_killed_worker_job_requeued_then_failed(svc, paper_csv, setup_fields):

@@ -16,7 +16,7 @@ import time
 import httpx
 import pytest
 
-from .conftest import Service
+from .conftest import Service, poll_job
 
 
 @pytest.fixture(scope="module")
@@ -143,15 +143,8 @@ def test_full_disk_is_a_503_and_health_reports_it(tmp_path, paper_csv):
 
 def _wait_running(svc, job_id, timeout=60, progress=True):
     """Until the job runs (and, with ``progress``, has reported some) or has ended."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job = svc.client.get(f"/jobs/{job_id}").json()
-        if job["status"] == "running" and (job["progress"] > 0 or not progress):
-            return job
-        if job["status"] not in ("queued", "running"):
-            return job
-        time.sleep(0.05)
-    raise TimeoutError(job)
+    return poll_job(svc.client, job_id, lambda job: job["status"] not in ("queued", "running") or (
+        job["status"] == "running" and (job["progress"] > 0 or not progress)), timeout)
 
 
 # options that make each method run far longer than the test waits (all within the constraints)

@@ -16,7 +16,7 @@ import uuid
 import httpx
 import pytest
 
-from tests.app.conftest import API, REPO, free_port
+from tests.app.conftest import API, REPO, free_port, poll_job
 
 IMAGE = os.environ.get("ARMCAL_IMAGE", "armcal:latest")
 POSTGRES_IMAGE = os.environ.get("ARMCAL_POSTGRES_IMAGE", "armcal-postgres:latest")
@@ -114,24 +114,14 @@ class Compose:
         raise AssertionError(f"{self.url}/health not healthy after {timeout} s\n{self.logs()}")
 
     def wait_job(self, job_id: int, states=("succeeded", "failed", "cancelled"), timeout: float = 120) -> dict:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            job = self.http.get(f"/jobs/{job_id}").json()
-            if job["status"] in states:
-                return job
-            time.sleep(0.1)
-        raise AssertionError(f"job {job_id} still {job['status']} after {timeout} s\n{self.logs()}")
+        return poll_job(self.http, job_id, lambda job: job["status"] in states, timeout, 0.1, self.logs)
 
     def wait_running(self, job_id: int, timeout: float = 120) -> dict:
         """Until the job runs and has reported progress."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            job = self.http.get(f"/jobs/{job_id}").json()
-            if job["status"] == "running" and job["progress"] > 0:
-                return job
+        def started(job):
             assert job["status"] in ("queued", "running"), job
-            time.sleep(0.05)
-        raise AssertionError(f"job {job_id} did not start\n{self.logs()}")
+            return job["status"] == "running" and job["progress"] > 0
+        return poll_job(self.http, job_id, started, timeout, explain=self.logs)
 
     def upload(self, path, **fields) -> dict:
         r = self.http.post("/sessions", files={"file": (path.name, path.read_bytes())},
