@@ -120,16 +120,16 @@ def inner_split(weight: np.ndarray, fraction: float, rng: np.random.Generator):
 ACTIVATIONS = ("sigmoid", "tanh", "relu")
 
 
-def _activate(z: np.ndarray, kind: str) -> tuple[np.ndarray, np.ndarray]:
-    """Activation and its derivative with respect to z."""
+def _activate(z: np.ndarray, kind: str, derivative: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """Activation and (with ``derivative``, else None) its derivative with respect to z."""
     if kind == "sigmoid":
         h = 0.5 * (1.0 + np.tanh(0.5 * z))
-        return h, h * (1.0 - h)
+        return h, h * (1.0 - h) if derivative else None
     if kind == "tanh":
         h = np.tanh(z)
-        return h, 1.0 - h ** 2
+        return h, 1.0 - h ** 2 if derivative else None
     if kind == "relu":
-        return np.maximum(z, 0.0), (z > 0).astype(float)
+        return np.maximum(z, 0.0), (z > 0).astype(float) if derivative else None
     raise ValueError(f"activation: expected one of {ACTIVATIONS}, got {kind!r}")
 
 
@@ -192,7 +192,7 @@ class Network:
         layers = self.unpack(theta)
         h, cache = X, []
         for W, b in layers[:-1]:
-            a, da = _activate(h @ W + b, self.activation)
+            a, da = _activate(h @ W + b, self.activation, derivative=keep)
             cache.append((h, da))
             h = a
         W, b = layers[-1]
@@ -303,7 +303,7 @@ def train_network(net: Network, theta0: np.ndarray, X: np.ndarray, loss, penalty
         Linear features with coefficients beta (m,).
     """
     best = {"theta": theta0.copy(), "val": np.inf, "iter": 0}
-    state = {"iter": 0}
+    state, evaluated = {"iter": 0}, {"theta": None}
     k = net.n_params
 
     def lin(theta):
@@ -311,7 +311,9 @@ def train_network(net: Network, theta0: np.ndarray, X: np.ndarray, loss, penalty
 
     def objective(theta):
         out, cache = net.forward(theta[:k], X, keep=True)
-        value, d_out, d_lin = loss(out, lin(theta))
+        lin_out = lin(theta)
+        evaluated.update(theta=theta, out=out, lin=lin_out)   # an accepted step is the last point evaluated
+        value, d_out, d_lin = loss(out, lin_out)
         grad = net.backward(theta[:k], cache, d_out)
         if basis is not None:
             grad = np.concatenate([grad, np.einsum("nok,no->k", basis, d_lin)])
@@ -323,7 +325,9 @@ def train_network(net: Network, theta0: np.ndarray, X: np.ndarray, loss, penalty
     def watch(theta):
         state["iter"] += 1
         if val_loss is not None:
-            v = value(theta, val_loss)
+            same = evaluated["theta"] is not None and np.array_equal(theta, evaluated["theta"])
+            v = (val_loss(evaluated["out"], evaluated["lin"], grad=False) if same
+                 else value(theta, val_loss))
             if v < best["val"]:
                 best.update(theta=theta.copy(), val=v, iter=state["iter"])
 

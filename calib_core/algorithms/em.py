@@ -3,7 +3,7 @@
 ``combine='stack'`` (default; a super learner, van der Laan et al. 2007):
 
 1. the training samples (non-zero weight) are cut into ``cv_folds`` folds
-   (default 5);
+   (default 3);
    every member is fitted on the other folds and predicts the held-out one, so
    each member has an out-of-fold prediction of every training point; the
    test split is never used;
@@ -26,13 +26,15 @@ The members are chosen to differ: geometric least squares (``lm``), the
 extended Kalman filter (``ekf``: geometry shrunk towards the data sheet by its
 prior, better than ``lm`` on ~100 cable poses), the physical non-geometric
 model (``phys``, and ``phys3``: the same with harmonics up to three per
-revolution, a variant in ``VARIANTS``), the kernel network alone (``svm``:
-geometry + network on the nominal model) and four networks on the residual of
-a fitted member (``phys3+svm``, ``phys3+rbf``, ``phys3+bp``, ``ekf+svm``; "a+b" is
-method b compensating what a fitted member a leaves; in each fold a base such as
-``phys3`` is fitted once and its fit reused). Inside the ensemble the networks
-run lighter settings (``MEMBER_OPTIONS``) so that the K + 1 fits per member stay
-within seconds. The members and the shrinkage rule were chosen on tuning seeds
+revolution, a variant in ``VARIANTS``), three networks on the residual of a
+fitted member (``phys3+rbf``, ``phys3+bp``, ``ekf+svm``; "a+b" is method b
+compensating what a fitted member a leaves; in each fold a base such as
+``phys3`` is fitted once and its fit reused) and the kernel network alone
+(``svm``: geometry + network on the nominal model, 5 networks, the best single
+method on ~100 cable poses). Inside the ensemble the networks run fixed settings
+(``MEMBER_OPTIONS``, and lighter ``COMPENSATOR_OPTIONS`` for the b of "a+b") so
+that the K + 1 fits per member stay within seconds. The members, their settings
+and the shrinkage rule were chosen on tuning seeds
 (paper preset 20-29, cable seeds 0-9 and 20-39, real-data CV repeats 100-102),
 not on the seeds ``benchmarks/bench_accuracy.py`` reports. ``staged_predict``
 gives the stack of the first 1, 2, ... members (the same combiner on their
@@ -72,20 +74,26 @@ LOSSES = {
     "exponential": lambda r: 1.0 - np.exp(-r),
 }
 COMBINES = ("stack", "select", "adaboost")
-DEFAULT_MEMBERS = ("lm", "ekf", "phys", "phys3", "phys3+svm", "phys3+rbf", "phys3+bp", "svm", "ekf+svm")
+DEFAULT_MEMBERS = ("lm", "ekf", "phys", "phys3", "phys3+rbf", "phys3+bp", "ekf+svm", "svm")
 # Shares of the fitted weights the combiner may keep (the rest is equal weights).
 SHRINKAGES = (0.0, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
 MEMBER_COMPENSATORS = ("svm", "rbf", "ann", "bp")   # b of a member "a+b"
 # Named member variants: name -> (method key, options).
 VARIANTS = {"phys3": ("phys", {"harmonics": (1, 2, 3)})}
-# Lighter network settings inside the stack (K + 1 fits per member); measured on the paper
-# preset seeds 0-4 against the methods' own defaults in benchmarks/bench_accuracy.py.
+# Network settings inside the stack (K + 1 fits per member). A member on its own (``svm``:
+# geometry + network on the nominal model) keeps svm's 5 networks of 400 iterations, with the
+# sine-cosine features (no cross-validated choice of the kernel products): averaging several
+# long-trained networks is what makes it good on ~100 cable poses (cable tuning seeds: 0.29 mm
+# against 0.33 with one network of 150 iterations, and the stack 0.007 mm lower with it). A
+# network on a fitted member's residual (the b of "a+b", ``COMPENSATOR_OPTIONS``) runs lighter,
+# measured on the paper preset seeds 0-4 against the methods' own defaults.
 MEMBER_OPTIONS = {
-    "svm": {"n_networks": 1, "features": "trig", "max_iter": 150},
+    "svm": {"features": "trig"},
     "bp": {"max_iter": 100},
     "rbf": {"width_factors": (1.0, 2.0), "lambdas": (1e-3, 1e-2, 1e-1)},
     "ann": {"n_networks": 1, "max_iter": 150},
 }
+COMPENSATOR_OPTIONS = {**MEMBER_OPTIONS, "svm": {"n_networks": 1, "features": "trig", "max_iter": 150}}
 
 
 def weighted_median(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -176,11 +184,12 @@ class BoostingEnsemble(Calibrator):
     member_options : dict or None
         ``{member key or variant: {option: value}}`` over ``MEMBER_OPTIONS``.
     cv_folds : int
-        Folds of the stacking cross-validation (2 <= cv_folds <= min(50, samples); default 5).
-        Ten folds gave out-of-fold errors closer to the full-set fits on ~100 cable poses,
-        but with the combiner shrunk towards equal weights there the fold count no longer
-        matters (cable tuning seeds 0-9, 20-39: 0.2897 mm with 10 folds, 0.2901 with 5)
-        and 5 folds take about half the time.
+        Folds of the stacking cross-validation (2 <= cv_folds <= min(50, samples); default 3).
+        With the combiner shrunk towards equal weights the fold count hardly matters on ~100
+        cable poses (tuning seeds 0-9, 20-39, the same members: 3 folds 0.004 +- 0.004 mm
+        below 5 folds) nor on the 785 positions (real-data CV repeats 100-102: 0.4433 and
+        0.4432 mm), and 3 folds take 4 fits per member instead of 6, which pays for the
+        5-network ``svm`` member.
     methods : tuple of str
         Base method per round of 'adaboost' (default the paper's eight).
     loss : {'linear', 'square', 'exponential'}
@@ -215,7 +224,7 @@ class BoostingEnsemble(Calibrator):
     }
 
     def __init__(self, combine: str = "stack", members=DEFAULT_MEMBERS, member_options=None,
-                 cv_folds: int = 5, methods=BASE_METHODS, loss: str = "linear", learning_rate: float = 1.0,
+                 cv_folds: int = 3, methods=BASE_METHODS, loss: str = "linear", learning_rate: float = 1.0,
                  base_options=None, member_compensator: str | None = "bp",
                  validation_fraction: float = 0.2, random_state=0):
         self.combine = combine
@@ -232,12 +241,13 @@ class BoostingEnsemble(Calibrator):
 
     # ---- stacking -------------------------------------------------------------------------
 
-    def _options(self, name):
+    def _options(self, name, defaults=MEMBER_OPTIONS):
+        """Method key and options of a member or variant ``name`` (``defaults``: the role's settings)."""
         key, options = VARIANTS.get(name, (name, {}))
-        return key, {**MEMBER_OPTIONS.get(key, {}), **options, **(self.member_options or {}).get(name, {})}
+        return key, {**defaults.get(key, {}), **options, **(self.member_options or {}).get(name, {})}
 
-    def _make(self, name, seed):
-        key, options = self._options(name)
+    def _make(self, name, seed, defaults=MEMBER_OPTIONS):
+        key, options = self._options(name, defaults)
         return make_calibrator(key, **options, random_state=seed)
 
     def _fit_members(self, train, model, weight, seeds, cache=None):
@@ -258,11 +268,11 @@ class BoostingEnsemble(Calibrator):
             if comp_key == "bp":
                 shift = getattr(base, "joint_errors", None)
                 shifted = train if shift is None else replace(train, joints=train.joints + shift(train.joints))
-                net = self._make("bp", seed)
+                net = self._make("bp", seed, COMPENSATOR_OPTIONS)
                 net.fit(shifted, base.model_, sample_weight=weight)
                 member = net if shift is None else _ShiftedJoints(base, net)
             else:
-                key, options = self._options(comp_key)
+                key, options = self._options(comp_key, COMPENSATOR_OPTIONS)
                 member = compensate(base, train, key, sample_weight=weight, random_state=seed, **options)
             member.seconds_ = time.perf_counter() - start + base.seconds_
             fitted[name] = member
