@@ -83,8 +83,9 @@ VARIANTS = {"phys3": ("phys", {"harmonics": (1, 2, 3)})}
 # Network settings inside the stack (K + 1 fits per member). A member on its own (``svm``:
 # geometry + network on the nominal model) keeps svm's 5 networks of 400 iterations, with the
 # sine-cosine features (no cross-validated choice of the kernel products): averaging several
-# long-trained networks is what makes it good on ~100 cable poses (cable tuning seeds: 0.29 mm
-# against 0.33 with one network of 150 iterations, and the stack 0.007 mm lower with it). A
+# long-trained networks is what makes it good on ~100 cable poses (cable tuning seeds: 0.285-0.292
+# mm against 0.32-0.35 with one network of 150 iterations, and the stack about 0.008 mm lower
+# with it). A
 # network on a fitted member's residual (the b of "a+b", ``COMPENSATOR_OPTIONS``) runs lighter,
 # measured on the paper preset seeds 0-4 against the methods' own defaults.
 MEMBER_OPTIONS = {
