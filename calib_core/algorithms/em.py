@@ -85,9 +85,8 @@ VARIANTS = {"phys3": ("phys", {"harmonics": (1, 2, 3)})}
 # sine-cosine features (no cross-validated choice of the kernel products): averaging several
 # long-trained networks is what makes it good on ~100 cable poses (cable tuning seeds: 0.285-0.292
 # mm against 0.32-0.35 with one network of 150 iterations, and the stack about 0.008 mm lower
-# with it). A
-# network on a fitted member's residual (the b of "a+b", ``COMPENSATOR_OPTIONS``) runs lighter,
-# measured on the paper preset seeds 0-4 against the methods' own defaults.
+# with it). A network on a fitted member's residual (the b of "a+b", ``COMPENSATOR_OPTIONS``)
+# runs lighter, measured on the paper preset seeds 0-4 against the methods' own defaults.
 MEMBER_OPTIONS = {
     "svm": {"features": "trig"},
     "bp": {"max_iter": 100},
@@ -183,7 +182,8 @@ class BoostingEnsemble(Calibrator):
         Members of 'stack'/'select': method keys or ``VARIANTS`` names, or "a+b" for
         compensator b on the fitted member a (default ``DEFAULT_MEMBERS``).
     member_options : dict or None
-        ``{member key or variant: {option: value}}`` over ``MEMBER_OPTIONS``.
+        ``{member key or variant: {option: value}}`` over ``MEMBER_OPTIONS`` (a member on its
+        own) or ``COMPENSATOR_OPTIONS`` (the b of "a+b"); e.g. ``{"svm": ...}`` reaches both.
     cv_folds : int
         Folds of the stacking cross-validation (2 <= cv_folds <= min(50, samples); default 3).
         With the combiner shrunk towards equal weights the fold count hardly matters on ~100
