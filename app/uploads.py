@@ -6,7 +6,8 @@ import math
 from dataclasses import dataclass
 
 from calib_core.data import (Dataset, DatasetError, check_dataset, check_distinct_poses,
-                             check_measurement_values, check_units, read_dataset, training_rows)
+                             check_measurement_values, check_units, read_dataset, readings_text, rows_needed,
+                             training_rows)
 from calib_core.measurement import build_model
 from calib_core.robots import RobotModel
 from calib_core.runspec import DEFAULT_TEST_FRACTION, Setup, SpecError
@@ -45,10 +46,12 @@ def _declared_units(content: bytes, angle_unit: str | None, length_unit: str | N
     return angle, length
 
 
-def min_rows(n_parameters: int, test_fraction: float = DEFAULT_TEST_FRACTION) -> int:
-    """Fewest rows whose random split leaves ``n_parameters`` training rows."""
-    n = n_parameters
-    while n - math.ceil(test_fraction * n) < n_parameters:
+def min_rows(n_parameters: int, dim: int = 1, test_fraction: float = DEFAULT_TEST_FRACTION) -> int:
+    """Fewest rows whose random split leaves training rows with ``n_parameters`` readings
+    (``dim`` per row)."""
+    need = rows_needed(n_parameters, dim)
+    n = need
+    while n - math.ceil(test_fraction * n) < need:
         n += 1
     return n
 
@@ -81,12 +84,14 @@ def read_upload(content: bytes, *, filename: str | None, robot: RobotModel, meas
                             fit_offset=setup.fit_offset)
         n_parameters = int(start.mask.sum())
         n_train = training_rows(dataset)
-        if n_train < n_parameters:
+        if n_train * dataset.dim < n_parameters:
             how = ("its split column marks" if dataset.split is not None
                    else f"a test fraction of {DEFAULT_TEST_FRACTION} leaves")
-            need = "" if dataset.split is not None else f"; upload at least {min_rows(n_parameters)} rows"
-            raise DatasetError(f"too few rows: {len(dataset)} rows, of which {how} {n_train} training rows, "
-                               f"but {n_parameters} parameters to identify{need}")
+            need = "" if dataset.split is not None else \
+                f"; upload at least {min_rows(n_parameters, dataset.dim)} rows"
+            raise DatasetError(f"too few readings: {len(dataset)} rows, of which {how} "
+                               f"{readings_text(n_train, dataset.dim)} for training, but {n_parameters} "
+                               f"parameters to identify{need}")
         check_distinct_poses(dataset, n_parameters)
     except RecursionError:
         raise UploadError("file: nested too deeply") from None

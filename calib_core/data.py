@@ -793,8 +793,9 @@ def check_dataset(dataset, *, joint_limits=None, n_parameters=None, joint_names=
     joint_limits : array-like, shape (n_joints, 2), optional
         ``[lower, upper]`` per joint, rad (±inf for an unlimited joint).
     n_parameters : int, optional
-        Number of parameters to identify; the training rows (rows whose split is not 'test',
-        or all rows without a split) must be at least as many.
+        Number of parameters to identify; the readings of the training rows (rows whose split
+        is not 'test', or all rows without a split; ``dim`` readings per row: 1 cable length or
+        3 position coordinates) must be at least as many.
     joint_names : sequence of str, optional
         Column names used in messages, default ``q1 .. q{n_joints}``.
 
@@ -802,7 +803,7 @@ def check_dataset(dataset, *, joint_limits=None, n_parameters=None, joint_names=
     ------
     DatasetError
         If a joint angle lies outside its limits (naming the first such row and column), or
-        there are too few training rows.
+        there are too few training readings.
     ValueError
         If an argument has a wrong shape or value.
     """
@@ -858,17 +859,28 @@ def _check_within_limits(joints, limits, names):
     )
 
 
+def rows_needed(n_parameters: int, dim: int) -> int:
+    """Fewest rows (poses) whose ``dim`` readings each reach ``n_parameters`` readings."""
+    return -(-int(n_parameters) // int(dim))
+
+
+def readings_text(n_rows: int, dim: int) -> str:
+    """``'30 rows (90 readings, 3 per row)'`` or ``'96 rows (96 readings)'``."""
+    return f"{n_rows} rows ({n_rows * dim} readings{f', {dim} per row' if dim > 1 else ''})"
+
+
 def _check_enough_rows(dataset, n_parameters):
-    """Raise DatasetError if there are fewer training rows than ``n_parameters``."""
+    """Raise DatasetError if the training rows give fewer readings than ``n_parameters``."""
     if dataset.split is None:
         n_train, note = len(dataset), ""
     else:
         n_train = int(np.count_nonzero(dataset.split != "test"))
         note = " (rows with split 'test' not counted)"
-    if n_train < n_parameters:
+    if n_train * dataset.dim < n_parameters:
         raise DatasetError(
-            f"too few rows: {n_train} training rows but {n_parameters} parameters to identify; "
-            f"need at least {n_parameters}{note}"
+            f"too few readings: {readings_text(n_train, dataset.dim)} for training but {n_parameters} "
+            f"parameters to identify; need at least {rows_needed(n_parameters, dataset.dim)} training rows "
+            f"({n_parameters} readings){note}"
         )
 
 
@@ -884,13 +896,14 @@ def check_measurement_values(dataset) -> None:
 
 
 def check_distinct_poses(dataset, n_parameters: int) -> None:
-    """Raise DatasetError when fewer distinct poses than ``n_parameters`` remain.
+    """Raise DatasetError when the distinct poses give fewer readings than ``n_parameters``.
 
     Repeated poses add no rank: 120 copies of one pose identify nothing, yet a fit on them
-    reaches a training error of 0. The message names the first repeated row and its original.
+    reaches a training error of 0. A pose gives ``dataset.dim`` readings (1 cable length, 3
+    coordinates). The message names the first repeated row and its original.
     """
     unique, first, inverse = np.unique(dataset.joints, axis=0, return_index=True, return_inverse=True)
-    if len(unique) >= n_parameters:
+    if len(unique) * dataset.dim >= n_parameters:
         return
     inverse = np.asarray(inverse).ravel()
     repeated = np.flatnonzero(first[inverse] != np.arange(len(dataset)))
@@ -901,9 +914,10 @@ def check_distinct_poses(dataset, n_parameters: int) -> None:
         note = f"it repeats row {int(first[inverse[i]]) + 1}; "
     else:
         note = ""
-    raise DatasetError(f"{note}only {len(unique)} distinct pose(s) among {len(dataset)} rows, "
-                       f"{n_parameters} needed to identify the parameters (the data has no rank)",
-                       **where)
+    readings = f" ({len(unique) * dataset.dim} readings)" if dataset.dim > 1 else ""
+    raise DatasetError(f"{note}only {len(unique)} distinct pose(s){readings} among {len(dataset)} rows, "
+                       f"{rows_needed(n_parameters, dataset.dim)} needed ({n_parameters} readings) to identify "
+                       f"the parameters (the data has no rank)", **where)
 
 
 def check_units(dataset, *, angle_unit: str, length_unit: str) -> None:

@@ -59,8 +59,9 @@ UPLOADS = {
                                  "the angles look like degrees, not the declared radians"),
     "rad_and_m_as_defaults": ({}, lambda p: _csv(p, angle=float, length=1e-3), 422, "look like radians"),
     "too_few_rows_for_default_split": ({}, lambda p: _csv(p, n=33), 422,
-                                       "file: too few rows: 33 rows, of which a test fraction of 0.2 leaves 26 "
-                                       "training rows, but 31 parameters to identify; upload at least 39 rows"),
+                                       "file: too few readings: 33 rows, of which a test fraction of 0.2 leaves 26 "
+                                       "rows (26 readings) for training, but 31 parameters to identify; upload at "
+                                       "least 39 rows"),
     "too_few_rows_38": ({}, lambda p: _csv(p, n=38), 422, "upload at least 39 rows"),
     "json_nested_deep": ({}, lambda p: b"[" * 100_000 + b"]" * 100_000, 422, "file:"),
     "json_nested_deep_object": ({}, lambda p: b'{"samples": ' + b"[" * 50_000 + b"]" * 50_000 + b"}", 422, "file:"),

@@ -71,7 +71,7 @@ def test_bad_upload_is_rejected_and_stores_nothing(service, paper, case):
     elif case == "nan":
         content, expect = _rows(paper, bad=(9, 6, "nan")), ["row 10", "'L'"]
     elif case == "too_few":
-        content, expect = _rows(paper, n=8), ["too few rows", "8"]
+        content, expect = _rows(paper, n=8), ["too few readings", "8"]
     elif case == "too_big":
         content, expect = _rows(paper) * 20, ["upload limit"]
     elif case == "unknown_robot":

@@ -67,8 +67,11 @@ def test_benchmark_table_and_json():
     report = json.loads(done.stdout)
     rows = {r["method"]: r for r in report["rows"]}
     assert list(rows) == ["before", "lm", "ukf"] and report["seeds"] == 3
-    assert report["design"] == {"kind": "seeds", "seeds": [4, 5, 6]}
-    assert set(rows["lm"]) == {"method", "rmse", "mean_abs", "max", "fit_seconds", "test_rmse"}
+    # independent simulated data sets: the plain paired t test, no resampling correction
+    assert report["design"] == {"kind": "independent", "seeds": [4, 5, 6], "units": 3,
+                                "mean_test_train_ratio": 0.25, "correction": None}
+    assert set(rows["lm"]) == {"method", "rmse", "mean_abs", "max", "fit_seconds", "test_rmse",
+                               "runs_with_warnings"}
     assert rows["lm"]["rmse"]["mean"] < rows["before"]["rmse"]["mean"] / 2
     assert rows["lm"]["rmse"]["sd"] > 0 and len(rows["lm"]["test_rmse"]) == 3
     (c,) = report["comparisons"]
@@ -81,15 +84,24 @@ def test_benchmark_table_and_json():
 
 def test_benchmark_repeated_cross_validation(session):
     done = armcal("benchmark", str(session), "--measurement", "cable", "--methods", "phys", "--cv", "3",
-                  "--repeats", "2", "--test", "wilcoxon", "--json")
+                  "--repeats", "2", "--json")
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout)
     assert report["design"]["kind"] == "cv" and report["design"]["units"] == 6
+    assert report["design"]["correction"].startswith("Nadeau-Bengio")
     assert report["units"][0] == "repeat 0 fold 1" and report["units"][-1] == "repeat 1 fold 3"
     assert report["methods"] == ["lm", "phys"]   # the baseline is added
     (c,) = report["comparisons"]
-    assert c["test"] == "wilcoxon" and c["n"] == 6 and 0 < c["p_value"] <= 1
+    assert c["test"] == "t (Nadeau-Bengio corrected)" and c["n"] == 6 and 0 < c["p_value"] <= 1
     assert armcal("benchmark", "--preset", "paper", "--cv", "3").returncode == 2
+
+
+@pytest.mark.parametrize("design", [["--cv", "3"], ["--seeds", "2"]])
+def test_rank_test_refused_on_units_sharing_training_points(session, design):
+    """Folds and random splits of one file share training points: no Wilcoxon (no correction)."""
+    done = armcal("benchmark", str(session), "--measurement", "cable", "--methods", "lm", "--test", "wilcoxon",
+                  *design)
+    assert done.returncode == 2 and "Wilcoxon signed-rank test has no correction" in done.stderr
 
 
 def test_benchmark_unknown_method():
@@ -103,4 +115,4 @@ def test_too_few_rows_for_the_parameters(tmp_path, session):
     short.write_text("\n".join(lines[:16]) + "\n")
     done = armcal("calibrate", str(short), "--anchor", "247,-457.5,7.65")
     assert done.returncode == 2
-    assert "training rows but" in done.stderr and "parameters to identify" in done.stderr
+    assert "too few readings" in done.stderr and "parameters to identify" in done.stderr

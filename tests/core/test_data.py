@@ -12,6 +12,7 @@ from calib_core.data import (
     Dataset,
     DatasetError,
     check_dataset,
+    check_distinct_poses,
     read_csv,
     read_dataset,
     read_json,
@@ -536,12 +537,30 @@ def test_check_dataset_bad_arguments(keywords, message):
 
 def test_check_dataset_too_few_training_rows():
     with pytest.raises(DatasetError) as info:
-        check_dataset(make_dataset(n=10), n_parameters=24)
-    assert str(info.value) == "too few rows: 10 training rows but 24 parameters to identify; need at least 24"
-    with_split = make_dataset(n=12, with_split=True)  # 9 train, 3 test
+        check_dataset(make_dataset("cable", n=10), n_parameters=24)
+    assert str(info.value) == ("too few readings: 10 rows (10 readings) for training but 24 parameters to "
+                               "identify; need at least 24 training rows (24 readings)")
+    with_split = make_dataset("cable", n=12, with_split=True)  # 9 train, 3 test
     check_dataset(with_split, n_parameters=9)
-    with pytest.raises(DatasetError, match="9 training rows but 10 parameters .* split 'test' not counted"):
+    with pytest.raises(DatasetError, match=r"9 rows \(9 readings\) for training but 10 parameters .* split 'test' not counted"):
         check_dataset(with_split, n_parameters=10)
+
+
+def test_position_rows_count_three_readings():
+    """30 poses of 3-D data: 24 training rows give 72 readings, enough for 33 parameters."""
+    rng = np.random.default_rng(0)
+    data = Dataset(rng.uniform(-1, 1, (30, 6)), rng.normal(0, 100, (30, 3)), "position",
+                   split=np.array(["train"] * 24 + ["test"] * 6, dtype=object))
+    check_dataset(data, n_parameters=33)
+    check_dataset(data, n_parameters=72)
+    with pytest.raises(DatasetError) as info:
+        check_dataset(data, n_parameters=73)
+    assert str(info.value).startswith("too few readings: 24 rows (72 readings, 3 per row) for training but 73 "
+                                      "parameters to identify; need at least 25 training rows (73 readings)")
+    with pytest.raises(DatasetError, match=r"only 3 distinct pose\(s\) \(9 readings\) among 4 rows, 4 needed "
+                                           r"\(10 readings\)"):
+        check_distinct_poses(Dataset(data.joints[[0, 1, 2, 2]], data.measurements[:4], "position"), 10)
+    check_distinct_poses(Dataset(data.joints[[0, 1, 2, 2]], data.measurements[:4], "position"), 9)
 
 
 # --- real data -------------------------------------------------------------------------------

@@ -15,7 +15,9 @@ from sqlalchemy import select
 from calib_core.algorithms import algorithm_keys
 from calib_core.algorithms.base import check_options
 from calib_core.algorithms.constraints import OptionError
-from calib_core.runspec import Identify, Method, RunSpec, SpecError, Split
+from calib_core.data import readings_text
+from calib_core.measurement import MEASUREMENTS
+from calib_core.runspec import Checks, Identify, Method, RunSpec, SpecError, Split
 
 from ... import crud, export, plots
 from ...core.config import Settings
@@ -81,6 +83,7 @@ def run_specs(job_in: JobCreate, ms: MeasurementSession, keys: list[str]) -> lis
     setup = crud.session_setup(ms)
     try:
         identify = Identify.parse({"drop_near_degenerate": job_in.drop_near_degenerate})
+        checks = Checks.parse(job_in.checks or {})
     except SpecError as exc:
         raise HTTPException(status_code=422, detail=str(exc)) from None
     specs = []
@@ -94,15 +97,16 @@ def run_specs(job_in: JobCreate, ms: MeasurementSession, keys: list[str]) -> lis
             method = Method(key, check_options(key, options[key], prefix=where))
         except (SpecError, OptionError) as exc:
             raise HTTPException(status_code=422, detail=str(exc)) from None
-        specs.append(RunSpec(setup, split, method, identify))
+        specs.append(RunSpec(setup, split, method, identify, checks))
     n_train = ms.n_samples - (ms.n_test if ms.has_split else
                               math.ceil(specs[0].split.fraction_for(False) * ms.n_samples))
     if ms.has_split and ms.n_test is None:
         n_train = None
-    if n_train is not None and ms.n_parameters is not None and n_train < ms.n_parameters:
+    dim = MEASUREMENTS.get(ms.measurement, 1)
+    if n_train is not None and ms.n_parameters is not None and n_train * dim < ms.n_parameters:
         raise HTTPException(status_code=422, detail=(
-            f"test_fraction: leaves {n_train} training rows of {ms.n_samples}, fewer than the "
-            f"{ms.n_parameters} parameters to identify; give a smaller test_fraction"))
+            f"test_fraction: leaves {readings_text(n_train, dim)} of {ms.n_samples} rows for training, "
+            f"fewer readings than the {ms.n_parameters} parameters to identify; give a smaller test_fraction"))
     return specs
 
 
