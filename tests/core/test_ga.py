@@ -1,4 +1,6 @@
 """The genetic algorithm (ga) and GA + LM (lmga): accuracy on the paper preset and properties."""
+import re
+
 import numpy as np
 import pytest
 
@@ -115,7 +117,8 @@ def test_elitism_keeps_the_best_and_restarts_fire(problems):
     ga = GeneticAlgorithm(generations=60, restart_patience=1, surrogate=False).fit(p.train, p.model)
     rmse = [h["rmse"] for h in ga.result_.history]
     assert np.all(np.diff(rmse) <= 0)
-    assert "0 restart(s)" not in ga.result_.message
+    restarts = int(re.search(r"(\d+) restart\(s\)", ga.result_.message).group(1))
+    assert restarts > 0, ga.result_.message
     x = ga.model_.values[p.model.mask]
     assert np.all(np.abs(x - p.model.x0) <= ga.bound_scale * p.model.scale + 1e-12)
 

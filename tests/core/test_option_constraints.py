@@ -113,3 +113,36 @@ def test_a_method_without_constraints_is_refused_clearly():
 def test_check_value_accepts_int_for_float():
     from calib_core.algorithms.constraints import Interval
     assert check_value("options.x", 1, [Interval(float, 0, 2)]) == 1
+
+
+@pytest.fixture(scope="module")
+def small():
+    from calib_core.calibrate import prepare
+    from calib_core.simulate import simulate
+    data, truth = simulate("paper", seed=0)
+    return prepare(data, truth.robot, truth.run_options)
+
+
+@pytest.mark.parametrize("key, options, message", [
+    ("ekf", {"n_passes": 0}, "options.n_passes: expected an int in [1, 1000], got 0"),
+    ("lm", {"max_iter": "many"}, "options.max_iter: expected an int in [1, 100000], got 'many'"),
+    ("epf", {"ekf_n_passes": 0}, "options.ekf__n_passes: expected an int in [1, 1000], got 0"),
+    ("sga", {"geometric_options": {"generations": 0}}, "options.ga__generations: expected an int in [1, 20000]"),
+    ("em", {"cv_folds": 1}, "options.cv_folds: expected an int in [2, 50], got 1"),
+])
+def test_fit_checks_the_options_before_any_work(small, key, options, message):
+    """A calibrator built in Python gets the same check as the CLI and POST /jobs, inside fit."""
+    cal = make_calibrator(key, **options)
+    with pytest.raises(OptionError) as info:
+        cal.fit(small.train, small.model)
+    assert str(info.value).startswith(message)
+    assert "result_" not in vars(cal)
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_predict_before_fit_raises_not_fitted(key, small):
+    from calib_core.algorithms.base import NotFittedError
+    cal = make_calibrator(key)
+    with pytest.raises(NotFittedError, match=f"{key}: not fitted yet"):
+        cal.predict(small.test.joints)
+    assert not hasattr(cal, "result_")        # still an AttributeError for hasattr
