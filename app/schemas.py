@@ -85,8 +85,11 @@ class JobCreate(BaseModel):
     declared constraints (``GET /algorithms``); a hybrid's stage options are ``stage__option``.
     ``test_fraction`` (default 0.2) is refused for a session whose file has a split column.
     ``time_limit_seconds`` may lower the service's per-job limit. ``drop_near_degenerate``: a
-    reading noise in mm or ``"auto"`` also drops near-degenerate parameters (each reported with
-    its reason in the result's ``identifiability.dropped``); null (default) only exact ones."""
+    reading noise in mm or ``"auto"`` (default, also null) also drops near-degenerate parameters
+    (each reported with its reason in the result's ``identifiability.dropped``); ``"off"`` only
+    exact ones. ``checks``: plausibility limits ``{"max_change_mm", "max_change_deg",
+    "max_guess_change_mm"}`` (defaults 5, 1, 25); a result beyond them has ``status``
+    "succeeded with warnings" and its ``warnings``."""
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={"example": {
         "session_id": 1, "algorithm": "lm", "options": {}, "seed": 0}})
@@ -100,7 +103,10 @@ class JobCreate(BaseModel):
     time_limit_seconds: float | None = Field(default=None, gt=0.0, le=7 * 24 * 3600.0)
     # checked by calib_core.runspec.parse_noise (a bool is not a noise): the 422 names the field
     drop_near_degenerate: Any = Field(default=None, json_schema_extra={"anyOf": [
-        {"type": "number", "exclusiveMinimum": 0, "maximum": 1000}, {"const": "auto"}, {"type": "null"}]})
+        {"type": "number", "exclusiveMinimum": 0, "maximum": 1000}, {"const": "auto"}, {"const": "off"},
+        {"type": "null"}]})
+    # checked by calib_core.runspec.Checks.parse: the 422 names the field
+    checks: dict[str, Any] | None = Field(default=None)
 
 
 class JobPublic(BaseModel):

@@ -7,7 +7,7 @@ split never enters any fitting step.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -21,7 +21,8 @@ from .measurement import CalibrationModel, build_model
 from .observability import diagnose
 from .parameters import to_display
 from .robots import RobotModel
-from .runspec import RunSpec, Setup, Split, parse_noise
+from .plausibility import judge
+from .runspec import Checks, RunSpec, Setup, Split, parse_noise
 
 
 @dataclass(frozen=True)
@@ -42,10 +43,12 @@ class RunOptions:
         Fit the cable's zero offset L0.
     test_fraction, seed : float, int
         Random split when the data has no split column; seed of the method too.
-    drop_near_degenerate : float, 'auto' or None
+    drop_near_degenerate : float, 'auto' or 'off'
         Reading noise (mm) at which near-degenerate parameters are dropped too (see
-        :mod:`identifiability`); None: only exact dependencies are dropped; 'auto': the
-        RMS residual per reading of an LM fit of the exactly identifiable set.
+        :mod:`identifiability`); 'auto' (default): the RMS residual per reading of an LM fit of
+        the exactly identifiable set; 'off' (or None): only exact dependencies are dropped.
+    checks : Checks
+        Plausibility limits of the estimates (:mod:`plausibility`).
 
     Built from a validated :class:`~calib_core.runspec.RunSpec` by :meth:`from_spec`;
     :func:`prepare` checks the setup fields the same way for any other caller.
@@ -58,7 +61,8 @@ class RunOptions:
     fit_offset: bool = True
     test_fraction: float = 0.2
     seed: int = 0
-    drop_near_degenerate: float | str | None = None
+    drop_near_degenerate: float | str | None = "auto"
+    checks: Checks = Checks()
 
     @classmethod
     def from_spec(cls, spec: RunSpec, has_split_column: bool) -> "RunOptions":
@@ -66,7 +70,8 @@ class RunOptions:
         s = spec.setup
         return cls(anchor=s.anchor, fix_anchor=s.fix_anchor, tool=s.tool, fix_tool=s.fix_tool,
                    fit_offset=s.fit_offset, test_fraction=spec.split.fraction_for(has_split_column),
-                   seed=spec.split.seed, drop_near_degenerate=spec.identify.drop_near_degenerate)
+                   seed=spec.split.seed, drop_near_degenerate=spec.identify.drop_near_degenerate,
+                   checks=spec.checks)
 
     def check(self) -> None:
         """SpecError naming the field (anchor, tool, fix_anchor, seed, test_fraction,
@@ -99,6 +104,12 @@ class CalibrationRun:
     robot_key: str
     errors: dict = field(default_factory=dict)   # stage -> split -> (N,) errors
     rounds: list | None = None                   # ensembles: metrics after each round
+    warnings: list = field(default_factory=list)  # plausibility.judge's, for the method and its parts
+
+    @property
+    def status(self) -> str:
+        """'succeeded', or 'succeeded with warnings' (non-convergence, implausible estimates)."""
+        return "succeeded with warnings" if self.warnings else "succeeded"
 
     @property
     def metrics(self) -> dict:
@@ -157,7 +168,10 @@ class CalibrationRun:
             "seed": p.options.seed,
             "condition_number": p.identifiability.condition_number,
             "iterations": result.n_iter,
-            "success": bool(result.success),
+            "status": self.status,
+            "success": not self.warnings,
+            "converged": bool(result.success),
+            "warnings": list(self.warnings),
             "message": result.message,
             "diagnostics": self.diagnostics(),
         }
@@ -236,14 +250,15 @@ def prepare(dataset: Dataset, robot: RobotModel, options: RunOptions = RunOption
     setup_mask = start.mask & ~start.params.group_mask("kinematic")
     before = LevenbergMarquardt().fit(train, start.with_mask(setup_mask)).model_
     report = analyse(before.with_mask(start.mask), train.joints)
-    noise = options.drop_near_degenerate
+    noise = None if options.drop_near_degenerate in (None, "off") else options.drop_near_degenerate
     if noise == "auto":          # (options.check() refused any other text)
         # the residual per reading of an LM fit of the exactly identifiable set
         residual = LevenbergMarquardt().fit(train, before.with_mask(report.mask)).result_.residuals
         noise = float(np.sqrt(np.mean(residual ** 2)))
     if noise is not None:
         report = analyse(before.with_mask(start.mask), train.joints, noise_sd=noise)
-    return Prepared(train, test, train_index, test_index, before.with_mask(report.mask), report, options)
+    model = replace(before.with_mask(report.mask), identify_noise=noise)
+    return Prepared(train, test, train_index, test_index, model, report, options)
 
 
 def evaluate(prepared: Prepared, calibrator: Calibrator, robot_key: str) -> CalibrationRun:
@@ -296,6 +311,25 @@ def check_run(run: CalibrationRun) -> None:
                               f"(before calibration {before:.3g} mm); the options or the data are wrong")
 
 
+def fitted_parts(calibrator: Calibrator) -> dict:
+    """``{label: fitted calibrator}`` whose own parameters are judged: the calibrator itself, or
+    for an ensemble the distinct bases of the members its prediction uses (a network on a fitted
+    member reports that member's parameters)."""
+    parts = getattr(calibrator, "judged_parts", None)
+    return parts() if parts is not None else {"": calibrator}
+
+
+def plausibility_warnings(run: CalibrationRun) -> list[dict]:
+    """:func:`plausibility.judge` over :func:`fitted_parts` (each in its own parameter layout)."""
+    options = run.prepared.options
+    out = []
+    for label, part in fitted_parts(run.calibrator).items():
+        model, result = part.model_, part.result_
+        out += judge(model, result.values, result.std, start_sources(model, options), bool(result.success),
+                     result.message, options.checks, label)
+    return out
+
+
 def run_calibration(dataset: Dataset, robot: RobotModel, algorithm: str = "lm",
                     options: RunOptions = RunOptions(), algorithm_options: dict | None = None,
                     progress: Progress | None = None) -> CalibrationRun:
@@ -306,4 +340,5 @@ def run_calibration(dataset: Dataset, robot: RobotModel, algorithm: str = "lm",
     calibrator.fit(prepared.train, prepared.model, progress=progress)
     run = evaluate(prepared, calibrator, robot.key)
     check_run(run)
+    run.warnings = plausibility_warnings(run)
     return run

@@ -23,6 +23,9 @@ from .runspec import RunSpec, SpecError, parse_triple
 from .usage_cli import add_commands as add_usage_commands
 
 
+WARNINGS_EXIT = 3     # calibrate: the run succeeded with warnings (implausible or not converged)
+
+
 def _triple(text: str) -> tuple:
     """An argparse type: X,Y,Z in mm (the run specification's check)."""
     try:
@@ -32,14 +35,14 @@ def _triple(text: str) -> tuple:
 
 
 def _noise(text: str):
-    if text == "auto":
+    if text in ("auto", "off"):
         return text
     try:
         value = float(text)
     except ValueError:
         value = float("nan")
     if not (np.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive noise in mm or 'auto', got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a positive noise in mm, 'auto' or 'off', got {text!r}")
     return value
 
 
@@ -72,6 +75,9 @@ def format_report(report: dict) -> str:
         lines.append(f"dropped {d['name']}: {d['reason']}")
     for warning in report.get("diagnostics", {}).get("warnings", []):
         lines.append(f"warning: {warning}")
+    lines.append(f"\nstatus: {report['status']}")
+    for warning in report.get("warnings", []):
+        lines.append(f"  {warning['check']}: {warning['message']}")
     return "\n".join(lines)
 
 
@@ -96,7 +102,10 @@ def run_spec(args, seed: int, algorithm: str = "lm") -> RunSpec:
                   "fix_tool": args.fix_tool, "fit_offset": not args.no_cable_offset},
         "split": {"seed": seed, "test_fraction": args.test_fraction},
         "method": {"key": algorithm, "options": options},
-        "identify": {"drop_near_degenerate": getattr(args, "drop_near_degenerate", None)}})
+        "identify": {"drop_near_degenerate": getattr(args, "drop_near_degenerate", None)},
+        "checks": {"max_change_mm": getattr(args, "max_change_mm", None),
+                   "max_change_deg": getattr(args, "max_change_deg", None),
+                   "max_guess_change_mm": getattr(args, "max_guess_change_mm", None)}})
 
 
 def run_options(args, seed: int, dataset, spec: RunSpec | None = None) -> RunOptions:
@@ -115,6 +124,10 @@ def cmd_calibrate(args) -> int:
         from .model_file import save_model
         save_model(run, args.save_model)
     print(json.dumps(report) if args.json else format_report(report))
+    if run.warnings:
+        print(f"armcal: {len(run.warnings)} warning(s): {run.warnings[0]['message']}"
+              + (" ..." if len(run.warnings) > 1 else ""), file=sys.stderr)
+        return WARNINGS_EXIT
     return 0
 
 
@@ -171,9 +184,10 @@ def cmd_benchmark(args) -> int:
                 say(line)
         common = dict(methods=methods, baseline=baseline, test=args.test, progress=fit_done)
         if units is not None:
-            report = benchmark(units=units, **common)
+            report = benchmark(units=units, design="cv", **common)
         else:
-            report = benchmark(sessions, seeds=args.seeds, first_seed=args.first_seed, **common)
+            report = benchmark(sessions, seeds=args.seeds, first_seed=args.first_seed,
+                               design="independent" if args.preset else "splits", **common)
     print(json.dumps(report) if args.json else format_table(report))
     return 0
 
@@ -202,9 +216,17 @@ def _add_session_arguments(cal) -> None:
     cal.add_argument("--test-fraction", type=float, default=None,
                      help="held-out share of a random split (default 0.2); refused for a file "
                           "with a split column")
-    cal.add_argument("--drop-near-degenerate", nargs="?", const="auto", default=None, type=_noise,
-                     metavar="NOISE_MM", help="also drop parameters whose sd at this reading noise "
-                     "(default: the fit's residual) would exceed their typical error")
+    cal.add_argument("--drop-near-degenerate", nargs="?", const="auto", default="auto", type=_noise,
+                     metavar="NOISE_MM|auto|off", help="also drop parameters whose sd at this reading noise "
+                     "would exceed their typical error (default 'auto': the noise is the residual of a "
+                     "first fit; 'off': drop only exact dependencies)")
+    cal.add_argument("--max-change-mm", type=float, default=None,
+                     help="plausible change of a length from the data sheet (default 5); beyond it, or an "
+                          "sd beyond it, the run succeeds with warnings (exit code 3)")
+    cal.add_argument("--max-change-deg", type=float, default=None,
+                     help="plausible change of an angle from the data sheet (default 1)")
+    cal.add_argument("--max-guess-change-mm", type=float, default=None,
+                     help="plausible change of a guessed tool point or anchor (default 25)")
     cal.add_argument("--smr", type=int, default=1, help="reflector number in a laser-tracker folder")
 
 
@@ -245,8 +267,8 @@ def build_parser():
                      help="seeds first..first+N-1; with --cv the first repeat's shuffle seed")
     ben.add_argument("--baseline", default="lm", help="method the others are compared with ('' for none)")
     ben.add_argument("--test", choices=["t", "wilcoxon"], default="t",
-                     help="paired test of the differences: paired t (default; corrected for CV) or "
-                          "Wilcoxon signed-rank")
+                     help="paired test of the differences: paired t (default; Nadeau-Bengio corrected for "
+                          "random splits and CV of one data file) or Wilcoxon signed-rank (--preset only)")
     ben.add_argument("--cv", type=int, default=None, metavar="K",
                      help="repeated K-fold cross-validation of the data instead of random splits")
     ben.add_argument("--repeats", type=int, default=1, help="repeats of the K-fold cross-validation")

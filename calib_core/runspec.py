@@ -149,9 +149,12 @@ class Method:
 MAX_NOISE_MM = 1e3
 
 
-def parse_noise(name: str, value) -> float | str | None:
-    """None, ``'auto'`` or a reading noise in mm (a positive finite number, at most 1000)."""
-    if value is None or value == "auto":
+def parse_noise(name: str, value) -> float | str:
+    """``'auto'`` (also for None, the default), ``'off'`` or a reading noise in mm (a positive
+    finite number, at most 1000)."""
+    if value is None:
+        return "auto"
+    if value in ("auto", "off"):
         return value
     number = None
     if not isinstance(value, bool):
@@ -161,17 +164,18 @@ def parse_noise(name: str, value) -> float | str | None:
             number = None
     if number is None or not (math.isfinite(number) and 0 < number <= MAX_NOISE_MM):
         raise SpecError(f"{name}: expected a reading noise in mm (> 0, at most {MAX_NOISE_MM:g}), "
-                        f"'auto' or null, got {_short(value)}")
+                        f"'auto' or 'off', got {_short(value)}")
     return number
 
 
 @dataclass(frozen=True)
 class Identify:
-    """Which parameters are identified. ``drop_near_degenerate``: None drops only exact
-    dependencies; a noise (mm) or ``'auto'`` (the residual of a first fit) also drops the
-    parameters whose sd at that noise would exceed their typical error (:mod:`identifiability`)."""
+    """Which parameters are identified. ``drop_near_degenerate``: a noise (mm) or ``'auto'``
+    (default: the residual of a first fit) drops, besides the exact dependencies, the parameters
+    whose sd at that noise would exceed their typical error (:mod:`identifiability`); ``'off'``
+    drops only exact dependencies."""
 
-    drop_near_degenerate: float | str | None = None
+    drop_near_degenerate: float | str = "auto"
 
     @classmethod
     def parse(cls, data: dict) -> "Identify":
@@ -179,25 +183,59 @@ class Identify:
         return cls(parse_noise("drop_near_degenerate", data.get("drop_near_degenerate")))
 
 
+def _limit(name: str, value, default: float, high: float) -> float:
+    if value is None:
+        return default
+    number = None if isinstance(value, bool) else value
+    try:
+        number = float(number)
+    except (TypeError, ValueError):
+        number = None
+    if number is None or not (math.isfinite(number) and 0 < number <= high):
+        raise SpecError(f"{name}: expected a number in (0, {high:g}], got {_short(value)}")
+    return number
+
+
+@dataclass(frozen=True)
+class Checks:
+    """Plausibility of the estimates (:mod:`calib_core.plausibility`): a kinematic parameter
+    whose change from the data sheet exceeds ``max_change_mm`` / ``max_change_deg``, or whose sd
+    does, and a setup value that moves more than ``max_guess_change_mm`` from the user's guess,
+    make the run "succeeded with warnings"."""
+
+    max_change_mm: float = 5.0
+    max_change_deg: float = 1.0
+    max_guess_change_mm: float = 25.0
+
+    @classmethod
+    def parse(cls, data: dict) -> "Checks":
+        _no_extra("checks", data, cls)
+        return cls(_limit("max_change_mm", data.get("max_change_mm"), cls.max_change_mm, 1e4),
+                   _limit("max_change_deg", data.get("max_change_deg"), cls.max_change_deg, 180.0),
+                   _limit("max_guess_change_mm", data.get("max_guess_change_mm"), cls.max_guess_change_mm, 1e5))
+
+
 @dataclass(frozen=True)
 class RunSpec:
-    """What one run is: ``setup`` + ``split`` + ``method`` + ``identify``; JSON round trip with
-    ``to_dict``."""
+    """What one run is: ``setup`` + ``split`` + ``method`` + ``identify`` + ``checks``; JSON round
+    trip with ``to_dict``."""
 
     setup: Setup = field(default_factory=Setup)
     split: Split = field(default_factory=Split)
     method: Method = field(default_factory=Method)
     identify: Identify = field(default_factory=Identify)
+    checks: Checks = field(default_factory=Checks)
 
     @classmethod
     def parse(cls, data: dict) -> "RunSpec":
-        """From ``{"setup": {...}, "split": {...}, "method": {"key", "options"}, "identify": {...}}``
-        (all optional)."""
+        """From ``{"setup": {...}, "split": {...}, "method": {"key", "options"}, "identify": {...},
+        "checks": {...}}`` (all optional)."""
         if not isinstance(data, dict):
             raise SpecError(f"spec: expected an object, got {_short(data)}")
         _no_extra("spec", data, cls)
         parts = {}
-        for name, part in (("setup", Setup), ("split", Split), ("method", Method), ("identify", Identify)):
+        for name, part in (("setup", Setup), ("split", Split), ("method", Method), ("identify", Identify),
+                           ("checks", Checks)):
             value = {} if data.get(name) is None else data[name]
             if not isinstance(value, dict):
                 raise SpecError(f"{name}: expected an object, got {_short(value)}")

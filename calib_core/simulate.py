@@ -236,7 +236,7 @@ class SimulationTruth:
                "measurement": self.model.measurement, "noise_sd_mm": self.noise_sd,
                "nongeometric_deg": None if self.nongeometric is None else vars(self.nongeometric),
                "parameters": params,
-               "run_options": {k: v for k, v in vars(self.run_options).items()}}
+               "run_options": {k: vars(v) if k == "checks" else v for k, v in vars(self.run_options).items()}}
         if self.spec is not None and self.spec.cable_sensor is not None:
             out["cable_sensor_mm"] = vars(self.spec.cable_sensor)
         if self.model.measurement == "position":

@@ -95,11 +95,13 @@ function membersTable(result) {
   const members = result.extra?.members;
   if (!Array.isArray(members) || !members.length) return null;
   return h("section", { class: "card", "aria-labelledby": "mem-h" }, h("h2", { id: "mem-h" }, "Ensemble members"),
-    h("p", { class: "muted small", id: "members-note" }, `Weights fitted to ${result.extra.cv_folds}-fold out-of-fold predictions of the training set ` +
+    h("p", { class: "muted small", id: "members-note" }, `Weights fitted to ${result.extra.cv_folds}-fold ${result.extra.cv || "random"} out-of-fold predictions of the training set ` +
       `(${result.extra.combine})` +
-      (typeof result.extra.shrinkage === "number"
-        ? `, ${fmt(100 * result.extra.shrinkage, 0)} % of the fitted weights kept and the rest spread equally (share chosen by cross-validating the combiner)`
-        : "") +
+      (result.extra.choice && result.extra.choice !== "stack"
+        ? `: ${result.extra.choice} alone, clearly better out of fold than the stack`
+        : typeof result.extra.shrinkage === "number"
+          ? `, ${fmt(100 * result.extra.shrinkage, 0)} % of the fitted weights kept and the rest spread equally (share chosen by cross-validating the combiner)`
+          : "") +
       `; out-of-fold RMSE of the combination ${fmt(result.extra.oof_rmse, 4)} mm.`),
     h("div", { class: "table-wrap" }, h("table", { id: "members-table" },
       h("thead", {}, h("tr", {}, ["member", "weight", "out-of-fold RMSE [mm]", "fit [s]"]
@@ -113,7 +115,7 @@ function infoList(result) {
   return h("dl", { class: "kv", id: "fit-info" },
     h("dt", {}, "fit time"), h("dd", {}, `${fmt(result.fit_seconds, result.fit_seconds < 0.1 ? 4 : 2)} s`),
     h("dt", {}, "iterations"), h("dd", {}, result.iterations ?? "—"),
-    h("dt", {}, "converged"), h("dd", {}, result.success ? "yes" : "no", result.message ? ` — ${result.message}` : ""),
+    h("dt", {}, "converged"), h("dd", {}, (result.converged ?? result.success) ? "yes" : "no", result.message ? ` — ${result.message}` : ""),
     h("dt", {}, "points"), h("dd", {}, `${result.n_train} train, ${result.n_test} test`),
     h("dt", {}, "condition number"), h("dd", { id: "condition-number" }, fmt(result.condition_number, 1)),
     idf.rank !== undefined ? [h("dt", {}, "regressor rank"), h("dd", {}, idf.rank)] : null);
@@ -132,6 +134,15 @@ function parameterTable(result) {
         p.nominal == null ? h("td", { class: "num", dataset: { value: p.start ?? "" } }, `${fmt(p.start, 4)} `, h("span", { class: "muted small" }, "start (fitted)")) : numCell(p.nominal, 4),
         numCell(p.estimate, 4), numCell(base == null ? null : p.estimate - base, 4), numCell(p.std, 4));
     }))));
+}
+
+function warningsCard(result) {
+  // the run succeeded with warnings: implausible estimates or no convergence (calib_core.plausibility)
+  if (!result.warnings?.length) return null;
+  return h("section", { class: "card warning-card", id: "run-warnings", role: "alert", "aria-labelledby": "warn-h" },
+    h("h2", { id: "warn-h" }, `Succeeded with ${result.warnings.length} warning${result.warnings.length > 1 ? "s" : ""}`),
+    h("p", { class: "small" }, "The fit finished but its result is not plausible as it stands; check before using it."),
+    h("ul", {}, result.warnings.map((w) => h("li", { dataset: { check: w.check } }, h("strong", {}, w.check), `: ${w.message}`))));
 }
 
 function droppedList(result) {
@@ -153,6 +164,7 @@ async function showResult(job, algos) {
     ["workspace", "Error after calibration over the workspace (calibrated tool points, base frame)", true]];
   if (isEnsemble) plots.splice(1, 0, ["rounds", "Ensemble accuracy per round (paper Fig. 2)"]);
   box.replaceChildren(
+    warningsCard(result) || "",
     h("section", { class: "card", "aria-labelledby": "met-h" }, h("h2", { id: "met-h" }, "Accuracy"), metricsTable(result)),
     h("div", { class: "grid", style: "margin-bottom:1rem" },
       h("section", { class: "card", "aria-labelledby": "fit-h" }, h("h2", { id: "fit-h" }, "Fit"), infoList(result),

@@ -217,7 +217,8 @@ def test_job_stores_its_run_spec(svc, session):
                            "split": {"seed": 5, "test_fraction": None},
                            "method": {"key": "epf", "options": {"ekf__n_passes": 1, "pf__n_particles": 100,
                                                                 "pf__n_passes": 1}},
-                           "identify": {"drop_near_degenerate": None}}
+                           "identify": {"drop_near_degenerate": "auto"},
+                           "checks": {"max_change_mm": 5.0, "max_change_deg": 1.0, "max_guess_change_mm": 25.0}}
     done = svc.wait_job(job["id"], timeout=60)
     assert done["status"] == "succeeded", done
     result = svc.client.get(f"/jobs/{job['id']}/result").json()

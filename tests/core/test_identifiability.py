@@ -31,7 +31,8 @@ def test_fixed_anchor_identifies_all_but_the_structural_redundancies():
     point with only three degrees of freedom."""
     data, truth = simulate("paper", seed=0)
     anchor, tool = _truth_setup(truth)
-    options = replace(truth.run_options, anchor=anchor, fix_anchor=True, tool=tool, fix_tool=True)
+    options = replace(truth.run_options, anchor=anchor, fix_anchor=True, tool=tool, fix_tool=True,
+                      drop_near_degenerate="off")
     report = prepare(data, truth.robot, options).identifiability
     kinematic = np.asarray(truth.model.params.groups) == "kinematic"
     assert report.mask[kinematic].sum() == 22
@@ -42,7 +43,8 @@ def test_fixed_anchor_identifies_all_but_the_structural_redundancies():
 def test_mdh_with_beta_drops_the_same_structural_pair():
     data, truth = simulate("paper", seed=0)
     anchor, tool = _truth_setup(truth)
-    options = replace(truth.run_options, anchor=anchor, fix_anchor=True, tool=tool, fix_tool=True)
+    options = replace(truth.run_options, anchor=anchor, fix_anchor=True, tool=tool, fix_tool=True,
+                      drop_near_degenerate="off")
     report = prepare(data, load_robot("irb120_mdh"), options).identifiability
     dropped = {d["name"] for d in report.dropped}
     assert "d3" in dropped and "beta3" not in dropped

@@ -100,7 +100,8 @@ def real_cable(real_position):
 
 def test_real_cable_case_is_flagged_with_the_correlated_pairs(real_cable):
     cable, robot, guess = real_cable
-    report = run_calibration(cable, robot, "lm", RunOptions(anchor=guess, tool=(0, 0, 118))).to_dict()
+    report = run_calibration(cable, robot, "lm", RunOptions(anchor=guess, tool=(0, 0, 118),
+                                                            drop_near_degenerate="off")).to_dict()
     d = report["diagnostics"]
     pairs = {frozenset((p["a"], p["b"])): p for p in d["correlated_pairs"]}
     assert frozenset(("d5", "alpha5")) in pairs and frozenset(("a5", "theta5")) in pairs
@@ -113,9 +114,9 @@ def test_real_cable_case_is_flagged_with_the_correlated_pairs(real_cable):
 
 def test_noise_tied_drop_removes_the_near_degenerate_wrist_pair(real_cable):
     cable, robot, guess = real_cable
-    kept = run_calibration(cable, robot, "lm", RunOptions(anchor=guess, tool=(0, 0, 118)))
-    dropped = run_calibration(cable, robot, "lm", RunOptions(anchor=guess, tool=(0, 0, 118),
-                                                             drop_near_degenerate="auto"))
+    kept = run_calibration(cable, robot, "lm", RunOptions(anchor=guess, tool=(0, 0, 118),
+                                                          drop_near_degenerate="off"))
+    dropped = run_calibration(cable, robot, "lm", RunOptions(anchor=guess, tool=(0, 0, 118)))   # the default
     reasons = {d["name"]: d["reason"] for d in dropped.prepared.identifiability.dropped}
     near = {k for k, v in reasons.items() if v.startswith("near-degenerate")}
     assert near and near <= {"a5", "d5", "theta5", "alpha5"}
@@ -146,11 +147,12 @@ def test_calibrate_command_drops_near_degenerate_parameters_and_labels_fitted_st
     o = truth.run_options
     args = [sys.executable, "-m", "calib_core", "calibrate", str(csv_path), "--anchor", ",".join(map(str, o.anchor)),
             "--tool", ",".join(map(str, o.tool))]
-    plain = subprocess.run(args, capture_output=True, text=True, timeout=120)
-    dropped = subprocess.run(args + ["--drop-near-degenerate"], capture_output=True, text=True, timeout=120)
+    plain = subprocess.run(args + ["--drop-near-degenerate", "off"], capture_output=True, text=True, timeout=120)
+    dropped = subprocess.run(args, capture_output=True, text=True, timeout=120)      # 'auto', the default
     fixed = subprocess.run(args + ["--drop-near-degenerate", "0.05", "--json"], capture_output=True, text=True,
                            timeout=120)
-    assert plain.returncode == dropped.returncode == fixed.returncode == 0, plain.stderr + dropped.stderr
+    assert dropped.returncode == fixed.returncode == 0, dropped.stderr
+    assert plain.returncode in (0, 3), plain.stderr       # kept near-degenerate: maybe with warnings
     assert "warning: scaled condition number" in plain.stdout and ": near-degenerate" not in plain.stdout
     assert "dropped theta5: near-degenerate" in dropped.stdout or "dropped alpha5: near-degenerate" in dropped.stdout
     offset_line = next(line for line in plain.stdout.splitlines() if line.startswith("cable_offset"))

@@ -5,7 +5,7 @@ import pytest
 
 from calib_core.calibrate import RunOptions
 from calib_core.cli import main
-from calib_core.runspec import Identify, RunSpec, Setup, SpecError, Split
+from calib_core.runspec import Checks, Identify, RunSpec, Setup, SpecError, Split
 
 
 def test_round_trip():
@@ -16,8 +16,10 @@ def test_round_trip():
     assert spec.setup.anchor == (1.0, 2.0, 3.0) and spec.setup.fix_anchor
     assert spec.identify.drop_near_degenerate == "auto"
     assert RunSpec.parse(json.loads(json.dumps(spec.to_dict()))) == spec
-    # a row stored before 'identify' existed parses to the default
-    assert RunSpec.parse({"split": {"seed": 1}}).identify.drop_near_degenerate is None
+    # a row stored before 'identify' existed parses to the default, and 'off' turns it off
+    assert RunSpec.parse({"split": {"seed": 1}}).identify.drop_near_degenerate == "auto"
+    assert RunSpec.parse({"identify": {"drop_near_degenerate": "off"}}).identify.drop_near_degenerate == "off"
+    assert RunSpec.parse({"checks": {"max_change_mm": 2}}).checks == Checks(max_change_mm=2.0)
 
 
 @pytest.mark.parametrize("data, message", [
@@ -40,6 +42,10 @@ def test_round_trip():
     ({"identify": {"drop_near_degenerate": True}}, "drop_near_degenerate: expected a reading noise in mm"),
     ({"identify": {"drop_near_degenerate": "inf"}}, "drop_near_degenerate: expected a reading noise in mm"),
     ({"identify": {"noise": 1}}, "identify: unknown field(s) ['noise']"),
+    ({"checks": {"max_change_mm": 0}}, "max_change_mm: expected a number in (0, 10000], got 0"),
+    ({"checks": {"max_change_deg": "big"}}, "max_change_deg: expected a number in (0, 180]"),
+    ({"checks": {"max_change_deg": True}}, "max_change_deg: expected a number in (0, 180]"),
+    ({"checks": {"limit": 1}}, "checks: unknown field(s) ['limit']"),
     ({"extra": {}}, "spec: unknown field(s) ['extra']"),
     ({"setup": []}, "setup: expected an object"),
 ])
