@@ -1,15 +1,24 @@
 """Method comparison shaped like the paper's Table II, with paired statistics.
 
-The units of comparison are seeds (one simulated session or one random split
-per seed) or, with ``cv=K``, the K folds of ``repeats`` repeated K-fold
-cross-validations of one data set (repeat r shuffles with seed
-``first_seed + r``). Every method fits the same training points of a unit, so
-methods are compared pairwise: per method the test RMSE / Std (mean abs) /
-Max as mean and sd over the units, and the paired difference to ``baseline``
-with a 95 % interval and a p value (:func:`stats.paired_difference`; for
-cross-validation with the Nadeau-Bengio corrected variance). For an ensemble
-the members' test RMSE is kept too, so "never worse than its best member" can
-be checked.
+The units of comparison are seeds (one simulated session, or one random split of one data set,
+per seed) or the K folds of ``repeats`` repeated K-fold cross-validations of one data set
+(:func:`cv_units`; repeat r shuffles with seed ``first_seed + r``). Every method fits the same
+training points of a unit, so methods are compared pairwise: per method the test RMSE / Std
+(mean abs) / Max as mean and sd over the units, and the paired difference to ``baseline`` with
+a 95 % interval and a p value (:func:`stats.paired_difference`).
+
+The unit design decides the test (``design``):
+
+* ``'independent'``: independent simulated data sets, one per seed: the plain paired t test
+  (or the Wilcoxon signed-rank test);
+* ``'splits'``: random train/test splits of one data set, and ``'cv'``: folds of repeated
+  cross-validation: the units share training points, so the paired t test uses Nadeau and
+  Bengio's corrected variance ``(1/J + n_test/n_train) s^2``; a rank test has no such
+  correction and is refused.
+
+For an ensemble the members' test RMSE is kept too, so "never worse than its best member" can be
+checked; every fit is also judged for plausibility (:mod:`plausibility`) and the count of
+runs with warnings is kept per method.
 """
 from __future__ import annotations
 
@@ -21,11 +30,12 @@ import numpy as np
 
 from . import metrics, stats
 from .algorithms import algorithm_keys, make_calibrator
-from .calibrate import RunOptions, evaluate, prepare
+from .calibrate import RunOptions, evaluate, plausibility_warnings, prepare
 from .data import Dataset
 from .robots import RobotModel
 
 METRICS = ("rmse", "mean_abs", "max")
+DESIGNS = ("independent", "splits", "cv")
 
 
 def cv_units(dataset: Dataset, robot: RobotModel, options: RunOptions, k: int, repeats: int,
@@ -52,9 +62,23 @@ def member_test_rmse(calibrator, test: Dataset) -> dict | None:
     return {key: metrics.rmse(test.measurements, cal.predict(test.joints)) for key, cal in members().items()}
 
 
+def check_design(design: str | None, test: str) -> None:
+    """ValueError naming the option: an unknown design, or a rank test on resampled units."""
+    if design not in DESIGNS:
+        raise ValueError(f"design: expected one of {DESIGNS} (independent data sets, random splits or "
+                         f"cross-validation folds of one data set), got {design!r}")
+    if test not in stats.TESTS:
+        raise ValueError(f"test: expected one of {stats.TESTS}, got {test!r}")
+    if test == "wilcoxon" and design != "independent":
+        raise ValueError("test: the Wilcoxon signed-rank test has no correction for units that share "
+                         f"training points ({design} of one data set) and would be anti-conservative; "
+                         "use the corrected t test ('t')")
+
+
 def benchmark(sessions: Callable[[int], tuple[Dataset, RobotModel, RunOptions]] | None = None,
               methods=None, seeds: int = 1, first_seed: int = 0, baseline: str | None = "lm",
-              test: str = "t", units=None, progress: Callable[[str], None] | None = None) -> dict:
+              test: str = "t", units=None, progress: Callable[[str], None] | None = None,
+              design: str | None = None) -> dict:
     """Run ``methods`` on each unit and compare them.
 
     Parameters
@@ -67,7 +91,10 @@ def benchmark(sessions: Callable[[int], tuple[Dataset, RobotModel, RunOptions]] 
     baseline : str or None
         Method the others are compared with (added to ``methods`` when missing).
     test : {'t', 'wilcoxon'}
-        Paired test of the differences.
+        Paired test of the differences ('wilcoxon' only for independent data sets).
+    design : {'independent', 'splits', 'cv'}
+        What the units are (see the module docstring); required with ``sessions``, 'cv' by
+        default with ``units``.
 
     Returns
     -------
@@ -83,12 +110,16 @@ def benchmark(sessions: Callable[[int], tuple[Dataset, RobotModel, RunOptions]] 
     if units is None:
         if sessions is None:
             raise ValueError("benchmark: give sessions or units")
+        check_design(design, test)
         units = ((f"seed {s}", *sessions(s)) for s in range(first_seed, first_seed + seeds))
-        design = {"kind": "seeds", "seeds": list(range(first_seed, first_seed + seeds))}
+        info = {"kind": design, "seeds": list(range(first_seed, first_seed + seeds))}
     else:
-        design = {"kind": "cv"}
+        design = design or "cv"
+        check_design(design, test)
+        info = {"kind": design}
     start = time.perf_counter()
     collected = {m: {k: [] for k in METRICS + ("fit_seconds",)} for m in ["before"] + methods}
+    warned = {m: 0 for m in methods}
     members, rounds, labels, ratios = {}, [], [], []
     for label, dataset, robot, options in units:
         prepared = prepare(dataset, robot, options)
@@ -97,6 +128,7 @@ def benchmark(sessions: Callable[[int], tuple[Dataset, RobotModel, RunOptions]] 
         for method in methods:
             cal = make_calibrator(method, random_state=options.seed).fit(prepared.train, prepared.model)
             run = evaluate(prepared, cal, robot.key)
+            warned[method] += bool(plausibility_warnings(run))
             for k in METRICS:
                 collected[method][k].append(run.metrics["after"]["test"][k])
             collected[method]["fit_seconds"].append(cal.result_.fit_seconds)
@@ -112,11 +144,11 @@ def benchmark(sessions: Callable[[int], tuple[Dataset, RobotModel, RunOptions]] 
         for k in METRICS:
             collected["before"][k].append(run.metrics["before"]["test"][k])
         collected["before"]["fit_seconds"].append(0.0)
-    if design["kind"] == "cv":
-        design.update(units=len(labels), mean_test_train_ratio=float(np.mean(ratios)))
-    rows = [{"method": m, **{k: stats.spread(v) for k, v in c.items()}, "test_rmse": c["rmse"]}
-            for m, c in collected.items()]
-    ratio = float(np.mean(ratios)) if design["kind"] == "cv" else None
+    ratio = None if design == "independent" else float(np.mean(ratios))
+    info.update(units=len(labels), mean_test_train_ratio=float(np.mean(ratios)),
+                correction=None if ratio is None else "Nadeau-Bengio (1/J + n_test/n_train)")
+    rows = [{"method": m, **{k: stats.spread(v) for k, v in c.items()}, "test_rmse": c["rmse"],
+             "runs_with_warnings": warned.get(m)} for m, c in collected.items()]
     comparisons = []
     if baseline:
         base = collected[baseline]["rmse"]
@@ -139,7 +171,7 @@ def benchmark(sessions: Callable[[int], tuple[Dataset, RobotModel, RunOptions]] 
         series = [{"round": r["round"], "method": r["method"],
                    **{k: stats.spread([unit[i]["test"][k] for unit in rounds]) for k in METRICS}}
                   for i, r in enumerate(rounds[0])]
-    return {"methods": methods, "design": design, "units": labels, "seeds": len(labels), "rows": rows,
+    return {"methods": methods, "design": info, "units": labels, "seeds": len(labels), "rows": rows,
             "baseline": baseline, "comparisons": comparisons, "ensemble_members": ensemble_members,
             "ensemble_rounds": series, "wall_seconds": time.perf_counter() - start}
 
@@ -148,14 +180,17 @@ def format_table(report: dict) -> str:
     """Table II as text: test-split metrics, mean +- sd over units, mm, and the paired comparison."""
     pm = lambda s: f"{s['mean']:.3f} +- {s['sd']:.3f}"
     design = report["design"]
-    what = (f"seeds {design['seeds'][0]}-{design['seeds'][-1]}" if design["kind"] == "seeds"
-            else f"{design['units']} cross-validation folds")
+    what = {"independent": lambda: f"independent data sets, seeds {design['seeds'][0]}-{design['seeds'][-1]}",
+            "splits": lambda: f"random splits of one data set, seeds {design['seeds'][0]}-{design['seeds'][-1]}",
+            "cv": lambda: f"{design['units']} cross-validation folds"}[design["kind"]]()
     lines = [f"Test split, mean +- sd over {what}; mm. Std is the paper's mean absolute error.",
              f"{'Item':<8}{'RMSE':>18}{'Std (mean abs)':>18}{'Max':>18}{'fit s':>9}"]
     rows = [r for r in report["rows"] if r["method"] != "before"]
     best = min(rows, key=lambda r: r["rmse"]["mean"])
     for r in report["rows"]:
         mark = "  <- lowest mean" if r is best else ""
+        warned = r.get("runs_with_warnings")
+        mark += f"  ({warned} run(s) with warnings)" if warned else ""
         lines.append(f"{r['method'].upper():<8}{pm(r['rmse']):>18}{pm(r['mean_abs']):>18}{pm(r['max']):>18}"
                      f"{r['fit_seconds']['mean']:>9.2f}{mark}")
     if report["comparisons"]:

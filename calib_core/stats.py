@@ -3,9 +3,10 @@
 * :func:`paired_difference` — method minus baseline over paired units (seeds, or
   folds of repeated cross-validation): mean, sd, a 95 % Student-t interval and
   a two-sided p value from the paired t test or the Wilcoxon signed-rank test.
-  For repeated K-fold cross-validation the folds share training points, so the
-  plain t test is too confident; ``test_train_ratio`` applies Nadeau and
-  Bengio's (2003) corrected variance ``(1/n + n_test/n_train) s^2``.
+  Random splits and cross-validation folds of one data set share training
+  points, so the plain t test is too confident; ``test_train_ratio`` applies
+  Nadeau and Bengio's (2003) corrected variance ``(1/n + n_test/n_train) s^2``
+  (the rank test has no such correction and is refused with it).
 * :func:`bootstrap_rmse` — percentile bootstrap interval of one RMSE over its
   test points.
 * :func:`paired_bootstrap_rmse` — interval of ``RMSE_a - RMSE_b`` on the same
@@ -36,9 +37,11 @@ def paired_difference(values, baseline, test: str = "t", level: float = 0.95,
     ----------
     test : {'t', 'wilcoxon'}
         p value from the paired t test, or from the Wilcoxon signed-rank test
-        (exact for n <= 50 without ties). The interval is always Student's t.
+        (exact for n <= 50 without ties; independent units only). The interval is always
+        Student's t.
     test_train_ratio : float, optional
-        n_test / n_train of cross-validation folds: corrected variance (Nadeau-Bengio).
+        n_test / n_train of units that share training points (random splits or folds of one
+        data set): corrected variance (Nadeau-Bengio); refused with 'wilcoxon'.
 
     Returns
     -------
@@ -48,6 +51,9 @@ def paired_difference(values, baseline, test: str = "t", level: float = 0.95,
     """
     if test not in TESTS:
         raise ValueError(f"test: expected one of {TESTS}, got {test!r}")
+    if test == "wilcoxon" and test_train_ratio:
+        raise ValueError("test: the Wilcoxon signed-rank test has no resampling correction; with "
+                         "test_train_ratio use the corrected t test ('t')")
     d = np.asarray(values, dtype=float) - np.asarray(baseline, dtype=float)
     n = d.size
     out = {**spread(d), "level": level, "test": test, "wins": int(np.sum(d < 0)), "losses": int(np.sum(d > 0))}
