@@ -17,11 +17,12 @@ and its most correlated partner.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .measurement import CalibrationModel
+from .measurement import CalibrationModel, build_model
+from .robots import RobotModel
 
 PRIORITY = ("tracker_rotation", "tracker_translation", "anchor", "cable", "tool", "kinematic")
 
@@ -132,3 +133,26 @@ def analyse(model: CalibrationModel, joints: np.ndarray, tol: float = 1e-6,
     cond = float(np.linalg.cond(R[:, kept])) if kept else float("nan")
     return IdentifiabilityReport(mask=mask, dropped=dropped, condition_number=cond,
                                  rank=len(kept), n_candidates=len(candidates))
+
+
+def same_setup_model(model: CalibrationModel, robot: RobotModel, joints: np.ndarray) -> CalibrationModel:
+    """``model``'s set-up on another parameterisation of the same arm (e.g. its modified DH file).
+
+    The setup values (tool, anchor and cable offset, or the tracker frame) and which of them are
+    fitted are copied; the kinematic parameters start at ``robot``'s nominal values, all
+    candidates, reduced by :func:`analyse` on ``joints`` (N, nj) rad at ``model.identify_noise``.
+    The two files must describe the same flange frame (their nominal kinematics agree).
+    """
+    n_setup = len(model.values) - model.n_kin
+    start = build_model(robot, model.measurement, joints, model.predict(None, joints))
+    if len(start.values) - start.n_kin != n_setup:
+        raise ValueError(f"{robot.key}: its set-up parameters do not match {model.robot.key}'s")
+    values, fitted = start.values.copy(), start.params.fitted.copy()
+    values[start.n_kin:] = model.values[model.n_kin:]
+    fitted[start.n_kin:] = model.params.fitted[model.n_kin:]
+    nominal = start.params.nominal.copy()
+    nominal[start.n_kin:] = model.params.nominal[model.n_kin:]
+    other = replace(start, params=replace(start.params, nominal=nominal, fitted=fitted), values=values,
+                    mask=fitted, base2tracker=model.base2tracker, identify_noise=model.identify_noise)
+    report = analyse(other, joints, noise_sd=model.identify_noise)
+    return other.with_mask(report.mask)

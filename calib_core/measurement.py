@@ -97,6 +97,9 @@ class CalibrationModel:
         Identified parameters.
     base2tracker : ndarray, shape (3, 3)
         Fixed part R0 of the tracker rotation (identity for cable).
+    identify_noise : float or None
+        Reading noise (mm) at which the mask's near-degenerate parameters were dropped
+        (:func:`identifiability.analyse`); None: only exact dependencies were.
     """
 
     robot: RobotModel
@@ -106,6 +109,7 @@ class CalibrationModel:
     mask: np.ndarray
     base2tracker: np.ndarray
     chain: Chain
+    identify_noise: float | None = None
 
     @property
     def dim(self) -> int:
@@ -141,6 +145,12 @@ class CalibrationModel:
 
     def with_x(self, x: np.ndarray) -> "CalibrationModel":
         return self.with_values(self.full(x))
+
+    def with_tool(self, tool) -> "CalibrationModel":
+        """The same model with the tool point (3,) mm in the flange frame replaced."""
+        values = self.values.copy()
+        values[self.n_kin:self.n_kin + 3] = np.asarray(tool, dtype=float)
+        return self.with_values(values)
 
     def with_mask(self, mask: np.ndarray) -> "CalibrationModel":
         return replace(self, mask=np.asarray(mask, dtype=bool).copy())
@@ -190,6 +200,24 @@ class CalibrationModel:
         """Prediction (N, dim) and Jacobian (N, dim, n) in the identified parameters."""
         pred, J = self.jacobian_full(self.values if x is None else self.full(x), joints)
         return pred, J[:, :, self.mask]
+
+
+def joint_columns(model: CalibrationModel) -> np.ndarray:
+    """Indices (nj,) of each joint's theta offset in the full parameter vector."""
+    cols = {joint: p_index for p_index, joint, _, _ in model.chain.steps if joint >= 0}
+    return np.array([cols[j] for j in range(len(cols))])
+
+
+def joint_jacobian(model: CalibrationModel, joints: np.ndarray):
+    """Prediction (N, dim) and ``d measurement / d q`` (N, dim, nj) at the current values.
+
+    A joint angle enters the chain exactly as its theta offset does, so the
+    theta columns of the full measurement Jacobian (``jacobian_full``: tool
+    point Jacobian through the cable unit vector or the tracker rotation) are
+    the joint columns.
+    """
+    pred, J = model.jacobian_full(model.values, joints)
+    return pred, J[:, :, joint_columns(model)]
 
 
 def build_model(robot: RobotModel, measurement: str, joints: np.ndarray, measurements: np.ndarray,

@@ -39,6 +39,11 @@ Blocks (``{"type": ..., "name": ...}``; arrays as nested lists, internal units m
     ``sum_m weight_m member_m(q)`` over ``members`` (``{name, weight, block}``; ``em``'s
     cross-validated stacking or selection).
 
+The network blocks and ``joint_errors`` carry ``ranges_deg`` ([[low, high], ...] per joint, deg):
+the calibrated region of the method. Outside it a network's correction fades to zero within
+10 deg (:func:`calib_core.region.fade`; the geometric term stays) and ``joint_errors`` holds its
+harmonics at the ends of the ranges; a block without ``ranges_deg`` (older files) does neither.
+
 Another method adds its own block with :func:`register_block` (a class with ``from_dict`` and
 ``predict``) and gives its fitted calibrator a ``model_block(encode)`` method returning the
 block's dictionary (``encode(other)`` encodes a nested calibrator or model); nothing else here
@@ -65,6 +70,7 @@ from .calibrate import jsonable
 from .kinematics import forward, forward_frames
 from .measurement import CalibrationModel, build_model, tracker_rotation
 from .parameters import to_display
+from .region import fade
 from .robots import RobotModelError, parse_robot
 
 FORMAT = "armcal-model"
@@ -117,6 +123,27 @@ def _field(d: dict, key: str, where: str):
     if not isinstance(d, dict) or key not in d:
         raise ModelFileError(f"{where}: missing field '{key}'")
     return d[key]
+
+
+def _ranges(d: dict, ctx: Context, where: str):
+    """``(low, high)`` rad (nj,) from a block's optional ``ranges_deg``, or None."""
+    value = d.get("ranges_deg")
+    if value is None:
+        return None
+    ranges = np.radians(_array(value, f"{where}.ranges_deg", (ctx.template.robot.n_joints, 2)))
+    if np.any(ranges[:, 0] > ranges[:, 1]):
+        raise ModelFileError(f"{where}.ranges_deg: a range's low end is above its high end")
+    return ranges[:, 0], ranges[:, 1]
+
+
+def _fade(ranges, joints) -> np.ndarray:
+    """(N, 1) shares of a network's correction kept (ones without ranges)."""
+    return np.ones((len(joints), 1)) if ranges is None else fade(joints, *ranges)[:, None]
+
+
+def ranges_of(fitted) -> list:
+    """A fitted calibrator's calibrated ranges as ``ranges_deg`` (JSON lists)."""
+    return np.degrees(np.column_stack([fitted.region_.low, fitted.region_.high])).tolist()
 
 
 def load_block(d: dict, ctx: Context, where: str = "predictor"):
@@ -181,8 +208,8 @@ class _Basis:
 class ResidualNetworkBlock:
     """``base(q) + y_scale * mean_k net_k(x) + basis(q) @ mean_k beta_k``, x standardised features."""
 
-    def __init__(self, base, features, mean, scale, sizes, activation, thetas, y_scale, basis, name):
-        self.base, self.features, self.mean, self.scale = base, features, mean, scale
+    def __init__(self, base, features, mean, scale, sizes, activation, thetas, y_scale, basis, name, ranges=None):
+        self.base, self.features, self.mean, self.scale, self.ranges = base, features, mean, scale, ranges
         self.net = Network(sizes, activation)
         self.thetas, self.y_scale, self.name = thetas, y_scale, name
         k = self.net.n_params
@@ -203,13 +230,13 @@ class ResidualNetworkBlock:
                    _array(_field(d, "mean", where), f"{where}.mean", (n_in,)),
                    _array(_field(d, "scale", where), f"{where}.scale", (n_in,)), sizes,
                    _field(d, "activation", where), thetas, float(_field(d, "y_scale", where)), basis,
-                   d.get("name", "residual network"))
+                   d.get("name", "residual network"), _ranges(d, ctx, where))
 
     def predict(self, joints):
         X = (joint_features(joints, self.features) - self.mean) / self.scale
         k = self.net.n_params
         out = np.mean([self.net.forward(t[:k], X) for t in self.thetas], axis=0)
-        return self.base.predict(joints) + self.y_scale * out + self.basis(joints)
+        return self.base.predict(joints) + _fade(self.ranges, joints) * self.y_scale * out + self.basis(joints)
 
     def blocks(self):
         return [self] + self.base.blocks()
@@ -219,8 +246,9 @@ class ResidualNetworkBlock:
 class RBFNetworkBlock:
     """``base(q) + A(q) @ coef``: Gaussian units and a bias per output, then the basis term."""
 
-    def __init__(self, base, features, mean, scale, centres, width, coef, basis_model, name, dim):
+    def __init__(self, base, features, mean, scale, centres, width, coef, basis_model, name, dim, ranges=None):
         self.base, self.features, self.mean, self.scale, self.dim = base, features, mean, scale, dim
+        self.ranges = ranges
         self.centres, self.width, self.coef = centres, width, coef
         self.basis_model, self.name = basis_model, name
 
@@ -239,14 +267,14 @@ class RBFNetworkBlock:
                    _array(_field(d, "mean", where), f"{where}.mean", (n_in,)),
                    _array(_field(d, "scale", where), f"{where}.scale", (n_in,)), centres,
                    float(_field(d, "width", where)), _array(_field(d, "coef", where), f"{where}.coef"),
-                   basis_model, d.get("name", "RBF network"), ctx.template.dim)
+                   basis_model, d.get("name", "RBF network"), ctx.template.dim, _ranges(d, ctx, where))
 
     def predict(self, joints):
         X = (joint_features(joints, self.features) - self.mean) / self.scale
         d2 = ((X[:, None, :] - self.centres[None]) ** 2).sum(-1)
         phi = np.column_stack([np.exp(-0.5 * d2 / self.width ** 2), np.ones(len(X))])
         dim, c = self.dim, phi.shape[1]
-        out = np.stack([phi @ self.coef[d * c:(d + 1) * c] for d in range(dim)], axis=1)
+        out = _fade(self.ranges, joints) * np.stack([phi @ self.coef[d * c:(d + 1) * c] for d in range(dim)], axis=1)
         if self.basis_model is not None:
             J = self.basis_model.jacobian(None, joints)[1] * self.basis_model.scale
             out = out + J @ self.coef[dim * c:]
@@ -260,8 +288,8 @@ class RBFNetworkBlock:
 class JointErrorNetworkBlock:
     """``model(q + angle_scale * net(x)) + basis(q) @ beta``, x standardised features of q."""
 
-    def __init__(self, model, features, mean, scale, sizes, theta, angle_scale, basis, name):
-        self.model, self.features, self.mean, self.scale = model, features, mean, scale
+    def __init__(self, model, features, mean, scale, sizes, theta, angle_scale, basis, name, ranges=None):
+        self.model, self.features, self.mean, self.scale, self.ranges = model, features, mean, scale, ranges
         self.net = Network(sizes, "tanh")
         self.theta, self.angle_scale, self.basis, self.name = theta, angle_scale, basis, name
 
@@ -274,11 +302,12 @@ class JointErrorNetworkBlock:
         return cls(ctx.model(_field(d, "values", where)), _field(d, "features", where),
                    _array(_field(d, "mean", where), f"{where}.mean", (sizes[0],)),
                    _array(_field(d, "scale", where), f"{where}.scale", (sizes[0],)), sizes, theta,
-                   float(_field(d, "angle_scale", where)), basis, d.get("name", "joint-error network"))
+                   float(_field(d, "angle_scale", where)), basis, d.get("name", "joint-error network"),
+                   _ranges(d, ctx, where))
 
     def joint_errors(self, joints):
         X = (joint_features(joints, self.features) - self.mean) / self.scale
-        return self.angle_scale * self.net.forward(self.theta[:self.net.n_params], X)
+        return _fade(self.ranges, joints) * self.angle_scale * self.net.forward(self.theta[:self.net.n_params], X)
 
     def predict(self, joints):
         return self.model.predict(None, joints + self.joint_errors(joints)) + self.basis(joints)
@@ -338,8 +367,8 @@ def _joint_error_term(d: dict, n_joints: int, where: str) -> tuple[JointErrorTer
 class JointErrorBlock:
     """``model(q + dq(q))``: named physical joint-angle terms added to the commanded joints."""
 
-    def __init__(self, model, terms, coef, name):
-        self.model, self.terms, self.coef, self.name = model, terms, coef, name
+    def __init__(self, model, terms, coef, name, ranges=None):
+        self.model, self.terms, self.coef, self.name, self.ranges = model, terms, coef, name, ranges
 
     @classmethod
     def from_dict(cls, d, ctx, where):
@@ -349,7 +378,7 @@ class JointErrorBlock:
         n_joints = ctx.template.robot.n_joints
         parsed = [_joint_error_term(t, n_joints, f"{where}.terms[{i}]") for i, t in enumerate(items)]
         return cls(ctx.model(_field(d, "values", where)), [t for t, _ in parsed],
-                   np.array([c for _, c in parsed]), d.get("name", "joint errors"))
+                   np.array([c for _, c in parsed]), d.get("name", "joint errors"), _ranges(d, ctx, where))
 
     @property
     def description(self) -> str:
@@ -366,8 +395,9 @@ class JointErrorBlock:
                 f"angles before the kinematics")
 
     def joint_errors(self, joints):
-        """dq (N, nj) rad at commanded joints (N, nj) rad."""
-        return joint_error_basis(self.terms, joints) @ self.coef
+        """dq (N, nj) rad at commanded joints (N, nj) rad (harmonics held at the range ends)."""
+        held = None if self.ranges is None else np.clip(joints, *self.ranges)
+        return joint_error_basis(self.terms, joints, held) @ self.coef
 
     def predict(self, joints):
         return self.model.predict(None, joints + self.joint_errors(joints))
@@ -474,17 +504,20 @@ def _encode(fitted) -> dict:
             return {"type": "residual_network", "name": f"{fitted.key} residual network", "base": base,
                     "features": res.features_, "mean": res.scaler_.mean, "scale": res.scaler_.scale,
                     "sizes": res.net_.sizes, "activation": res.net_.activation,
-                    "networks": np.stack(res.thetas_), "y_scale": res.y_scale_, "basis": basis}
+                    "networks": np.stack(res.thetas_), "y_scale": res.y_scale_, "basis": basis,
+                    "ranges_deg": ranges_of(fitted)}
         if isinstance(res, RBFResidual):
             return {"type": "rbf_network", "name": f"{fitted.key} RBF network", "base": base,
                     "features": res.features, "mean": res.scaler_.mean, "scale": res.scaler_.scale,
-                    "centres": res.centres_, "width": res.width_, "coef": res.coef_, "basis": basis}
+                    "centres": res.centres_, "width": res.width_, "coef": res.coef_, "basis": basis,
+                    "ranges_deg": ranges_of(fitted)}
     if isinstance(fitted, JointErrorNetwork):
         return {"type": "joint_error_network", "name": "bp joint-error network",
                 "values": fitted.model_.values, "features": fitted.features,
                 "mean": fitted.scaler_.mean, "scale": fitted.scaler_.scale, "sizes": fitted.net_.sizes,
                 "theta": fitted.theta_, "angle_scale": fitted.angle_scale,
-                "basis": _Basis.to_dict(fitted.model_) if fitted.geometric_basis else None}
+                "basis": _Basis.to_dict(fitted.model_) if fitted.geometric_basis else None,
+                "ranges_deg": ranges_of(fitted)}
     if isinstance(fitted, Calibrator) and type(fitted).predict is Calibrator.predict:
         return _kinematic(fitted.model_)
     raise ModelFileError(f"{getattr(fitted, 'key', type(fitted).__name__)}: no model-file block for "

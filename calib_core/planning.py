@@ -59,7 +59,7 @@ from .kinematics import Chain, forward
 from .measurement import CalibrationModel, build_model
 from .observability import indices
 from .robots import RobotModel
-from .algorithms.bp import joint_columns
+from .measurement import joint_columns
 from .algorithms.physical import joint_error_basis, joint_error_terms
 from .simulate import feasible, pose_bounds, sample_poses
 

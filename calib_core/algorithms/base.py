@@ -21,12 +21,18 @@ from typing import Callable
 
 import numpy as np
 
+from . import REGISTRY
 from ..blas_threads import single_blas_thread
 from ..data import Dataset
 from ..measurement import CalibrationModel
+from ..region import Region
 from .constraints import OptionError, check_value
 
 Progress = Callable[[float, str], None]
+
+
+class NotFittedError(ValueError, AttributeError):
+    """A learned attribute (``model_``, ``result_``, ...) read before ``fit``; names the method."""
 
 
 @dataclass
@@ -159,6 +165,9 @@ class Calibrator:
     key: str = ""
     kind: str = "geometric"
     stages: dict[str, str] = {}
+    # What carries over to another tool point (predict_for_tool): 'full' or 'partial', and how.
+    transfer: str = "full"
+    transfer_note: str = "the calibrated geometry: the new tool point on the calibrated kinematics"
 
     @classmethod
     def _option_names(cls) -> list[str]:
@@ -240,13 +249,49 @@ class Calibrator:
                 setattr(self, route, v)
         return self
 
+    def __getattr__(self, name: str):
+        # only reached when normal lookup fails: a learned attribute before fit
+        if name.endswith("_") and not name.startswith("_"):
+            raise NotFittedError(f"{type(self).key or type(self).__name__}: not fitted yet ({name} is "
+                                 f"learned by fit); call fit(train, model) before predict")
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def _validate_params(self) -> None:
+        """OptionError naming the option when a value breaks the declared constraints.
+
+        The same check as at the edge (:func:`check_options`), run by ``fit`` so that a
+        calibrator built in Python with ``n_passes=0`` or ``max_iter="many"`` fails before any
+        work. Classes outside the registry (internal stages) declare no constraints and skip it.
+        """
+        cls = type(self)
+        if REGISTRY.get(cls.key, (None, None))[1] != cls.__name__:
+            return
+        routes = cls._routes()
+        values = {}
+        for name in cls.option_names():
+            route = routes.get(name, name)
+            if isinstance(route, tuple):
+                attr, option = route
+                given = getattr(self, attr) or {}
+                if option not in given:
+                    continue
+                values[name] = given[option]
+            else:
+                values[name] = getattr(self, route)
+        check_options(cls, values)
+
     def fit(self, train: Dataset, model: CalibrationModel, sample_weight=None,
             progress: Progress | None = None) -> "Calibrator":
-        """Fit on the training set; ``model`` holds the start point and the identified mask."""
+        """Fit on the training set; ``model`` holds the start point and the identified mask.
+
+        Raises OptionError (naming the option) when an option breaks its declared constraint.
+        """
+        self._validate_params()
         weight = check_sample_weight(sample_weight, len(train))
         rng = check_random_state(self.random_state)
         start = time.perf_counter()
         notify(progress, 0.0, f"{self.key}: start")
+        self.region_ = Region.fit(train.joints[weight > 0])
         with single_blas_thread():
             self._fit(train, model, weight, rng, progress)
             self.result_.fit_seconds = time.perf_counter() - start
@@ -261,6 +306,11 @@ class Calibrator:
     def predict(self, joints: np.ndarray) -> np.ndarray:
         """Predicted measurements (N, dim) for joints (N, nj) rad."""
         return self.model_.predict(None, np.asarray(joints, dtype=float))
+
+    def predict_for_tool(self, joints: np.ndarray, tool) -> np.ndarray:
+        """Measurements (N, dim) of another tool point ``tool`` (3,) mm in the flange frame, same
+        sensor set-up, from what transfers (:attr:`transfer_note`); joints (N, nj) rad."""
+        return self.model_.with_tool(tool).predict(None, np.asarray(joints, dtype=float))
 
     def _geometric_result(self, model: CalibrationModel, std: np.ndarray | None = None, **info):
         full_std = np.full(len(model.values), np.nan)

@@ -9,35 +9,21 @@ model's joint Jacobian (:func:`joint_jacobian`, exact, all joints whatever the
 identified mask), evaluated at ``q + dq`` on every iteration. By default a
 first-order geometric term ``J(q) beta`` of the incoming model is learned
 alongside (``geometric_basis``). Early stopping on
-an inner validation split of the training set, as the other networks.
+an inner validation split of the training set, as the other networks. Outside the
+calibrated region the network's joint errors fade to zero (:meth:`Region.fade`: gone 10 deg
+beyond a joint's training range), leaving the geometry and its first-order term. Joint errors
+move any tool point, so the whole correction carries to another tool
+(:meth:`JointErrorNetwork.predict_for_tool`).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .constraints import Interval, Choice, Boolean, Sequence
-from ..measurement import CalibrationModel
+from ..measurement import joint_jacobian
 from .base import Calibrator, notify
 from .compensator import (Network, Standardizer, geometric_basis, inner_split, joint_features,
                           train_network, weighted_mse)
-
-
-def joint_columns(model: CalibrationModel) -> np.ndarray:
-    """Indices (nj,) of each joint's theta offset in the full parameter vector."""
-    cols = {joint: p_index for p_index, joint, _, _ in model.chain.steps if joint >= 0}
-    return np.array([cols[j] for j in range(len(cols))])
-
-
-def joint_jacobian(model: CalibrationModel, joints: np.ndarray):
-    """Prediction (N, dim) and ``d measurement / d q`` (N, dim, nj) at the current values.
-
-    A joint angle enters the chain exactly as its theta offset does, so the
-    theta columns of the full measurement Jacobian (``jacobian_full``: tool
-    point Jacobian through the cable unit vector or the tracker rotation) are
-    the joint columns.
-    """
-    pred, J = model.jacobian_full(model.values, joints)
-    return pred, J[:, :, joint_columns(model)]
 
 
 class JointErrorNetwork(Calibrator):
@@ -72,6 +58,9 @@ class JointErrorNetwork(Calibrator):
 
     key = "bp"
     kind = "compensator"
+    transfer = "full"
+    transfer_note = ("joint-angle network and first-order geometric term: the new tool point at the "
+                     "corrected joints")
     _parameter_constraints = {
         "hidden": [Sequence(Interval(int, 1, 1024), 1, 5)],
         "alpha": [Interval(float, 0, 1e6)],
@@ -151,14 +140,21 @@ class JointErrorNetwork(Calibrator):
                                   self.joint_errors(q) ** 2))))}
 
     def joint_errors(self, joints: np.ndarray) -> np.ndarray:
-        """Predicted joint-angle errors dq (N, nj) rad."""
-        X = self.scaler_(joint_features(np.asarray(joints, dtype=float), self.features))
-        return self.angle_scale * self.net_.forward(self.theta_[:self.net_.n_params], X)
+        """Predicted joint-angle errors dq (N, nj) rad, faded outside the calibrated region."""
+        joints = np.asarray(joints, dtype=float)
+        X = self.scaler_(joint_features(joints, self.features))
+        fade = self.region_.fade(joints)[:, None]
+        return fade * self.angle_scale * self.net_.forward(self.theta_[:self.net_.n_params], X)
+
+    def _predict(self, joints, model):
+        joints = np.asarray(joints, dtype=float)
+        pred = model.predict(None, joints + self.joint_errors(joints))
+        if self.geometric_basis:
+            pred = pred + geometric_basis(model, joints) @ self.theta_[self.net_.n_params:]
+        return pred
 
     def predict(self, joints):
-        joints = np.asarray(joints, dtype=float)
-        pred = self.model_.predict(None, joints + self.joint_errors(joints))
-        basis = self._basis(joints)
-        if basis is not None:
-            pred = pred + self.y_scale_ * (basis @ self.theta_[self.net_.n_params:])
-        return pred
+        return self._predict(joints, self.model_)
+
+    def predict_for_tool(self, joints, tool):
+        return self._predict(joints, self.model_.with_tool(tool))

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..measurement import CalibrationModel
+from ..measurement import CalibrationModel, joint_jacobian
 from .base import Calibrator, check_stop, notify
 
 FEATURES = ("angles", "trig", "trig2", "kernel", "kernel_trig")
@@ -379,6 +379,14 @@ class ResidualModel:
     def predict(self, joints, basis=None) -> np.ndarray:
         raise NotImplementedError
 
+    def network(self, joints) -> np.ndarray:
+        """The learned part without the basis term, (N, dim) mm."""
+        raise NotImplementedError
+
+    def basis_coef(self) -> np.ndarray | None:
+        """Coefficients beta (m,) of the basis term (``predict = network + basis @ beta``)."""
+        raise NotImplementedError
+
 
 def cv_folds(weight: np.ndarray, k: int, rng: np.random.Generator) -> list[np.ndarray]:
     """``k`` folds (index arrays) of the samples with non-zero weight, permuted by ``rng``."""
@@ -443,6 +451,7 @@ class NetworkResidual(ResidualModel):
         self.net_ = Network((X.shape[1], *self.hidden, residual.shape[1]), self.activation)
         mask = self.net_.output_mask() if self.penalty == "output" else self.net_.weight_mask()
         m = 0 if B is None else B.shape[2]
+        self.n_basis_ = m
         penalty = self.alpha * np.concatenate([mask, np.ones(m)])
         self.thetas_, self.reports_ = [], []
         for _ in range(self.n_networks):
@@ -461,14 +470,19 @@ class NetworkResidual(ResidualModel):
             self.reports_.append(report)
         return self
 
-    def predict(self, joints, basis=None):
+    def network(self, joints):
         X = self.scaler_(joint_features(np.asarray(joints, dtype=float), self.features_))
         k = self.net_.n_params
-        theta = np.mean(self.thetas_, axis=0)
-        out = np.mean([self.net_.forward(t[:k], X) for t in self.thetas_], axis=0)
+        return self.y_scale_ * np.mean([self.net_.forward(t[:k], X) for t in self.thetas_], axis=0)
+
+    def basis_coef(self):
+        return np.mean(self.thetas_, axis=0)[self.net_.n_params:] if self.n_basis_ else None
+
+    def predict(self, joints, basis=None):
+        out = self.network(joints)
         if basis is not None:
-            out = out + basis @ theta[k:] / self.y_scale_
-        return self.y_scale_ * out
+            out = out + basis @ self.basis_coef()
+        return out
 
     def summary(self) -> dict:
         """JSON-able training figures (validation MSE in mm^2)."""
@@ -499,6 +513,10 @@ class ResidualCompensator(Calibrator):
     """
 
     kind = "compensator"
+    transfer = "partial"
+    transfer_note = ("geometry and its first-order term; the network's correction at the calibrated "
+                     "tool point is carried as the smallest joint-angle change that makes it")
+    network_transfer = "joint"     # or 'drop': the network's correction is left out for another tool
 
     def fit(self, train, model, sample_weight=None, progress=None, base=None):
         self.base_ = model if base is None else base
@@ -528,9 +546,43 @@ class ResidualCompensator(Calibrator):
         if hasattr(self.residual_model_, "summary"):
             self.result_.extra.update(self.residual_model_.summary())
 
+    def _linear(self, model, joints):
+        """The basis term ``J(q) scale @ beta`` (N, dim) of ``model``, 0 without a basis."""
+        beta = self.residual_model_.basis_coef() if self.geometric_basis else None
+        return 0.0 if beta is None else geometric_basis(model, joints) @ beta
+
     def predict(self, joints):
+        """Base + network (faded outside the calibrated region) + first-order geometric term."""
         joints = np.asarray(joints, dtype=float)
-        return self._base_predict(joints) + self.residual_model_.predict(joints, self._basis(joints))
+        network = self.region_.fade(joints)[:, None] * self.residual_model_.network(joints)
+        return self._base_predict(joints) + network + self._linear(self.geometric_model_, joints)
+
+    def predict_for_tool(self, joints, tool):
+        """The base for ``tool``, the first-order term of the geometry with ``tool`` and (with
+        ``network_transfer='joint'``) the network's correction as the minimum-norm joint-angle
+        change dq that makes it at the calibrated tool point, moved to ``tool`` (J_tool(q) dq)."""
+        joints = np.asarray(joints, dtype=float)
+        moved = self.geometric_model_.with_tool(tool)
+        base = self.base_
+        out = (moved.predict(None, joints) if isinstance(base, CalibrationModel)
+               else base.predict_for_tool(joints, tool)) + self._linear(moved, joints)
+        if self.network_transfer == "joint":
+            r = self.region_.fade(joints)[:, None] * self.residual_model_.network(joints)
+            out = out + transfer_correction(self.geometric_model_, moved, joints, r)
+        return out
+
+
+def transfer_correction(calibrated: CalibrationModel, moved: CalibrationModel, joints, correction):
+    """A measurement correction (N, dim) at ``calibrated``'s tool point carried to ``moved``'s.
+
+    The smallest joint-angle change dq with ``J_q dq = correction`` (J_q the calibrated model's
+    joint Jacobian, (N, dim, nj)) is applied through ``moved``'s joint Jacobian: (N, dim) mm.
+    """
+    _, Jc = joint_jacobian(calibrated, joints)
+    _, Jm = joint_jacobian(moved, joints)
+    gram = Jc @ np.swapaxes(Jc, 1, 2) + 1e-9 * np.eye(Jc.shape[1])
+    dq = np.einsum("ndj,nd->nj", Jc, np.linalg.solve(gram, correction[..., None])[..., 0])
+    return np.einsum("ndj,nj->nd", Jm, dq)
 
 
 def compensate(base: Calibrator, train, compensator: str = "svm", sample_weight=None,
@@ -618,6 +670,9 @@ class Compensated(Calibrator):
 
     def predict(self, joints):
         return self.compensator_.predict(joints)
+
+    def predict_for_tool(self, joints, tool):
+        return self.compensator_.predict_for_tool(joints, tool)
 
 
 __all__ = ["joint_features", "Standardizer", "inner_split", "cv_folds", "Network", "train_network", "squared_loss",

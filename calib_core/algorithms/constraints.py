@@ -153,22 +153,26 @@ class MethodOptions:
 
 @dataclass(frozen=True)
 class Members:
-    """A list of ``min_len..max_len`` distinct ensemble members: each a method key, a named
-    variant (``variants``) or ``"a+b"``, compensator b (one of ``compensators``) on member a."""
+    """A list of ``min_len..max_len`` distinct ensemble members: each a method key or a named
+    variant (``variants``), optionally ``"@p"`` on another parameterisation p (one of
+    ``parameterisations``), or ``"a+b"``, compensator b (one of ``compensators``) on member a."""
 
     variants: tuple = ()
     compensators: tuple = ()
     exclude: tuple = ()
     min_len: int = 1
     max_len: int = 16
+    parameterisations: tuple = ()
 
     def _member(self, name) -> bool:
         from . import algorithm_keys
         if not isinstance(name, str):
             return False
         base, plus, comp = name.partition("+")
+        base, at, parameterisation = base.partition("@")
         bases = [k for k in (*algorithm_keys(), *self.variants) if k not in self.exclude]
-        return base in bases and (not plus or comp in self.compensators)
+        return base in bases and (not plus or comp in self.compensators) and \
+            (not at or parameterisation in self.parameterisations)
 
     def accepts(self, value) -> bool:
         return isinstance(value, (list, tuple)) and self.min_len <= len(value) <= self.max_len and \
@@ -177,8 +181,9 @@ class Members:
     def describe(self) -> str:
         from . import algorithm_keys
         bases = [k for k in (*algorithm_keys(), *self.variants) if k not in self.exclude]
+        on = f", optionally 'a@p' with p one of {', '.join(self.parameterisations)}" if self.parameterisations else ""
         return (f"a list of {self.min_len} to {self.max_len} distinct members, each one of "
-                f"{', '.join(bases)} or 'a+b' with b one of {', '.join(self.compensators)}")
+                f"{', '.join(bases)}{on} or 'a+b' with b one of {', '.join(self.compensators)}")
 
     def schema(self) -> dict:
         return {"type": "members", "min_len": self.min_len, "max_len": self.max_len,

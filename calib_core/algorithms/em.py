@@ -1,44 +1,37 @@
 """The ensemble: cross-validated stacking of diverse members (default), or AdaBoost.R2.
 
-``combine='stack'`` (default; a super learner, van der Laan et al. 2007):
+``combine='stack'`` (default; a discrete super learner, van der Laan et al. 2007):
 
-1. the training samples (non-zero weight) are cut into ``cv_folds`` folds
-   (default 3);
-   every member is fitted on the other folds and predicts the held-out one, so
-   each member has an out-of-fold prediction of every training point; the
-   test split is never used;
-2. combination weights ``a >= 0, sum a = 1`` minimise the weighted squared
-   error of ``sum_m a_m oof_m`` (non-negative least squares with the sum
-   constraint as a heavy row), and are then shrunk towards equal weights:
-   ``a = lam * fitted + (1 - lam) / M``. ``lam`` (from ``SHRINKAGES``) is chosen by
-   a 10-fold cross-validation of the combiner itself over the training points'
-   out-of-fold predictions (no member is refitted), with the one-standard-error
-   rule: the smallest ``lam`` whose mean per-point squared error is within one
-   paired standard error of the best ``lam``'s. With ~100 cable poses the
-   members' out-of-fold errors differ by less than their noise and equal weights
-   win (lam about 0); with 785 positions, or where one member is clearly better
-   (the paper preset's compliance), the fitted weights stand (lam 1).
-   ``combine='select'`` instead keeps the one member with the lowest out-of-fold RMSE;
-3. the members are refitted on the whole training set and the ensemble
-   predicts ``sum_m a_m member_m(q)``.
+1. the training samples (non-zero weight) are cut into ``cv_folds`` folds, at random or
+   blocked in joint space (``cv='blocked'``: k-means clusters of the standardised joints, so
+   that a held-out fold lies where the other folds did not reach and the combiner sees each
+   member extrapolate; :mod:`.combiner`); every member is fitted on the other folds and predicts
+   the held-out one, so each member has an out-of-fold prediction of every training point
+   (``oof_``, with the folds in ``folds_``); the test split is never used;
+2. the candidates are the stack (convex weights ``a >= 0, sum a = 1`` fitted to the
+   out-of-fold predictions and shrunk towards equal weights by the share whose cross-validated
+   error is within one paired standard error of the best share's) and every member alone; a
+   member replaces the stack when its out-of-fold error is lower than the stack's
+   cross-validated error by more than ``select_margin`` paired standard errors
+   (:func:`.combiner.choose`). ``combine='select'`` keeps the member with the lowest
+   out-of-fold RMSE;
+3. the members are refitted on the whole training set and the ensemble predicts
+   ``sum_m a_m member_m(q)``.
 
-The members are chosen to differ: geometric least squares (``lm``), the
-extended Kalman filter (``ekf``: geometry shrunk towards the data sheet by its
-prior, better than ``lm`` on ~100 cable poses), the physical non-geometric
-model (``phys``, and ``phys3``: the same with harmonics up to three per
-revolution, a variant in ``VARIANTS``), three networks on the residual of a
-fitted member (``phys3+rbf``, ``phys3+bp``, ``ekf+svm``; "a+b" is method b
-compensating what a fitted member a leaves; in each fold a base such as
-``phys3`` is fitted once and its fit reused) and the kernel network alone
-(``svm``: geometry + network on the nominal model, 5 networks, the best single
-method on ~100 cable poses). Inside the ensemble the networks run fixed settings
-(``MEMBER_OPTIONS``, and lighter ``COMPENSATOR_OPTIONS`` for the b of "a+b") so
-that the K + 1 fits per member stay within seconds. The members, their settings
-and the shrinkage rule were chosen on tuning seeds
-(paper preset 20-29, cable seeds 0-9 and 20-39, real-data CV repeats 100-102),
-not on the seeds ``benchmarks/bench_accuracy.py`` reports. ``staged_predict``
-gives the stack of the first 1, 2, ... members (the same combiner on their
-out-of-fold predictions): the Fig. 2 curve of the stack.
+Members differ: geometric least squares (``lm``), the extended Kalman filter (``ekf``,
+geometry shrunk towards the data sheet by its prior), the physical non-geometric model
+(``phys``, and ``phys3`` with harmonics up to three per revolution, a variant in
+``VARIANTS``), networks on a fitted member's residual ("a+b" is method b compensating what
+the fitted member a leaves; a base such as ``phys3`` is fitted once per fold and reused) and
+the kernel network alone (``svm``). A member named ``base@mdh`` is fitted on the robot file's
+modified-DH alternative (``RobotModel.alternatives``) with the same set-up; members whose
+robot file has no such alternative are left out (``extra["left_out_members"]``). Its
+parameters are not those of the run's robot file, so the reported parameters come from the
+member of highest weight on the run's own parameterisation. Inside the ensemble the networks
+run fixed settings (``MEMBER_OPTIONS``, and lighter ``COMPENSATOR_OPTIONS`` for the b of
+"a+b"). Every member fades its non-geometric part outside its calibrated region (its own rule);
+the members, their settings and the combiner's rule were chosen on tuning seeds, not on the
+ones ``benchmarks/bench_accuracy.py`` reports.
 
 ``combine='adaboost'``: the paper's boosting (Drucker 1997, AdaBoost.R2) over
 ``methods``. Round t fits base method t on the current sample weights. With
@@ -60,13 +53,15 @@ import time
 from dataclasses import replace
 
 import numpy as np
-from scipy.optimize import nnls
 
 from .constraints import Choice, Interval, Members, MethodOptions, Methods
 from .. import metrics
+from ..identifiability import same_setup_model
+from ..robots import load_robot
 from . import BASE_METHODS, make_calibrator
 from .base import Calibrator, CalibrationResult, notify
-from .compensator import compensate, cv_folds, inner_split, weighted_mse
+from .combiner import choose, joint_blocks, random_folds
+from .compensator import compensate, inner_split, weighted_mse
 
 LOSSES = {
     "linear": lambda r: r,
@@ -74,19 +69,16 @@ LOSSES = {
     "exponential": lambda r: 1.0 - np.exp(-r),
 }
 COMBINES = ("stack", "select", "adaboost")
+CV_KINDS = ("random", "blocked")
 DEFAULT_MEMBERS = ("lm", "ekf", "phys", "phys3", "phys3+rbf", "phys3+bp", "ekf+svm", "svm")
-# Shares of the fitted weights the combiner may keep (the rest is equal weights).
-SHRINKAGES = (0.0, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
+PARAMETERISATIONS = ("mdh",)                        # the "@p" of a member "base@p"
 MEMBER_COMPENSATORS = ("svm", "rbf", "ann", "bp")   # b of a member "a+b"
 # Named member variants: name -> (method key, options).
 VARIANTS = {"phys3": ("phys", {"harmonics": (1, 2, 3)})}
-# Network settings inside the stack (K + 1 fits per member). A member on its own (``svm``:
-# geometry + network on the nominal model) keeps svm's 5 networks of 400 iterations, with the
-# sine-cosine features (no cross-validated choice of the kernel products): averaging several
-# long-trained networks is what makes it good on ~100 cable poses (cable tuning seeds: 0.285-0.292
-# mm against 0.32-0.35 with one network of 150 iterations, and the stack about 0.008 mm lower
-# with it). A network on a fitted member's residual (the b of "a+b", ``COMPENSATOR_OPTIONS``)
-# runs lighter, measured on the paper preset seeds 0-4 against the methods' own defaults.
+# Network settings inside the stack (K + 1 fits per member): a member on its own (``svm``:
+# geometry + network on the nominal model) keeps svm's 5 networks of 400 iterations with the
+# sine-cosine features; a network on a fitted member's residual (the b of "a+b",
+# ``COMPENSATOR_OPTIONS``) runs lighter. Chosen on the tuning seeds (see the module docstring).
 MEMBER_OPTIONS = {
     "svm": {"features": "trig"},
     "bp": {"max_iter": 100},
@@ -105,50 +97,10 @@ def weighted_median(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
     return np.take_along_axis(sorted_values, pick[None], axis=0)[0]
 
 
-def convex_weights(predictions: np.ndarray, target: np.ndarray, weight: np.ndarray) -> np.ndarray:
-    """``a >= 0, sum a = 1`` minimising ``sum_i w_i |target_i - sum_m a_m P_mi|^2``.
-
-    predictions (M, N, dim), target (N, dim), weight (N,) -> a (M,).
-    """
-    ref = predictions.mean(axis=0)
-    sw = np.sqrt(weight)[:, None]
-    D = ((predictions - ref) * sw).reshape(len(predictions), -1).T
-    r = ((target - ref) * sw).ravel()
-    big = 1e3 * max(float(np.linalg.norm(D)), 1.0)
-    A = np.vstack([D, np.full((1, len(predictions)), big)])
-    a, _ = nnls(A, np.concatenate([r, [big]]))
-    return a / a.sum()
-
-
-def shrunk_weights(predictions: np.ndarray, target: np.ndarray, weight: np.ndarray,
-                   rng: np.random.Generator, folds: int = 10) -> tuple[np.ndarray, float]:
-    """Convex weights shrunk towards equal ones: ``lam * convex_weights + (1 - lam) / M``.
-
-    ``lam`` from ``SHRINKAGES`` by ``folds``-fold cross-validation of the combiner over the
-    weighted points (``rng`` permutes them), one-standard-error rule: the smallest ``lam``
-    whose mean per-point weighted squared error is within one standard error of the paired
-    differences to the best ``lam``'s. predictions (M, N, dim), target (N, dim), weight (N,)
-    -> (a (M,), lam).
-    """
-    m = len(predictions)
-    fitted = convex_weights(predictions, target, weight)
-    active = np.flatnonzero(weight > 0)
-    if m == 1 or len(active) < 4:
-        return fitted, 1.0
-    equal = np.full(m, 1.0 / m)
-    lams = np.array(SHRINKAGES)
-    loss = np.zeros((len(lams), len(active)))
-    for fold in np.array_split(rng.permutation(len(active)), min(folds, len(active))):
-        fit = np.delete(active, fold)
-        a = convex_weights(predictions[:, fit], target[fit], weight[fit])
-        mix = lams[:, None] * a + (1.0 - lams[:, None]) * equal          # (L, M)
-        held = active[fold]
-        r = target[held] - np.einsum("lm,mnd->lnd", mix, predictions[:, held])
-        loss[:, fold] = weight[held] * np.sum(r ** 2, axis=-1)
-    d = loss - loss[int(np.argmin(loss.sum(axis=1)))]
-    within = d.mean(axis=1) <= d.std(axis=1, ddof=1) / np.sqrt(len(active))
-    lam = float(lams[int(np.argmax(within))])
-    return lam * fitted + (1.0 - lam) * equal, lam
+def parse_member(name: str) -> tuple[str, str, str]:
+    """``"phys3@mdh+rbf"`` -> (base ``"phys3@mdh"``, parameterisation ``"mdh"``, compensator ``"rbf"``)."""
+    base, _, comp = name.partition("+")
+    return base, base.partition("@")[2], comp
 
 
 class _ShiftedJoints:
@@ -158,11 +110,15 @@ class _ShiftedJoints:
 
     def __init__(self, base, network):
         self.base, self.network = base, network
-        self.model_, self.result_ = network.model_, network.result_
+        self.model_, self.result_, self.region_ = network.model_, network.result_, network.region_
 
     def predict(self, joints):
         joints = np.asarray(joints, dtype=float)
         return self.network.predict(joints + self.base.joint_errors(joints))
+
+    def predict_for_tool(self, joints, tool):
+        joints = np.asarray(joints, dtype=float)
+        return self.network.predict_for_tool(joints + self.base.joint_errors(joints), tool)
 
     def model_block(self, encode) -> dict:
         """``shifted_joints``: the network's block at the joints corrected by the base's block."""
@@ -176,21 +132,22 @@ class BoostingEnsemble(Calibrator):
     Parameters
     ----------
     combine : {'stack', 'select', 'adaboost'}
-        Out-of-fold stacking with convex weights (default), out-of-fold selection
-        of the best member, or the paper's boosting.
+        Discrete super learner over the stack and each member alone (default), out-of-fold
+        selection of the best member, or the paper's boosting.
     members : tuple of str
-        Members of 'stack'/'select': method keys or ``VARIANTS`` names, or "a+b" for
-        compensator b on the fitted member a (default ``DEFAULT_MEMBERS``).
+        Members of 'stack'/'select': method keys or ``VARIANTS`` names, optionally on another
+        parameterisation (``"phys@mdh"``), or "a+b" for compensator b on the fitted member a
+        (default ``DEFAULT_MEMBERS``).
     member_options : dict or None
         ``{member key or variant: {option: value}}`` over ``MEMBER_OPTIONS`` (a member on its
         own) or ``COMPENSATOR_OPTIONS`` (the b of "a+b"); e.g. ``{"svm": ...}`` reaches both.
+    cv : {'random', 'blocked'}
+        Folds of the stacking cross-validation at random or blocked in joint space.
     cv_folds : int
         Folds of the stacking cross-validation (2 <= cv_folds <= min(50, samples); default 3).
-        With the combiner shrunk towards equal weights the fold count hardly matters on ~100
-        cable poses (tuning seeds 0-9, 20-39, the same members: 3 folds 0.004 +- 0.004 mm
-        below 5 folds) nor on the 785 positions (real-data CV repeats 100-102: 0.4433 and
-        0.4432 mm), and 3 folds take 4 fits per member instead of 6, which pays for the
-        5-network ``svm`` member.
+    select_margin : float
+        Paired standard errors by which a member's out-of-fold error must beat the stack's to
+        replace it (default 1; 0 takes the lower, a large value always keeps the stack).
     methods : tuple of str
         Base method per round of 'adaboost' (default the paper's eight).
     loss : {'linear', 'square', 'exponential'}
@@ -210,12 +167,17 @@ class BoostingEnsemble(Calibrator):
 
     key = "em"
     kind = "ensemble"
+    transfer = "partial"
+    transfer_note = "each member's own rule (see the members' methods), with the same weights"
     _parameter_constraints = {
         "combine": [Choice(COMBINES)],
-        "members": [Members(variants=tuple(VARIANTS), compensators=MEMBER_COMPENSATORS, exclude=("em",))],
+        "members": [Members(variants=tuple(VARIANTS), compensators=MEMBER_COMPENSATORS, exclude=("em",),
+                            parameterisations=PARAMETERISATIONS)],
         "member_options": [None, MethodOptions(aliases=tuple((n, k) for n, (k, _) in VARIANTS.items()),
                                                exclude=("em",))],
+        "cv": [Choice(CV_KINDS)],
         "cv_folds": [Interval(int, 2, 50)],
+        "select_margin": [Interval(float, 0, 100)],
         "validation_fraction": [Interval(float, 0, 1, closed="left")],
         "methods": [Methods(1, 32, exclude=("em",))],
         "loss": [Choice(("linear", "square", "exponential"))],
@@ -225,13 +187,15 @@ class BoostingEnsemble(Calibrator):
     }
 
     def __init__(self, combine: str = "stack", members=DEFAULT_MEMBERS, member_options=None,
-                 cv_folds: int = 3, methods=BASE_METHODS, loss: str = "linear", learning_rate: float = 1.0,
-                 base_options=None, member_compensator: str | None = "bp",
-                 validation_fraction: float = 0.2, random_state=0):
+                 cv: str = "random", cv_folds: int = 3, select_margin: float = 1.0, methods=BASE_METHODS,
+                 loss: str = "linear", learning_rate: float = 1.0, base_options=None,
+                 member_compensator: str | None = "bp", validation_fraction: float = 0.2, random_state=0):
         self.combine = combine
         self.members = members
         self.member_options = member_options
+        self.cv = cv
         self.cv_folds = cv_folds
+        self.select_margin = select_margin
         self.methods = methods
         self.loss = loss
         self.learning_rate = learning_rate
@@ -248,19 +212,40 @@ class BoostingEnsemble(Calibrator):
         return key, {**defaults.get(key, {}), **options, **(self.member_options or {}).get(name, {})}
 
     def _make(self, name, seed, defaults=MEMBER_OPTIONS):
-        key, options = self._options(name, defaults)
+        key, options = self._options(name.partition("@")[0], defaults)
         return make_calibrator(key, **options, random_state=seed)
 
-    def _fit_members(self, train, model, weight, seeds, cache=None):
-        """Fitted member per name on ``weight``; members sharing a base reuse its fit."""
-        fitted, cache = {}, {} if cache is None else cache
+    def _models(self, train, model, weight):
+        """``{parameterisation: model}`` for the members ('' is the run's), and the members left
+        out with the reason (their robot file has no such alternative)."""
+        models, left_out = {"": model}, []
+        active = train.joints[weight > 0]
         for name in self.members:
-            base_key, _, comp_key = name.partition("+")
-            if base_key not in cache:
+            p = parse_member(name)[1]
+            if not p or p in models:
+                continue
+            alternative = model.robot.alternatives.get(p)
+            if alternative is None:
+                continue
+            models[p] = same_setup_model(model, load_robot(alternative), active)
+        for name in self.members:
+            p = parse_member(name)[1]
+            if p and p not in models:
+                left_out.append({"member": name, "reason": f"{model.robot.key} names no {p} alternative"})
+        return models, left_out
+
+    def _fit_members(self, names, train, models, weight, seeds, progress=None, span=(0.0, 1.0)):
+        """Fitted member per name on ``weight``; members sharing a base reuse its fit (``bases``)."""
+        fitted, bases = {}, {}
+        for i, name in enumerate(names):
+            notify(progress, span[0] + (span[1] - span[0]) * i / len(names), f"em: {name}")
+            base_name, parameterisation, comp_key = parse_member(name)
+            model = models[parameterisation]
+            if base_name not in bases:
                 start = time.perf_counter()
-                cache[base_key] = self._make(base_key, seeds[base_key]).fit(train, model, sample_weight=weight)
-                cache[base_key].seconds_ = time.perf_counter() - start
-            base = cache[base_key]
+                bases[base_name] = self._make(base_name, seeds[base_name]).fit(train, model, sample_weight=weight)
+                bases[base_name].seconds_ = time.perf_counter() - start
+            base = bases[base_name]
             start = time.perf_counter()
             if not comp_key:
                 fitted[name] = base
@@ -277,63 +262,106 @@ class BoostingEnsemble(Calibrator):
                 member = compensate(base, train, key, sample_weight=weight, random_state=seed, **options)
             member.seconds_ = time.perf_counter() - start + base.seconds_
             fitted[name] = member
-        return fitted
+        return fitted, bases
 
-    def _fit_stack(self, train, model, weight, rng, progress):
-        for name in self.members:
-            for part in filter(None, name.split("+")):
-                self._make(part, 0)   # unknown keys and options fail before any fitting
-        names = list(self.members)
-        seeds = {n: int(s) for n, s in zip(sorted({*names, *(n.partition("+")[0] for n in names)}),
-                                           rng.integers(0, 2 ** 31, size=2 * len(names)))}
-        folds = cv_folds(weight, int(self.cv_folds), rng)
+    def _folds(self, train, weight, rng):
+        if self.cv == "blocked":
+            return joint_blocks(train.joints, weight, int(self.cv_folds), rng)
+        return random_folds(weight, int(self.cv_folds), rng)
+
+    def out_of_fold(self, names, train, models, weight, folds, seeds, progress=None):
+        """Out-of-fold predictions (M, N, dim) of ``names`` over ``folds`` (rows outside every
+        fold stay 0) and the summed fit seconds per member (M,)."""
         oof = np.zeros((len(names),) + train.measurements.shape)
         seconds = np.zeros(len(names))
         for k, fold in enumerate(folds):
-            notify(progress, k / (len(folds) + 1), f"em: fold {k + 1} of {len(folds)}")
             w_fold = weight.copy()
             w_fold[fold] = 0.0
-            fitted = self._fit_members(train, model, w_fold, seeds)
+            share = (k / (len(folds) + 1), (k + 1) / (len(folds) + 1))
+            fitted, _ = self._fit_members(names, train, models, w_fold, seeds,
+                                          lambda f, m: notify(progress, f, f"{m} (fold {k + 1} of {len(folds)})"),
+                                          share)
             for m, name in enumerate(names):
                 oof[m, fold] = fitted[name].predict(train.joints[fold])
                 seconds[m] += fitted[name].seconds_
-        y, active = train.measurements, weight > 0
+        return oof, seconds
+
+    def _fit_stack(self, train, model, weight, rng, progress):
+        for name in self.members:
+            base, _, comp = parse_member(name)
+            for part in filter(None, (base.partition("@")[0], comp)):
+                self._make(part, 0)   # unknown keys and options fail before any fitting
+        models, left_out = self._models(train, model, weight)
+        names = [n for n in self.members if parse_member(n)[1] in models]
+        if not names:
+            raise ValueError(f"em: none of the members {list(self.members)} can be fitted: "
+                             + "; ".join(f"{d['member']}: {d['reason']}" for d in left_out))
+        bases = sorted({*names, *(parse_member(n)[0] for n in names)})
+        seeds = {n: int(s) for n, s in zip(bases, rng.integers(0, 2 ** 31, size=len(bases)))}
+        folds = self._folds(train, weight, rng)
+        oof, seconds = self.out_of_fold(names, train, models, weight, folds, seeds, progress)
+        self.folds_, self.oof_, self.seeds_, self.models_ = folds, oof, seeds, models
+        y = train.measurements
         self.oof_rmse_ = np.array([np.sqrt(weighted_mse(y - p, weight)) for p in oof])
         combiner_seed = int(rng.integers(2 ** 31))
 
-        def combine(t):   # weights of the first t members (and the shrinkage kept)
+        def combine(t):   # the combiner's outcome over the first t members
             if self.combine == "select":
-                return np.eye(t)[int(np.argmin(self.oof_rmse_[:t]))], 1.0
-            return shrunk_weights(oof[:t, active], y[active], weight[active], np.random.default_rng(combiner_seed))
+                best = int(np.argmin(self.oof_rmse_[:t]))
+                return {"weights": np.eye(t)[best], "choice": best, "shrinkage": 1.0}
+            return choose(oof[:t], y, weight, np.random.default_rng(combiner_seed), float(self.select_margin))
 
-        self.weights_, self.shrinkage_ = combine(len(names))
-        self.staged_weights_ = [np.pad(self.weights_ if t == len(names) else combine(t)[0],
+        outcome = combine(len(names))
+        self.weights_, self.shrinkage_ = outcome["weights"], outcome["shrinkage"]
+        self.choice_ = "stack" if outcome["choice"] == "stack" else names[outcome["choice"]]
+        self.staged_weights_ = [np.pad(self.weights_ if t == len(names) else combine(t)["weights"],
                                        (0, len(names) - t)) for t in range(1, len(names) + 1)]
         notify(progress, len(folds) / (len(folds) + 1), "em: refitting the members on the training set")
-        self.fitted_ = self._fit_members(train, model, weight, seeds)
+        self.fitted_, self.bases_ = self._fit_members(
+            names, train, models, weight, seeds,
+            lambda f, m: notify(progress, f, f"{m} (refit on all training points)"),
+            (len(folds) / (len(folds) + 1), 1.0))
         for m, name in enumerate(names):
             seconds[m] += self.fitted_[name].seconds_
         self.members_ = [self.fitted_[n] for n in names]
         self.round_methods_ = names
-        lead = self.members_[int(np.argmax(self.weights_))]
-        self.model_ = lead.model_
+        self._result(names, model, y, weight, oof, seconds, outcome, left_out, len(folds))
+
+    def _result(self, names, model, y, weight, oof, seconds, outcome, left_out, n_folds):
+        """``result_`` and ``model_``: parameters of the heaviest member on the run's own
+        parameterisation; success only when every member of positive weight converged."""
+        own = [m for m, n in enumerate(names) if not parse_member(n)[1]]
+        order = sorted(own, key=lambda m: (-self.weights_[m], self.oof_rmse_[m]))
+        lead_name = names[order[0]] if order else None
+        lead = self.fitted_[lead_name] if order else None
+        self.model_ = lead.model_ if lead is not None else model
+        values = (lead.result_.values if lead is not None else model.values).copy()
+        std = (lead.result_.std if lead is not None else np.full(len(values), np.nan)).copy()
         stacked = np.tensordot(self.weights_, oof, axes=1)
-        table = [{"member": n, "weight": float(a), "oof_rmse": float(e), "fit_seconds": float(s)}
+        table = [{"member": n, "weight": float(a), "oof_rmse": float(e), "fit_seconds": float(s),
+                  "success": bool(self.fitted_[n].result_.success)}
                  for n, a, e, s in zip(names, self.weights_, self.oof_rmse_, seconds)]
+        failed = [r["member"] for r in table if r["weight"] > 0 and not r["success"]]
+        chosen = (f"the stack (fitted weights kept at {self.shrinkage_:.2f}, rest equal)"
+                  if self.choice_ == "stack" else f"{self.choice_} alone")
+        message = (f"{self.combine} of {len(names)} members over {n_folds} {self.cv} folds: "
+                   + (chosen if self.combine == "stack" else f"{self.choice_} selected") + "; "
+                   + ", ".join(f"{n} {a:.2f}" for n, a in zip(names, self.weights_))
+                   + (f"; did not converge: {', '.join(failed)}" if failed else ""))
         self.result_ = CalibrationResult(
-            algorithm=self.key, kind=self.kind, values=lead.result_.values.copy(), std=lead.result_.std.copy(),
-            residuals=np.empty((0, model.dim)), n_iter=len(folds) + 1, history=table,
-            message=f"{self.combine} of {len(names)} members over {len(folds)} folds"
-                    + (f", fitted weights kept at {self.shrinkage_:.2f} (rest equal)" if self.combine == "stack" else "")
-                    + "; " + ", ".join(f"{n} {a:.2f}" for n, a in zip(names, self.weights_)),
-            extra={"combine": self.combine, "cv_folds": len(folds), "members": table,
-                   "shrinkage": self.shrinkage_,
+            algorithm=self.key, kind=self.kind, values=values, std=std,
+            residuals=np.empty((0, model.dim)), n_iter=n_folds + 1, history=table, success=not failed,
+            message=message,
+            extra={"combine": self.combine, "cv": self.cv, "cv_folds": n_folds, "members": table,
+                   "choice": self.choice_, "shrinkage": self.shrinkage_,
                    "oof_rmse": float(np.sqrt(weighted_mse(y - stacked, weight))),
-                   "parameters_from": names[int(np.argmax(self.weights_))]})
-        physical = self.fitted_.get(names[int(np.argmax(self.weights_))].partition("+")[0])
-        if physical is not None and "nongeometric" in physical.result_.extra:
-            # the joint-error coefficients of the member whose geometry is reported
-            self.result_.extra["nongeometric"] = physical.result_.extra["nongeometric"]
+                   "left_out_members": left_out, "parameters_from": lead_name})
+        if "difference" in outcome:
+            self.result_.extra["best_member_minus_stack_mm2"] = outcome["difference"]
+        base = self.bases_.get(parse_member(lead_name)[0]) if lead_name else None
+        if base is not None and "nongeometric" in base.result_.extra:
+            # the joint-error coefficients of the base whose geometry is reported
+            self.result_.extra["nongeometric"] = base.result_.extra["nongeometric"]
 
     # ---- AdaBoost.R2 ----------------------------------------------------------------------
 
@@ -440,8 +468,36 @@ class BoostingEnsemble(Calibrator):
         if self.combine == "adaboost":
             preds = np.stack([m.predict(joints) for m in self.members_[:self.n_rounds_]])
             return weighted_median(preds, self._votes())
-        preds = np.stack([m.predict(joints) for m in self.members_])
-        return np.tensordot(self.weights_, preds, axes=1)
+        keep = np.flatnonzero(self.weights_ > 0)
+        preds = np.stack([self.members_[m].predict(joints) for m in keep])
+        return np.tensordot(self.weights_[keep], preds, axes=1)
+
+    def predict_for_tool(self, joints, tool):
+        """The members' predictions for ``tool`` (each by its own rule), combined as in :meth:`predict`."""
+        if self.combine == "adaboost":
+            preds = np.stack([m.predict_for_tool(joints, tool) for m in self.members_[:self.n_rounds_]])
+            return weighted_median(preds, self._votes())
+        keep = np.flatnonzero(self.weights_ > 0)
+        preds = np.stack([self.members_[m].predict_for_tool(joints, tool) for m in keep])
+        return np.tensordot(self.weights_[keep], preds, axes=1)
+
+    def judged_parts(self) -> dict:
+        """``{label: fitted calibrator}`` whose parameters and convergence the run judges: the
+        distinct bases of the members of positive weight (boosting: the voting rounds)."""
+        if self.combine == "adaboost":
+            votes = self._votes()
+            return {f"round {t + 1} ({k})": c for t, (k, c, v) in
+                    enumerate(zip(self.round_methods_, self.estimators_, votes)) if v > 0}
+        used = [parse_member(n)[0] for n, a in zip(self.round_methods_, self.weights_) if a > 0]
+        return {f"member {b}": self.bases_[b] for b in dict.fromkeys(used)}
+
+    def weighted_members(self) -> dict:
+        """``{name: (weight or vote, fitted member)}`` of the members the prediction uses."""
+        if self.combine == "adaboost":
+            votes = self._votes()
+            return {f"{t + 1}:{k}": (float(v), m) for t, (k, m, v) in
+                    enumerate(zip(self.round_methods_, self.members_, votes)) if v > 0}
+        return {n: (float(a), self.fitted_[n]) for n, a in zip(self.round_methods_, self.weights_) if a > 0}
 
     def model_block(self, encode) -> dict:
         """The model-file block: ``weighted_median`` of the rounds up to the early stop

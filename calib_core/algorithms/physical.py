@@ -14,7 +14,7 @@ joint deviation that is linear in a few physical coefficients ``c``:
 
 ``dq_j(q) = sum_k B_jk(q) c_k`` with B (N, nj, m) made of those functions, so
 ``d measurement / d c = (d measurement / d q) B``: the joint columns of the
-model's analytic Jacobian (:func:`bp.joint_jacobian`) times the basis. The
+model's analytic Jacobian (:func:`measurement.joint_jacobian`) times the basis. The
 geometric parameters and ``c`` are fitted by the same Levenberg-Marquardt as
 ``lm``, with a Gaussian prior ``c_k ~ N(0, prior_sd^2)`` (rows ``sigma c_k /
 prior_sd`` appended to the residual, sigma the geometric fit's residual RMS)
@@ -26,14 +26,13 @@ inside, deg at the edges) with a standard deviation; ``result_.extra
 ["nongeometric"]`` lists them with names, joint, basis function and unit so
 that a model file can carry them and a controller can apply ``dq(q)``.
 
-Measured (benchmarks/bench_accuracy.py; test RMSE, mm): paper preset seeds
-5-14, phys 0.230 +- 0.046 against lm 0.384 +- 0.083 (10/10 seeds lower); real
-IRB120 laser-tracker positions, 5-fold CV repeated 3 times, phys 0.450 against
-lm 0.541 (15/15 folds lower). The prior sd 0.1 deg was chosen on paper seeds 0-4 (0.01: 0.402,
-0.05: 0.269, 0.1: 0.237, none: 0.249) and real CV repeat seed 100 (no
-difference between 0.05 and none). On ~100 cable poses of the real robot phys
-is no better than lm (0.334 against 0.341, seeds 10-19): 28 coefficients are
-many for 77 one-dimensional readings.
+Outside the calibrated region (:mod:`calib_core.region`) the harmonics are held at the value
+they have at the end of each joint's training range (a periodic function fitted on part of a
+revolution says nothing about the rest), while the gravity compliance, a physical law of the
+arm's posture, is evaluated where the arm is. The corrections are joint angles, so they move
+any tool point: :meth:`PhysicalLM.predict_for_tool` uses them all. The prior and the guard rule
+were chosen on tuning data (``benchmarks/bench_accuracy.py`` and ``bench_transfer.py`` print the
+figures).
 """
 from __future__ import annotations
 
@@ -46,7 +45,7 @@ from ..identifiability import analyse
 from ..least_squares import covariance, levenberg_marquardt
 from .base import Calibrator, notify, weighted_problem
 from .constraints import Boolean, Interval, Sequence
-from .bp import joint_columns
+from ..measurement import joint_columns
 
 
 @dataclass(frozen=True)
@@ -62,6 +61,11 @@ class JointErrorTerm:
     angle: tuple
     order: int
     trig: str
+
+    @property
+    def held(self) -> bool:
+        """True for a harmonic (held at the range ends outside the region), False for compliance."""
+        return not self.name.startswith("compliance")
 
     @property
     def function(self) -> str:
@@ -88,12 +92,18 @@ def joint_error_terms(n_joints: int, compliance: bool = True, harmonics=(1, 2)) 
     return terms
 
 
-def joint_error_basis(terms: list[JointErrorTerm], joints: np.ndarray) -> np.ndarray:
-    """B (N, nj, m) with ``dq = B @ c``; joints (N, nj) rad."""
+def joint_error_basis(terms: list[JointErrorTerm], joints: np.ndarray,
+                      held: np.ndarray | None = None) -> np.ndarray:
+    """B (N, nj, m) with ``dq = B @ c``; joints (N, nj) rad.
+
+    ``held`` (N, nj) rad: the joints at which the harmonics (``term.held``) are evaluated
+    instead, e.g. ``joints`` clamped to the calibrated ranges.
+    """
     q = np.asarray(joints, dtype=float)
     B = np.zeros((len(q), q.shape[1], len(terms)))
     for k, t in enumerate(terms):
-        arg = t.order * q[:, list(t.angle)].sum(axis=1)
+        at = q if held is None or not t.held else held
+        arg = t.order * at[:, list(t.angle)].sum(axis=1)
         B[:, t.joint, k] = np.cos(arg) if t.trig == "cos" else np.sin(arg)
     return B
 
@@ -143,6 +153,8 @@ class PhysicalLM(Calibrator):
 
     key = "phys"
     kind = "hybrid"   # geometry plus a non-geometric part: a URDF or DH table alone leaves dq(q) out
+    transfer = "full"
+    transfer_note = "geometry and joint-angle corrections: the new tool point at the corrected joints"
     _parameter_constraints = {
         "compliance": [Boolean()],
         "harmonics": [Sequence(Interval(int, 1, 12), 0, 12)],
@@ -213,12 +225,18 @@ class PhysicalLM(Calibrator):
         }
 
     def joint_errors(self, joints: np.ndarray) -> np.ndarray:
-        """Identified joint deviations dq (N, nj) rad at commanded joints (N, nj) rad."""
-        return joint_error_basis(self.terms_, np.asarray(joints, dtype=float)) @ self.coef_
+        """Identified joint deviations dq (N, nj) rad at commanded joints (N, nj) rad (harmonics
+        held at the ends of the calibrated ranges)."""
+        q = np.asarray(joints, dtype=float)
+        return joint_error_basis(self.terms_, q, self.region_.clamp(q)) @ self.coef_
 
     def predict(self, joints):
         joints = np.asarray(joints, dtype=float)
         return self.model_.predict(None, joints + self.joint_errors(joints))
+
+    def predict_for_tool(self, joints, tool):
+        joints = np.asarray(joints, dtype=float)
+        return self.model_.with_tool(tool).predict(None, joints + self.joint_errors(joints))
 
     def model_block(self, encode) -> dict:
         """The model-file block (``joint_errors``, :mod:`calib_core.model_file`): the geometry's
@@ -228,4 +246,5 @@ class PhysicalLM(Calibrator):
             return encode(self.model_)
         return {"type": "joint_errors", "name": "phys gravity compliance and joint harmonics",
                 "values": self.model_.values, "model": self.result_.extra["nongeometric_model"],
-                "terms": self.result_.extra["nongeometric"]}
+                "terms": self.result_.extra["nongeometric"],
+                "ranges_deg": np.degrees(np.column_stack([self.region_.low, self.region_.high]))}

@@ -89,7 +89,16 @@ class RBFResidual(ResidualModel):
         return self
 
     def predict(self, joints, basis=None):
+        if basis is None and self.n_basis_:
+            return self.network(joints)
         return self._design(joints, basis, self.width_) @ self.coef_
+
+    def network(self, joints):
+        units = self.dim_ * (len(self.centres_) + 1)
+        return self._design(joints, None, self.width_) @ self.coef_[:units]
+
+    def basis_coef(self):
+        return self.coef_[self.dim_ * (len(self.centres_) + 1):] if self.n_basis_ else None
 
     def summary(self) -> dict:
         """Chosen width factor and ridge lambda, inner-validation MSE (mm^2)."""

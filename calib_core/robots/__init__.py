@@ -5,6 +5,7 @@ A model file is JSON::
     {"key": "irb120", "name": "...", "convention": "dh" | "mdh",
      "units": {"length": "mm" | "m", "angle": "deg" | "rad"},
      "tool": [x, y, z],                       # optional, flange frame
+     "alternatives": {"mdh": "irb120_mdh"},   # optional: other shipped files of the same arm
      "joints": [{"a": .., "d": .., "theta": .., "alpha": .., "beta": ..,  # beta optional
                  "limits": [lower, upper]}, ...]}
 
@@ -46,6 +47,9 @@ class RobotModel:
         Lower and upper joint limit [rad].
     tool : ndarray, shape (3,)
         Default tool point in the flange frame [mm].
+    alternatives : dict
+        ``{convention: shipped key}`` of other parameterisations of the same arm with the same
+        flange frame (the ensemble fits members on them).
     """
 
     key: str
@@ -55,6 +59,7 @@ class RobotModel:
     has_beta: np.ndarray
     joint_limits: np.ndarray
     tool: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    alternatives: dict = field(default_factory=dict)
 
     @property
     def n_joints(self) -> int:
@@ -90,9 +95,12 @@ class RobotModel:
                 entry["beta"] = np.degrees(beta)
             entry["limits"] = np.degrees(self.joint_limits[j]).tolist()
             joints.append({k: float(v) if not isinstance(v, list) else v for k, v in entry.items()})
-        return {"key": self.key, "name": self.name, "convention": self.convention,
-                "units": {"length": "mm", "angle": "deg"}, "tool": self.tool.tolist(),
-                "joints": joints}
+        out = {"key": self.key, "name": self.name, "convention": self.convention,
+               "units": {"length": "mm", "angle": "deg"}, "tool": self.tool.tolist(),
+               "joints": joints}
+        if self.alternatives:
+            out["alternatives"] = dict(self.alternatives)
+        return out
 
 
 def _number(value, where: str) -> float:
@@ -166,8 +174,13 @@ def parse_robot(spec: dict) -> RobotModel:
     if not isinstance(tool, list) or len(tool) != 3:
         raise RobotModelError("tool: expected [x, y, z]")
     tool = np.array([_number(v, "tool") for v in tool]) * length_scale
+    alternatives = spec.get("alternatives", {})
+    if not isinstance(alternatives, dict) or not all(
+            c in CONVENTIONS and isinstance(k, str) and k.replace("_", "").isalnum() for c, k in alternatives.items()):
+        raise RobotModelError(f"alternatives: expected {{convention: shipped robot key}}, got {alternatives!r}")
     return RobotModel(key=key, name=str(spec.get("name", key)), convention=convention,
-                      nominal=nominal, has_beta=has_beta, joint_limits=limits, tool=tool)
+                      nominal=nominal, has_beta=has_beta, joint_limits=limits, tool=tool,
+                      alternatives=dict(alternatives))
 
 
 def list_robots() -> list[str]:

@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 
 from calib_core.algorithms import make_calibrator
-from calib_core.algorithms.em import SHRINKAGES, convex_weights, shrunk_weights, weighted_median
+from calib_core.algorithms.combiner import (SHRINKAGES, choose, convex_weights, joint_blocks, one_standard_error,
+                                            random_folds, stack_losses)
+from calib_core.algorithms.em import weighted_median
 from calib_core.calibrate import evaluate, prepare
 from calib_core.simulate import simulate
 
@@ -57,29 +59,39 @@ def _one_se_lambda(predictions, target, folds):
             return SHRINKAGES[j]
 
 
-def test_shrunk_weights_keep_a_clear_winner_and_average_exchangeable_members():
+def test_a_clearly_better_member_replaces_the_stack_and_alike_members_are_averaged():
     rng = np.random.default_rng(1)
     target = rng.normal(0, 1, (300, 1))
     clear = np.stack([target + rng.normal(0, 0.1, target.shape), target + rng.normal(0, 0.5, target.shape)])
-    a, lam = shrunk_weights(clear, target, np.ones(300), np.random.default_rng(0))
-    assert lam == 1.0
-    np.testing.assert_allclose(a, convex_weights(clear, target, np.ones(300)))
+    out = choose(clear, target, np.ones(300), np.random.default_rng(0))
+    assert out["weights"][0] > 0.9                      # the stack or the member: the better one leads
+    taken = choose(clear, target, np.ones(300), np.random.default_rng(0), margin=0.0)
+    if taken["choice"] == 0:
+        assert list(taken["weights"]) == [1.0, 0.0] and taken["difference"]["mean"] < 0
     # three members of the same quality on 40 points: fitted weights are noise, equal ones win
     target = rng.normal(0, 1, (40, 1))
     alike = np.stack([target + rng.normal(0, 0.3, target.shape) for _ in range(3)])
-    a, lam = shrunk_weights(alike, target, np.ones(40), np.random.default_rng(0))
-    assert lam <= 0.2 and np.all(np.abs(a - 1 / 3) < 0.1) and a.sum() == pytest.approx(1.0)
+    out = choose(alike, target, np.ones(40), np.random.default_rng(0))
+    assert out["choice"] == "stack" and out["shrinkage"] <= 0.2
+    assert np.all(np.abs(out["weights"] - 1 / 3) < 0.1) and out["weights"].sum() == pytest.approx(1.0)
+    # an impossible margin always keeps the stack
+    assert choose(clear, clear[0], np.ones(300), np.random.default_rng(0), margin=100.0)["choice"] == "stack"
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_shrinkage_is_the_one_standard_error_rule(seed):
-    rng = np.random.default_rng(seed)
-    target = rng.normal(0, 1, (60, 2))
-    predictions = np.stack([target + rng.normal(0, s, target.shape) for s in (0.2, 0.3, 0.6)])
-    a, lam = shrunk_weights(predictions, target, np.ones(60), np.random.default_rng(5), folds=6)
-    folds = np.array_split(np.random.default_rng(5).permutation(60), 6)
-    assert lam == _one_se_lambda(predictions, target, folds)
-    np.testing.assert_allclose(a, lam * convex_weights(predictions, target, np.ones(60)) + (1 - lam) / 3)
+def test_the_margin_is_a_paired_rule_on_the_cross_validated_losses():
+    """choose() against the same losses recomputed: a member wins exactly when its mean paired
+    difference to the stack is below -margin standard errors."""
+    rng = np.random.default_rng(4)
+    target = rng.normal(0, 1, (80, 2))
+    predictions = np.stack([target + rng.normal(0, s, target.shape) for s in (0.25, 0.3, 0.6)])
+    for margin in (0.0, 0.5, 1.0, 2.0, 4.0):
+        out = choose(predictions, target, np.ones(80), np.random.default_rng(9), margin)
+        losses = stack_losses(predictions, target, np.ones(80), np.random.default_rng(9))
+        stack = losses[one_standard_error(losses)]
+        member = np.sum((target - predictions[0]) ** 2, axis=-1)
+        d = member - stack
+        wins = d.mean() < -margin * d.std(ddof=1) / np.sqrt(len(d))
+        assert (out["choice"] == 0) == wins, margin
 
 
 @pytest.fixture(scope="module")
@@ -101,10 +113,11 @@ def test_stack_weights_members_and_staged_curve(stack, paper):
     assert weights.sum() == pytest.approx(1.0) and np.all(weights >= 0)
     # out-of-fold errors: the physical model beats plain geometry on this preset, and gets the weight
     assert table["phys"]["oof_rmse"] < table["lm"]["oof_rmse"] and table["lm"]["weight"] < 0.2
-    # the combiner keeps a share of the out-of-fold-optimal weights, the rest equal
-    assert extra["shrinkage"] in SHRINKAGES
-    if extra["shrinkage"] == 1.0:
-        assert extra["oof_rmse"] <= min(m["oof_rmse"] for m in table.values()) + 1e-9
+    # the stack keeps a share of the out-of-fold-optimal weights, the rest equal; or one member stands
+    assert extra["shrinkage"] in SHRINKAGES and extra["choice"] in ("stack", *table)
+    if extra["choice"] != "stack":
+        assert table[extra["choice"]]["weight"] == 1.0
+        assert extra["oof_rmse"] == pytest.approx(table[extra["choice"]]["oof_rmse"])
     preds = np.stack([stack.fitted_[n].predict(paper.test.joints) for n in table])
     np.testing.assert_allclose(stack.predict(paper.test.joints), np.tensordot(weights, preds, 1))
     staged = list(stack.staged_predict(paper.test.joints))
@@ -116,7 +129,7 @@ def test_stack_weights_members_and_staged_curve(stack, paper):
     assert extra["parameters_from"] == lead
     np.testing.assert_array_equal(stack.result_.values, stack.fitted_[lead].result_.values)
     if lead.startswith("phys"):
-        assert extra["nongeometric"] == stack.fitted_["phys"].result_.extra["nongeometric"]
+        assert extra["nongeometric"] == stack.bases_["phys"].result_.extra["nongeometric"]
 
 
 def test_members_share_their_base_fit(stack):
@@ -153,7 +166,7 @@ def test_select_keeps_the_lowest_out_of_fold_member(paper):
 def test_bad_options_name_themselves(paper):
     with pytest.raises(ValueError, match="combine"):
         make_calibrator("em", combine="vote").fit(paper.train, paper.model)
-    with pytest.raises(ValueError, match="unknown"):
+    with pytest.raises(ValueError, match="options.members: expected a list"):
         make_calibrator("em", members=("lm", "phys+nope")).fit(paper.train, paper.model)
 
 
@@ -187,3 +200,81 @@ def test_adaboost_reweighting_focuses_the_next_round_on_hard_points(paper):
     assert np.mean(np.abs(r2[worst])) < np.mean(e[worst])
     stack = np.stack([c.result_.values for c in cal.estimators_])
     np.testing.assert_array_equal(cal.result_.values, weighted_median(stack, cal.votes_))
+
+
+def test_out_of_fold_predictions_come_from_fits_that_never_saw_the_fold(paper):
+    """em stores its folds and out-of-fold predictions; refitting one member on the other folds
+    reproduces them. A member fitted on all training rows (a leak) predicts its own points
+    better and fails this."""
+    cal = make_calibrator("em", members=("lm", "phys", "phys+rbf"), cv_folds=3, random_state=4)
+    cal.fit(paper.train, paper.model)
+    assert len(cal.folds_) == 3 and cal.oof_.shape == (3,) + paper.train.measurements.shape
+    every = np.sort(np.concatenate(cal.folds_))
+    np.testing.assert_array_equal(every, np.arange(len(paper.train)))       # each point held out once
+    fold = cal.folds_[1]
+    weight = np.ones(len(paper.train))
+    weight[fold] = 0.0
+    for m, name in enumerate(("lm", "phys")):
+        again = make_calibrator(name).fit(paper.train, paper.model, sample_weight=weight)
+        np.testing.assert_allclose(cal.oof_[m, fold], again.predict(paper.train.joints[fold]), rtol=0, atol=1e-9)
+    # the stored out-of-fold RMSE is that of these predictions
+    oof_rmse = np.sqrt(np.mean(np.sum((paper.train.measurements - cal.oof_[1]) ** 2, axis=1)))
+    assert cal.result_.extra["members"][1]["oof_rmse"] == pytest.approx(oof_rmse)
+
+
+def test_joint_error_coefficients_are_those_of_the_reported_base(paper):
+    """With members lm and phys3+rbf the geometry comes from phys3 (the base of the heavier member):
+    its joint-error coefficients are reported, looked up by base, not by member name."""
+    cal = make_calibrator("em", members=("lm", "phys3+rbf"), cv_folds=2,
+                          member_options={"rbf": {"n_centers": 16}}).fit(paper.train, paper.model)
+    assert cal.result_.extra["parameters_from"] == "phys3+rbf"
+    assert cal.result_.extra["nongeometric"] == cal.bases_["phys3"].result_.extra["nongeometric"]
+    assert len(cal.result_.extra["nongeometric"]) > 10
+    np.testing.assert_array_equal(cal.result_.values, cal.bases_["phys3"].result_.values)
+
+
+def test_blocked_folds_hold_out_parts_of_the_workspace():
+    """Blocked folds are compact in joint space: a held-out pose is farther from the other folds'
+    poses than under random folds, and every weighted pose is in exactly one fold."""
+    rng = np.random.default_rng(0)
+    joints = rng.uniform(-2, 2, (300, 6))
+    weight = np.ones(300)
+    weight[:10] = 0.0
+    gaps = {}
+    for kind, folds in (("random", random_folds(weight, 3, np.random.default_rng(1))),
+                        ("blocked", joint_blocks(joints, weight, 3, np.random.default_rng(1)))):
+        assert np.array_equal(np.sort(np.concatenate(folds)), np.arange(10, 300))
+        gap = []
+        for fold in folds:
+            rest = np.setdiff1d(np.arange(10, 300), fold)
+            gap.append(np.min(np.linalg.norm(joints[fold][:, None] - joints[rest][None], axis=-1), axis=1).mean())
+        gaps[kind] = np.mean(gap)
+    assert gaps["blocked"] > 1.2 * gaps["random"], gaps
+
+
+def test_members_on_the_modified_dh_file(paper):
+    """A member 'phys@mdh' is fitted on the robot file's MDH alternative with the run's set-up; a
+    robot file without one leaves the member out, with the reason."""
+    from dataclasses import replace
+    cal = make_calibrator("em", members=("lm", "phys@mdh"), cv_folds=2).fit(paper.train, paper.model)
+    mdh = cal.fitted_["phys@mdh"]
+    assert mdh.model_.robot.key == "irb120_mdh" and "beta3" in mdh.model_.params.names
+    n = paper.model.n_kin
+    np.testing.assert_array_equal(mdh.model_.params.nominal[mdh.model_.n_kin:], paper.model.params.nominal[n:])
+    test = {k: np.sqrt(np.mean((m.predict(paper.test.joints) - paper.test.measurements) ** 2))
+            for k, m in cal.fitted_.items()}
+    assert test["phys@mdh"] < test["lm"]
+    # the reported parameters stay in the run's own layout (the DH file)
+    assert cal.result_.extra["parameters_from"] == "lm" and cal.result_.values.shape == paper.model.values.shape
+    plain = replace(paper.model, robot=replace(paper.model.robot, alternatives={}))
+    cal = make_calibrator("em", members=("lm", "phys@mdh"), cv_folds=2).fit(paper.train, plain)
+    assert cal.round_methods_ == ["lm"]
+    assert cal.result_.extra["left_out_members"] == [{"member": "phys@mdh", "reason": "irb120 names no mdh alternative"}]
+
+
+def test_em_inherits_its_members_convergence(paper):
+    """A member of positive weight that stops at its iteration limit makes em not converged."""
+    cal = make_calibrator("em", members=("phys",), cv_folds=2, member_options={"phys": {"max_iter": 1}})
+    cal.fit(paper.train, paper.model)
+    assert not cal.result_.success and "did not converge: phys" in cal.result_.message
+    assert list(cal.judged_parts()) == ["member phys"]
