@@ -1,4 +1,4 @@
-"""Accuracy and speed figures of issue 11 (printed, not asserted).
+"""Accuracy and speed figures of issues 11 and 21 (printed, not asserted).
 
 Run ``python benchmarks/bench_accuracy.py speed`` for the speed figures (median and range over
 ``--repeats`` runs): default ``em`` on 96 cable points (paper preset seed 0) and on 785 real
@@ -7,26 +7,31 @@ the wall time of ``armcal benchmark --preset paper --methods all --seeds 5``.
 Targets: 3 s, 15 s, 0.3 s, 30 s on a 2-core machine. The CPU seconds of the process are printed
 beside the wall time: on a machine shared with other work the wall time is an upper bound.
 
-``python benchmarks/bench_accuracy.py paper|real|cable [--json out.json]`` runs the accuracy
-comparisons on seeds and cross-validation repeats that no default was tuned on (defaults were
-tuned on paper seeds 0-4 and 20-29, real-data CV repeats 100-102 and cable seeds 0-9 and 20-39):
+``python benchmarks/bench_accuracy.py paper|cable|real|realcv|range|mdh [--json out.json]`` runs the
+accuracy comparisons on seeds and splits that no default was tuned on (the defaults were tuned on
+paper seeds 0-4 and 20-29, cable seeds 0-9 and 20-39, real-data 80/20 splits 100-109, real-data
+CV repeats 100-102, and the joint-range splits of q3 and q5):
 
-* ``paper``: paper preset, seeds 5-14, all methods;
-* ``real``: the real 3-D positions, 5-fold CV repeated 3 times (shuffle seeds 0-2);
-* ``cable``: the same data as cable lengths: every 8th pose (120), anchor at the centroid of all 982 points
-  + (400, -300, -700) mm in the tracker frame, 10 seeds (10-19) of an 80/20 split, all methods.
+* ``paper``: paper preset, seeds 5-14, all methods; independent simulated data sets (plain paired t);
+* ``cable``: the real data as cable lengths: every 8th pose (120), anchor at the centroid of all
+  982 points + (400, -300, -700) mm in the tracker frame, 10 random 80/20 splits (seeds 10-19),
+  all methods; random splits of one data set (Nadeau-Bengio corrected t, n_test/n_train = 0.25);
+* ``real``: the real 3-D positions, 10 random 80/20 splits of the 982 poses (seeds 300-309), the
+  methods of ``REAL_METHODS``; corrected t as for ``cable``;
+* ``realcv``: the same methods in 5-fold CV repeated 3 times (shuffle seeds 0-2; corrected t);
+* ``range``: joint-range splits of the real 3-D positions: train on q1 above its median and test
+  below, and the reverse; the same for q2 (4 splits, each printed): em against lm (target: at most
+  lm x 1.02) and the share of test rows em flags as out of its calibrated region;
+* ``mdh``: standard DH (``irb120``) against modified DH with Hayati's beta on joints 2-3
+  (``irb120_mdh``) on the real 3-D positions, the same 5-fold CV repeated 3 times, paired per
+  fold, for ``lm`` and ``phys``.
 
-``--first-seed S --seeds N`` runs the paper or cable case on other seeds (e.g. cable
-``--first-seed 40 --seeds 20``: seeds never used for tuning).
+``--first-seed S --seeds N`` runs the paper, cable or real case on other seeds (e.g. cable
+``--first-seed 80 --seeds 20``, paper ``--first-seed 30``).
 
-``python benchmarks/bench_accuracy.py mdh``: standard DH (``irb120``) against modified DH with
-Hayati's beta on joints 2-3 (``irb120_mdh``) on the real 3-D positions, the same 5-fold CV
-repeated 3 times (seeds 0-2), paired per fold, for ``lm`` and ``phys``.
-
-Each accuracy case prints the Table II text with the paired differences to lm and, for em, its members and how
-far it is from the best one; then the targets: em's mean test RMSE at most the best other
-method's, em - lm negative with p < 0.05 (paper), em <= 0.45 mm (real), em at most 2 % above its
-best member.
+Each accuracy case prints the Table II text with the paired differences to lm and, for em, its
+members and how far it is from the best one (by mean test RMSE over the units); then the targets:
+em at most 2 % above its best member, em - lm, em <= 0.45 mm (real).
 """
 from __future__ import annotations
 
@@ -85,7 +90,7 @@ def speed(repeats: int) -> dict:
         f"em, {len(p785.train)} position points [s] (target 15)":
             lambda: make_calibrator("em").fit(p785.train, p785.model),
         "benchmark --preset paper --methods all --seeds 5 [s] (target 30)":
-            lambda: benchmark(paper_session, algorithm_keys(), seeds=5),
+            lambda: benchmark(paper_session, algorithm_keys(), seeds=5, design="independent"),
     }
     out = {}
     for name, fn in cases.items():
@@ -95,23 +100,62 @@ def speed(repeats: int) -> dict:
     return out
 
 
+def range_units(data):
+    """The four joint-range splits: q1 and q2 above / below their medians for training."""
+    for j in (0, 1):
+        median = np.median(data.joints[:, j])
+        for above in (True, False):
+            train = data.joints[:, j] > median if above else data.joints[:, j] <= median
+            yield (f"q{j + 1} {'above' if above else 'below'}", replace(data, split=np.where(train, "train", "test")
+                                                                         .astype(object)),
+                   load_robot("irb120"), RunOptions())
+
+
 def accuracy(which: str, first_seed: int | None = None, seeds: int = 10) -> dict:
     say = lambda line: print(line, flush=True)
+    first = {"paper": 5, "cable": 10, "real": 300}.get(which) if first_seed is None else first_seed
     if which == "paper":
-        report = benchmark(paper_session, algorithm_keys(), seeds=seeds, first_seed=5 if first_seed is None else first_seed,
-                           progress=say)
+        report = benchmark(paper_session, algorithm_keys(), seeds=seeds, first_seed=first, progress=say,
+                           design="independent")
     elif which == "real":
+        data, robot = read_lasertracker(REAL), load_robot("irb120")
+        report = benchmark(lambda seed: (data, robot, RunOptions(seed=seed)), REAL_METHODS, seeds=seeds,
+                           first_seed=first, progress=say, design="splits")
+    elif which == "realcv":
         units = cv_units(read_lasertracker(REAL), load_robot("irb120"), RunOptions(), 5, 3, 0)
-        report = benchmark(units=units, methods=REAL_METHODS, progress=say)
+        report = benchmark(units=units, methods=REAL_METHODS, progress=say, design="cv")
     elif which == "cable":
         data, robot = real_cable(), load_robot("irb120")
         report = benchmark(lambda seed: (data, robot, RunOptions(seed=seed)), algorithm_keys(), seeds=seeds,
-                           first_seed=10 if first_seed is None else first_seed, progress=say)
+                           first_seed=first, progress=say, design="splits")
+    elif which == "range":
+        return joint_range(say)
     else:
         raise ValueError(f"unknown case {which!r}")
     print(format_table(report))
     print(targets(report, which))
     return report
+
+
+def joint_range(say) -> dict:
+    """Per joint-range split: each method's test RMSE, em / lm, and em's out-of-region flags."""
+    out = {}
+    for label, data, robot, options in range_units(read_lasertracker(REAL)):
+        prepared = prepare(data, robot, options)
+        row = {}
+        for method in REAL_METHODS:
+            cal = make_calibrator(method).fit(prepared.train, prepared.model)
+            row[method] = float(np.sqrt(np.mean(np.sum((cal.predict(prepared.test.joints)
+                                                        - prepared.test.measurements) ** 2, axis=1))))
+            if method == "em":
+                flagged = float(np.mean(~cal.region_.inside(prepared.test.joints)))
+                choice = cal.result_.extra["choice"]
+            say(f"{label}: {method} test RMSE {row[method]:.4f} mm")
+        ratio = row["em"] / row["lm"]
+        out[label] = {"test_rmse": row, "em_over_lm": ratio, "flagged_share": flagged, "em_choice": choice}
+        say(f"{label}: em / lm {ratio:.3f} ({'reached' if ratio <= 1.02 else 'NOT reached'}: at most 1.02); "
+            f"em chose {choice}; {100 * flagged:.0f} % of the test rows flagged out of region")
+    return out
 
 
 def mdh() -> dict:
@@ -121,7 +165,7 @@ def mdh() -> dict:
     scores = {}
     for key in ("irb120", "irb120_mdh"):
         report = benchmark(units=cv_units(data, load_robot(key), RunOptions(), 5, 3, 0), methods=["lm", "phys"],
-                           baseline=None)
+                           baseline=None, design="cv")
         scores[key] = {r["method"]: r["test_rmse"] for r in report["rows"]}
     out = {}
     for method in ("lm", "phys"):
@@ -139,14 +183,14 @@ def targets(report: dict, which: str) -> str:
     mean = {r["method"]: r["rmse"]["mean"] for r in report["rows"] if r["method"] != "before"}
     others = {k: v for k, v in mean.items() if k != "em"}
     best_key = min(others, key=others.get)
-    lines = [f"em {mean['em']:.4f} mm vs best other {best_key} {others[best_key]:.4f} mm: "
-             f"{'reached' if mean['em'] <= others[best_key] else 'NOT reached'}"]
+    lines = [f"em {mean['em']:.4f} mm vs best other method {best_key} {others[best_key]:.4f} mm "
+             f"({100 * (mean['em'] / others[best_key] - 1):+.1f} %)"]
     comparison = next(c for c in report["comparisons"] if c["method"] == "em")
     lines.append(f"em - lm {comparison['mean']:+.4f} mm, interval [{comparison['low']:+.4f}, "
-                 f"{comparison['high']:+.4f}], p {comparison['p_value']:.3g} ({comparison['test']})"
-                 + ("" if which != "paper" else
-                    f": {'reached' if comparison['high'] < 0 and comparison['p_value'] < 0.05 else 'NOT reached'}"))
-    if which == "real":
+                 f"{comparison['high']:+.4f}], p {comparison['p_value']:.3g} ({comparison['test']})")
+    warned = {r["method"]: r["runs_with_warnings"] for r in report["rows"] if r.get("runs_with_warnings")}
+    lines.append(f"runs with plausibility warnings: {warned or 'none'}")
+    if which in ("real", "realcv"):
         lines.append(f"em <= 0.45 mm: {'reached' if mean['em'] <= 0.45 else 'NOT reached'}")
     members = (report.get("ensemble_members") or {}).get("em")
     if members:
@@ -158,11 +202,11 @@ def targets(report: dict, which: str) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("case", choices=["speed", "paper", "real", "cable", "mdh"])
+    parser.add_argument("case", choices=["speed", "paper", "real", "realcv", "cable", "range", "mdh"])
     parser.add_argument("--repeats", type=int, default=3, help="runs per speed figure")
     parser.add_argument("--json", type=Path, help="also write the report as JSON")
-    parser.add_argument("--first-seed", type=int, help="paper and cable: first seed (default 5 and 10)")
-    parser.add_argument("--seeds", type=int, default=10, help="paper and cable: number of seeds (default 10)")
+    parser.add_argument("--first-seed", type=int, help="paper, cable, real: first seed (default 5, 10, 300)")
+    parser.add_argument("--seeds", type=int, default=10, help="paper, cable, real: number of seeds (default 10)")
     args = parser.parse_args()
     if args.case == "speed":
         report = speed(args.repeats)

@@ -40,9 +40,9 @@ Blocks (``{"type": ..., "name": ...}``; arrays as nested lists, internal units m
     cross-validated stacking or selection).
 
 The network blocks and ``joint_errors`` carry ``ranges_deg`` ([[low, high], ...] per joint, deg):
-the calibrated region of the method. Outside it a network's correction fades to zero within
-10 deg (:func:`calib_core.region.fade`; the geometric term stays) and ``joint_errors`` holds its
-harmonics at the ends of the ranges; a block without ``ranges_deg`` (older files) does neither.
+the calibrated region of the method. Outside it a network is evaluated at the joints held within
+the ranges (its correction is held at their ends; the geometric term is not) and ``joint_errors``
+holds its harmonics there; a block without ``ranges_deg`` (older files) does neither.
 
 Another method adds its own block with :func:`register_block` (a class with ``from_dict`` and
 ``predict``) and gives its fitted calibrator a ``model_block(encode)`` method returning the
@@ -70,7 +70,6 @@ from .calibrate import jsonable
 from .kinematics import forward, forward_frames
 from .measurement import CalibrationModel, build_model, tracker_rotation
 from .parameters import to_display
-from .region import fade
 from .robots import RobotModelError, parse_robot
 
 FORMAT = "armcal-model"
@@ -136,9 +135,9 @@ def _ranges(d: dict, ctx: Context, where: str):
     return ranges[:, 0], ranges[:, 1]
 
 
-def _fade(ranges, joints) -> np.ndarray:
-    """(N, 1) shares of a network's correction kept (ones without ranges)."""
-    return np.ones((len(joints), 1)) if ranges is None else fade(joints, *ranges)[:, None]
+def _held(ranges, joints) -> np.ndarray:
+    """Joints (N, nj) held within the ranges (unchanged without ranges)."""
+    return joints if ranges is None else np.clip(joints, *ranges)
 
 
 def ranges_of(fitted) -> list:
@@ -233,10 +232,10 @@ class ResidualNetworkBlock:
                    d.get("name", "residual network"), _ranges(d, ctx, where))
 
     def predict(self, joints):
-        X = (joint_features(joints, self.features) - self.mean) / self.scale
+        X = (joint_features(_held(self.ranges, joints), self.features) - self.mean) / self.scale
         k = self.net.n_params
         out = np.mean([self.net.forward(t[:k], X) for t in self.thetas], axis=0)
-        return self.base.predict(joints) + _fade(self.ranges, joints) * self.y_scale * out + self.basis(joints)
+        return self.base.predict(joints) + self.y_scale * out + self.basis(joints)
 
     def blocks(self):
         return [self] + self.base.blocks()
@@ -270,11 +269,11 @@ class RBFNetworkBlock:
                    basis_model, d.get("name", "RBF network"), ctx.template.dim, _ranges(d, ctx, where))
 
     def predict(self, joints):
-        X = (joint_features(joints, self.features) - self.mean) / self.scale
+        X = (joint_features(_held(self.ranges, joints), self.features) - self.mean) / self.scale
         d2 = ((X[:, None, :] - self.centres[None]) ** 2).sum(-1)
         phi = np.column_stack([np.exp(-0.5 * d2 / self.width ** 2), np.ones(len(X))])
         dim, c = self.dim, phi.shape[1]
-        out = _fade(self.ranges, joints) * np.stack([phi @ self.coef[d * c:(d + 1) * c] for d in range(dim)], axis=1)
+        out = np.stack([phi @ self.coef[d * c:(d + 1) * c] for d in range(dim)], axis=1)
         if self.basis_model is not None:
             J = self.basis_model.jacobian(None, joints)[1] * self.basis_model.scale
             out = out + J @ self.coef[dim * c:]
@@ -306,8 +305,8 @@ class JointErrorNetworkBlock:
                    _ranges(d, ctx, where))
 
     def joint_errors(self, joints):
-        X = (joint_features(joints, self.features) - self.mean) / self.scale
-        return _fade(self.ranges, joints) * self.angle_scale * self.net.forward(self.theta[:self.net.n_params], X)
+        X = (joint_features(_held(self.ranges, joints), self.features) - self.mean) / self.scale
+        return self.angle_scale * self.net.forward(self.theta[:self.net.n_params], X)
 
     def predict(self, joints):
         return self.model.predict(None, joints + self.joint_errors(joints)) + self.basis(joints)
@@ -396,8 +395,7 @@ class JointErrorBlock:
 
     def joint_errors(self, joints):
         """dq (N, nj) rad at commanded joints (N, nj) rad (harmonics held at the range ends)."""
-        held = None if self.ranges is None else np.clip(joints, *self.ranges)
-        return joint_error_basis(self.terms, joints, held) @ self.coef
+        return joint_error_basis(self.terms, joints, _held(self.ranges, joints)) @ self.coef
 
     def predict(self, joints):
         return self.model.predict(None, joints + self.joint_errors(joints))

@@ -10,10 +10,12 @@ other joints
   training pose;
 * ``inside``: within every range (to ``tolerance``) and no farther from the training poses than
   any training pose is from its nearest neighbour (``nearest_limit``);
-* ``fade``: the share of a method's non-geometric correction kept there, 1 inside the ranges,
-  falling linearly to 0 at ``fade_width`` beyond them (networks fade to the geometric model);
-* ``clamp``: the joints held at the edges of the ranges (``phys`` evaluates its joint
-  harmonics there, the method's own rule).
+* ``clamp``: the joints held at the ends of the ranges. The methods evaluate their learned
+  non-geometric corrections there (``phys``'s joint harmonics, the networks), so that outside
+  the region a correction is held at the value it had at the edge instead of extrapolating;
+  the geometry, and ``phys``'s gravity compliance (a physical law of the posture), are
+  evaluated where the arm is. Fading the networks to their own geometry instead was measured
+  and rejected: their geometric part is no calibration on its own (README, "Accuracy").
 
 Units: rad inside; ``to_dict`` gives degrees (the model file's edge unit).
 """
@@ -25,20 +27,6 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 TOLERANCE_DEG = 1.0     # a pose this close to a range's end is inside
-FADE_DEG = 10.0         # non-geometric corrections are gone this far beyond a range
-
-
-def beyond_ranges(joints: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """Distance (N,) rad of joints (N, nj) beyond the ranges ``[low, high]`` (nj,): max over joints."""
-    q = np.asarray(joints, dtype=float)
-    outside = np.maximum(low - q, 0.0) + np.maximum(q - high, 0.0)
-    return outside.max(axis=1) if q.shape[1] else np.zeros(len(q))
-
-
-def fade(joints: np.ndarray, low: np.ndarray, high: np.ndarray, width_deg: float = FADE_DEG) -> np.ndarray:
-    """Share (N,) in [0, 1] of a non-geometric correction kept: 1 within the ranges, 0 at
-    ``width_deg`` beyond them."""
-    return np.clip(1.0 - beyond_ranges(joints, low, high) / np.radians(width_deg), 0.0, 1.0)
 
 
 @dataclass
@@ -79,7 +67,9 @@ class Region:
 
     def excess(self, joints: np.ndarray) -> np.ndarray:
         """Distance (N,) rad beyond the per-joint ranges: max over joints, 0 inside the box."""
-        return beyond_ranges(joints, self.low, self.high)
+        q = np.asarray(joints, dtype=float)
+        outside = np.maximum(self.low - q, 0.0) + np.maximum(q - self.high, 0.0)
+        return outside.max(axis=1) if q.shape[1] else np.zeros(len(q))
 
     def nearest(self, joints: np.ndarray) -> np.ndarray:
         """Joint-space distance (N,) rad to the nearest training pose."""
@@ -92,10 +82,6 @@ class Region:
         q = np.asarray(joints, dtype=float)
         return (self.excess(q) <= np.radians(tolerance_deg)) & \
             (self.nearest(q) <= self.nearest_limit + 1e-12)
-
-    def fade(self, joints: np.ndarray, width_deg: float = FADE_DEG) -> np.ndarray:
-        """:func:`fade` within this region's ranges."""
-        return fade(joints, self.low, self.high, width_deg)
 
     def clamp(self, joints: np.ndarray) -> np.ndarray:
         """Joints (N, nj) held at the ends of the ranges."""

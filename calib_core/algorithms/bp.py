@@ -10,10 +10,9 @@ identified mask), evaluated at ``q + dq`` on every iteration. By default a
 first-order geometric term ``J(q) beta`` of the incoming model is learned
 alongside (``geometric_basis``). Early stopping on
 an inner validation split of the training set, as the other networks. Outside the
-calibrated region the network's joint errors fade to zero (:meth:`Region.fade`: gone 10 deg
-beyond a joint's training range), leaving the geometry and its first-order term. Joint errors
-move any tool point, so the whole correction carries to another tool
-(:meth:`JointErrorNetwork.predict_for_tool`).
+calibrated region the network is evaluated at the joints held within the training ranges (its
+joint errors are held at the ends; :meth:`Region.clamp`). Joint errors move any tool point, so
+the whole correction carries to another tool (:meth:`JointErrorNetwork.predict_for_tool`).
 """
 from __future__ import annotations
 
@@ -140,11 +139,9 @@ class JointErrorNetwork(Calibrator):
                                   self.joint_errors(q) ** 2))))}
 
     def joint_errors(self, joints: np.ndarray) -> np.ndarray:
-        """Predicted joint-angle errors dq (N, nj) rad, faded outside the calibrated region."""
-        joints = np.asarray(joints, dtype=float)
-        X = self.scaler_(joint_features(joints, self.features))
-        fade = self.region_.fade(joints)[:, None]
-        return fade * self.angle_scale * self.net_.forward(self.theta_[:self.net_.n_params], X)
+        """Predicted joint-angle errors dq (N, nj) rad, held at the ends of the calibrated ranges."""
+        X = self.scaler_(joint_features(self.region_.clamp(joints), self.features))
+        return self.angle_scale * self.net_.forward(self.theta_[:self.net_.n_params], X)
 
     def _predict(self, joints, model):
         joints = np.asarray(joints, dtype=float)

@@ -552,9 +552,10 @@ class ResidualCompensator(Calibrator):
         return 0.0 if beta is None else geometric_basis(model, joints) @ beta
 
     def predict(self, joints):
-        """Base + network (faded outside the calibrated region) + first-order geometric term."""
+        """Base + network + first-order geometric term; the network is evaluated at the joints
+        held within the calibrated ranges (its correction is held at their ends)."""
         joints = np.asarray(joints, dtype=float)
-        network = self.region_.fade(joints)[:, None] * self.residual_model_.network(joints)
+        network = self.residual_model_.network(self.region_.clamp(joints))
         return self._base_predict(joints) + network + self._linear(self.geometric_model_, joints)
 
     def predict_for_tool(self, joints, tool):
@@ -567,7 +568,7 @@ class ResidualCompensator(Calibrator):
         out = (moved.predict(None, joints) if isinstance(base, CalibrationModel)
                else base.predict_for_tool(joints, tool)) + self._linear(moved, joints)
         if self.network_transfer == "joint":
-            r = self.region_.fade(joints)[:, None] * self.residual_model_.network(joints)
+            r = self.residual_model_.network(self.region_.clamp(joints))
             out = out + transfer_correction(self.geometric_model_, moved, joints, r)
         return out
 

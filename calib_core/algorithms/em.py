@@ -29,7 +29,7 @@ robot file has no such alternative are left out (``extra["left_out_members"]``).
 parameters are not those of the run's robot file, so the reported parameters come from the
 member of highest weight on the run's own parameterisation. Inside the ensemble the networks
 run fixed settings (``MEMBER_OPTIONS``, and lighter ``COMPENSATOR_OPTIONS`` for the b of
-"a+b"). Every member fades its non-geometric part outside its calibrated region (its own rule);
+"a+b"). Every member holds its learned corrections at the ends of its calibrated ranges;
 the members, their settings and the combiner's rule were chosen on tuning seeds, not on the
 ones ``benchmarks/bench_accuracy.py`` reports.
 

@@ -183,7 +183,7 @@ class PhysicalLM(Calibrator):
         terms = joint_error_terms(train.n_joints, self.compliance, tuple(self.harmonics))
         term_names = {t.name for t in terms}
         tau = np.radians(self.prior_sd) if self.prior_sd is not None else np.radians(0.05)
-        report = analyse(_ExtendedModel(model, terms, tau), train.joints[keep])
+        report = analyse(_ExtendedModel(model, terms, tau), train.joints[keep], noise_sd=model.identify_noise)
         n_full = len(model.values)
         geo_mask, term_mask = report.mask[:n_full] & model.mask, report.mask[n_full:]
         terms = [t for t, k in zip(terms, term_mask) if k]

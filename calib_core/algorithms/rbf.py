@@ -135,6 +135,11 @@ class RBFCompensator(ResidualCompensator):
 
     key = "rbf"
     kind = "compensator"
+    # Measured on the transfer tuning splits (benchmarks/bench_transfer.py): carried as a joint
+    # change, its large Gaussian-unit correction moves another tool point further off than leaving
+    # it out does.
+    network_transfer = "drop"
+    transfer_note = "geometry and its first-order term; the network's correction is left out for another tool"
     _parameter_constraints = {
         "n_centers": [Interval(int, 1, 2000)],
         "width_factors": [Sequence(Interval(float, 0, 1e3, closed="right"), 1, 10)],
