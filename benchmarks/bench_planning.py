@@ -18,7 +18,7 @@ and the paired mean +- sd of
     python benchmarks/bench_planning.py [--n 40] [--method phys|lm] [--criterion D|A] [--no-refine]
                                         [--seeds 0-9] [--preset realistic]
 
-Seeds 0-9 are the reported ones (figures in :mod:`calib_core.planning`); the planner's options
+Seeds 0-9 are the reported ones (figures in the README); the planner's options
 (refinement, the physical model and its prior) were chosen on seeds 100-109 only.
 """
 from __future__ import annotations

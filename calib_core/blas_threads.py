@@ -2,10 +2,9 @@
 
 ArmCal's linear algebra is on small matrices (hundreds of rows, tens of
 columns, batched over poses in numpy), where OpenBLAS's worker threads cost
-more than they give: default ``em`` on 96 cable points took 3.1-3.5 s with the
-threads and 1.4-1.6 s with one, on two cores with one other busy process
-(``benchmarks/bench_accuracy.py speed``). The limit applies to the outermost
-fit only and is lifted when it ends.
+more than they give (the measured figures: README, "Accuracy", speed; the command is
+``benchmarks/bench_accuracy.py speed``). The limit applies to the outermost fit only and is
+lifted when it ends.
 """
 from __future__ import annotations
 

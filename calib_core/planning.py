@@ -27,23 +27,14 @@ it). ``geometric``: the geometry and setup unknowns alone (``lm`` and the other 
 methods). The physical model is the default because a real arm has those errors and a
 D-optimal plan for the geometry alone puts poses where they are largest (below).
 
-Measured (``python benchmarks/bench_planning.py --n N --method M [--criterion A]``,
-``realistic`` preset, N planned against N random poses with the same limits, sensor and fit,
-paired over seeds 0-9; every setting here was chosen on seeds 100-109): reduction of the mean
-reported parameter sd / paired test RMSE difference (mm, planned - random)
-
-===========================  =================  =================  =================
-plan for / fit, criterion    N = 30             N = 40             N = 60
-===========================  =================  =================  =================
-physical / phys, D (default) 34.6 % / -0.208    49.2 % / -0.168    39.2 % / -0.050
-geometric / lm, D            40.0 % / +0.043    27.4 % / -0.111    28.3 % / +0.037
-geometric / lm, A            62.3 % / -0.172    52.9 % / -0.150    48.0 % / -0.002
-===========================  =================  =================  =================
+The measured effect (``python benchmarks/bench_planning.py --n N --method M [--criterion A]``,
+planned against random poses on the ``realistic`` preset) is in the README, "Planning a
+measurement campaign".
 
 With an lm fit the preset's gravity compliance (which lm cannot model) is largest at the
-stretched poses a D-optimal plan favours: lm's residual there is about 1.3 times that on
-random poses, which eats part of the sd gain, and at N = 60 the geometry bent to those
-poses predicts random test poses worse. Planning for (and fitting) the physical model
+stretched poses a D-optimal plan favours: lm's residual there is larger than on random poses,
+which eats part of the sd gain, and the geometry bent to those poses can predict random test
+poses worse. Planning for (and fitting) the physical model
 removes that error source; the A criterion spreads the poses more evenly.
 """
 from __future__ import annotations

@@ -22,9 +22,8 @@ backlash (1..3)             +-0.009 deg (0.018 deg play) by the sign of the last
 sensor noise                N(0, 0.02 mm) per reading (cable) or per axis (tracker)
 ==========================  =====================================================
 
-On the ``paper`` preset the true geometric parameters leave about 0.65 mm
-(test RMSE, seeds 0-4) and an LM fit about 0.47 mm: the fit absorbs part of
-the non-geometric error, as a real calibration does (the paper's LM: 0.55).
+On the ``paper`` preset an LM fit absorbs part of the non-geometric error, as a real
+calibration does (the figures: ``armcal benchmark --preset paper`` and the README).
 
 The ``realistic`` preset (cable) and its 3-D twin ``realistic-tracker`` are sized to the
 real IRB120 of ../shared/data/irb120-lasertracker instead
@@ -36,18 +35,16 @@ truth                       modified DH (``irb120_mdh``) with a Hayati beta on t
                             standard-DH ``irb120``, so the model family differs
 kinematic (geometric)       scaled so that the nominal model with the tracker frame
                             and tool fitted leaves 0.70 mm (3-D RMSE, geometry
-                            alone) on the preset's poses; with everything else,
-                            test RMSE before 0.85 +- 0.06 mm and after LM 0.56 mm
-                            read at the real poses (real: 0.89 and 0.56 mm), and
-                            0.63 / 0.37 mm on the cable preset (seeds 0-4)
+                            alone) on the preset's poses; the errors before and
+                            after LM against the real data's: the README and
+                            ``benchmarks/fit_realistic_preset.py``
 joint compliance (2, 3)     0.139 deg and 0.075 deg at the largest lever: the
                             least-squares fit of the compliance basis to the real
                             data's residual after LM (jointly with the geometry)
 gear harmonics (1..5)       0.03 deg (joints 1-3), 0.015 deg (wrist), h = 2, 3: the
                             amplitudes of the same fit (0.006-0.052 deg)
-backlash / repeatability    0.07 deg play, joints 1-3 (what the basis leaves: the
-                            real residual after LM is 0.53 mm 3-D, 0.47 mm after
-                            the compliance and harmonics fit)
+backlash / repeatability    0.07 deg play, joints 1-3 (what the compliance and
+                            harmonics basis leaves of the real residual after LM)
 drawstring sensor           typical data-sheet figures of an incremental draw-wire
                             encoder with 1000 mm range: repeatability sd 0.05 mm,
                             resolution 0.02 mm (readings rounded), linearity

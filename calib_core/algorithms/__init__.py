@@ -16,10 +16,10 @@ REGISTRY = {
     "epf": ("epf", "EKFParticleFilter", "EKF estimate and covariance seed a particle filter"),
     "lmga": ("lmga", "LMGA", "GA global search, then LM refinement"),
     "sga": ("sga", "SVMGA", "geometry + network: GA geometric identification, then the SVM network (with J(q) beta) on the residual"),
-    "em": ("em", "BoostingEnsemble", "stacking: convex weights fitted to 3-fold out-of-fold predictions of lm, ekf, "
-                                     "phys (harmonics 1-2 and 1-3), geometry + networks on phys3 (rbf, bp) and ekf "
-                                     "(svm), and svm (5 networks), shrunk towards equal weights by a cross-validated "
-                                     "share; members refitted on all training points; AdaBoost.R2 as combine='adaboost'"),
+    "em": ("em", "BoostingEnsemble", "stacking (discrete super learner): lm, ekf, phys (harmonics 1-2 and 1-3, and "
+                                     "on the robot file's MDH alternative), geometry + networks on phys3 (rbf, bp) and "
+                                     "ekf (svm), and svm, over 3-fold out-of-fold predictions; the shrunk convex stack "
+                                     "or a clearly better member alone; AdaBoost.R2 as combine='adaboost'"),
     "ann": ("ann", "MLPCompensator", "geometry + network: J(q) beta plus an MLP residual model (comparison)"),
     "bp": ("bp", "JointErrorNetwork", "geometry + network: J(q) beta plus a BP network of joint-angle errors through FK (comparison)"),
     "ukf": ("ukf", "UnscentedKalmanFilter", "unscented Kalman filter over parameters (comparison)"),

@@ -131,10 +131,9 @@ class ExtendedKalmanFilter(Calibrator):
         Re-linearise the measurement model every this many samples (1: at every
         sample, the classic EKF). Within a block, sample i is predicted by its
         first-order expansion about the block's start estimate, so the filter
-        still makes one update per sample. The default 8 gives the same accuracy
-        as 1 on the paper preset (mean test RMSE 0.478 mm both) at a fifth of the
-        time (0.08 s vs 0.39 s): one batched Jacobian call costs as much as one
-        single-sample call.
+        still makes one update per sample. The default 8 gives the accuracy of 1 on
+        the paper preset in a fraction of the time: one batched Jacobian call costs as
+        much as one single-sample call.
     random_state : int or Generator
         Seed of the per-pass shuffles.
 

@@ -10,17 +10,17 @@ best fitness stalls, an elitist restart re-seeds the non-elite population
 around the best individual. The fitness is the weighted training RMSE.
 
 With ``surrogate=False`` each generation's offspring are evaluated in one
-batched ``model.predict`` call and no derivatives are used (the paper's GA:
-550 generations of 72 on 96 cable poses take 1.6-4.7 s). By default
+batched ``model.predict`` call and no derivatives are used (the paper's GA, many times
+slower). By default
 (``surrogate=True``) the fitness is evaluated on the first-order model of the
 weighted residual ``r(z) ~ r_c + J_c (z - z_c)`` around the current best
 individual ``z_c``, refreshed from the true model every ``refresh``
 generations (and the population re-scored); at the end the elite is re-scored
 on the true model and the best kept. Over the search box the residual is
 nearly linear in the parameters (errors of mm and tenths of a degree), so the
-surrogate ranks individuals as the true model does at about 1/50 of the cost:
-on the paper preset 0.05-0.1 s per fit, test RMSE as with the true fitness
-(benchmarks/bench_accuracy.py, tests/core/test_ga.py).
+surrogate ranks individuals as the true model does at a small part of the cost (the fit
+times: ``benchmarks/bench_accuracy.py speed`` and the README; the accuracy:
+tests/core/test_ga.py).
 """
 from __future__ import annotations
 
@@ -54,9 +54,8 @@ class GeneticAlgorithm(Calibrator):
         Individuals per generation; None: ``3 * n`` (at least 30), n the number
         of identified parameters.
     generations : int
-        Number of generations after the initial one. On the paper preset (n = 24,
-        96 cable poses) the defaults (550 x 72 individuals, about 40 000
-        evaluations) take 1.6-2.9 s on one core.
+        Number of generations after the initial one (default 550; with ``surrogate=False``
+        every generation is one batched call of the true model).
     initial_factor : int
         The initial population is ``initial_factor * population_size`` random
         individuals (one of them the start point) of which the best
@@ -64,9 +63,8 @@ class GeneticAlgorithm(Calibrator):
     bound_scale : float
         Half-width of the search box in units of ``model.scale`` (1 mm for
         lengths, 0.25 deg for angles, 5-10 mm for the setup unknowns). The
-        default 8 holds the true errors of the paper preset (at most 3 scale
-        units, seeds 0-4) and its least-squares optimum (at most 7 units, which
-        also absorbs non-geometric errors).
+        default 8 holds the true errors of the paper preset and its least-squares
+        optimum, which also absorbs non-geometric errors.
     init_scale : float
         Standard deviation of the random initial individuals around the start
         point, in scale units (clipped to the box).

@@ -181,8 +181,8 @@ class ParticleFilter(Calibrator):
     move_scale : float
         Random-walk step h of the regularised move in the first pass, relative to
         the cloud's own spread (0 < h <= 1; 1 redraws the cloud from its Gaussian
-        fit). Large steps keep the resampled duplicates diverse; with h = 0.3 the
-        cloud degenerated and stalled at 1.5 mm on the paper preset.
+        fit). Large steps keep the resampled duplicates diverse; small ones let the
+        cloud degenerate and stall on the paper preset.
     move_decay : float
         Factor on h per pass. The step also shrinks with the cloud's covariance.
     random_state : int or Generator

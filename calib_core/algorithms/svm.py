@@ -12,16 +12,15 @@ The sines and cosines are there because, alone, this method compensates the
 "before" model (nominal kinematics with the setup fitted), whose ~2 mm
 geometric error is a trigonometric function of the angles; the products alone
 fit it poorly. Even so, ~100 poses cannot teach a network that error from the
-angles (test RMSE ~1.4 mm on the paper preset), so by default the output layer
+angles, so by default the output layer
 also carries the incoming model's first-order geometric term ``J(q) beta``
 (``geometric_basis``; see :func:`compensator.geometric_basis`), penalised by
 the same lambda. Five networks from different initial weights and inner
 splits are averaged.
 
-The kernel products extrapolate badly on some ~100-pose sets (paper preset seed 2:
-1.0 mm test RMSE with them, 0.41 mm with ``'trig'`` alone) yet help on the 785 real
-laser-tracker points, so by default (``features='auto'``) 3-fold cross-validation
-on the training set chooses between ``'kernel_trig'`` and ``'trig'``.
+The kernel products extrapolate badly on some ~100-pose sets yet help on the 785 real
+laser-tracker points, so by default (``features='auto'``) 3-fold cross-validation on the
+training set chooses between ``'kernel_trig'`` and ``'trig'``.
 """
 from __future__ import annotations
 

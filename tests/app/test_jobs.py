@@ -211,3 +211,26 @@ def test_health(service):
     assert h == {"status": "ok", "database": "ok", "storage": "ok", "queue": "sqlite", "version": h["version"]}
     assert httpx.get(service.url + "/docs").status_code == 200
     assert "/api/v1/jobs/{job_id}/events" in httpx.get(service.url + "/api/v1/openapi.json").json()["paths"]
+
+
+def test_a_run_that_did_not_converge_succeeds_with_warnings(service, paper_session):
+    """The job ends succeeded (its result is usable and stored), and the stored result says
+    'succeeded with warnings' with the reason, as calibrate --json does."""
+    r = service.client.post("/jobs", json={"session_id": paper_session["id"], "algorithm": "lm",
+                                           "options": {"max_iter": 1}})
+    done = service.wait_job(r.json()[0]["id"])
+    assert done["status"] == "succeeded", done
+    result = service.client.get(f"/jobs/{done['id']}/result", params={"points": "false"}).json()
+    assert result["status"] == "succeeded with warnings" and result["success"] is False
+    assert result["converged"] is False
+    assert [w["check"] for w in result["warnings"]] == ["convergence"]
+    assert "did not converge" in result["warnings"][0]["message"]
+
+
+def test_algorithms_say_what_carries_to_another_tool(service):
+    listed = {a["key"]: a for a in service.client.get("/algorithms").json()["data"]}
+    assert listed["lm"]["transfer"]["to_another_tool"] == "full"
+    assert listed["phys"]["transfer"]["to_another_tool"] == "full"
+    assert listed["rbf"]["transfer"]["to_another_tool"] == "partial"
+    assert "left out" in listed["rbf"]["transfer"]["note"]
+    assert all(a["transfer"]["note"] for a in listed.values())

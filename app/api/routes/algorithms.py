@@ -95,7 +95,8 @@ def describe(key: str) -> dict:
                         "constraints": [None if c is None else c.schema() for c in allowed] if allowed else None,
                         "nullable": bool(allowed) and None in allowed})
     return {**entry, "kind": getattr(cls, "kind", None), "summary": doc.split("\n\n")[0].replace("\n", " "),
-            "stages": dict(cls.stages), "options": options}
+            "stages": dict(cls.stages), "options": options,
+            "transfer": {"to_another_tool": cls.transfer, "note": cls.transfer_note}}
 
 
 @router.get("")
