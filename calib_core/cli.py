@@ -112,8 +112,10 @@ def cmd_calibrate(args) -> int:
                               algorithm_options=spec.method.options, progress=bar.step(0, ""))
     report = run.to_dict()
     if args.save_model:
-        from .model_file import save_model
-        save_model(run, args.save_model)
+        from .export import export_line
+        from .model_file import CalibratedModel, save_model
+        line = export_line(CalibratedModel(save_model(run, args.save_model)))
+        print(f"wrote {args.save_model}" + (f"; {line}" if line else ""), file=sys.stderr)
     print(json.dumps(report) if args.json else format_report(report))
     return 0
 

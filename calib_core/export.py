@@ -11,9 +11,13 @@ each joint's origin and axis are rewritten as ``C_{j-1}^-1 G_j C_j`` and ``C_j^T
 calibrated fixed transform ``G_j``. Lengths are metres in the URDF (its convention), full
 precision (``repr``), so the flange agrees to well below 1e-6 mm.
 
-When the method's correction is not geometric, every export says what it leaves out and the
-test RMSE of the geometric part alone; for ``phys`` (and an ensemble with it) that is its gravity
-compliance and joint-angle harmonics, joint-angle corrections dq(q) that no URDF or DH table holds.
+The geometry exported is the model file's ``export_geometry``: a geometric method's own; for a
+method whose correction is not geometric, the better on the training rows of a geometry fitted to
+the whole model's predictions and lm's (:mod:`calib_core.export_geometry`). Then every export says
+which it holds, its test RMSE beside the method's and lm's, and what it leaves out (for ``phys``,
+and an ensemble with it, the gravity compliance and joint-angle harmonics: joint-angle corrections
+dq(q) that no URDF or DH table holds). A file written before the export geometry was stored
+exports its geometric part, as then.
 """
 from __future__ import annotations
 
@@ -44,12 +48,12 @@ def _trans(axis: int, value: float) -> np.ndarray:
     return T
 
 
-def joint_transforms(model: CalibratedModel) -> tuple[list[np.ndarray], np.ndarray]:
+def joint_transforms(chain, kin: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
     """Fixed transforms ``G_j`` (4x4, mm) before each joint's rotation about its local z, and
-    the flange's fixed transform after the last joint: FK = G_1 Rz(q1) G_2 Rz(q2) ... G_flange."""
-    kin = model.kinematics
+    the flange's fixed transform after the last joint: FK = G_1 Rz(q1) G_2 Rz(q2) ... G_flange;
+    ``kin`` (n_kin,) mm and rad of the robot's ``chain``."""
     fixed, origins = np.eye(4), []
-    for p_index, joint, kind, axis in model.geometry.chain.steps:
+    for p_index, joint, kind, axis in chain.steps:
         value = kin[p_index]
         if joint >= 0:
             origins.append(fixed @ _rot(2, value))
@@ -57,6 +61,13 @@ def joint_transforms(model: CalibratedModel) -> tuple[list[np.ndarray], np.ndarr
         else:
             fixed = fixed @ (_rot(axis, value) if kind == "R" else _trans(axis, value))
     return origins, fixed
+
+
+def exported_parts(model: CalibratedModel) -> tuple[np.ndarray, np.ndarray]:
+    """Kinematics (n_kin,) mm/rad and tool (3,) mm of the geometry an export holds
+    (``model.export_geometry``: see :mod:`calib_core.export_geometry`)."""
+    g = model.export_geometry
+    return g.values[:g.n_kin].copy(), g.values[g.n_kin:g.n_kin + 3].copy()
 
 
 def rpy(R: np.ndarray) -> tuple[float, float, float]:
@@ -153,10 +164,7 @@ def _model_frames(origins, q):
 
 def _nominal_offsets(model: CalibratedModel, chain) -> list[np.ndarray]:
     """C_j with template frame = robot joint frame @ C_j, checked at random poses (1e-6 mm/rad)."""
-    nominal = CalibratedModel({**model.document, "geometry": {"values": model.geometry.params.nominal.tolist()},
-                               "predictor": {"type": "kinematic",
-                                             "values": model.geometry.params.nominal.tolist()}})
-    origins, _ = joint_transforms(nominal)
+    origins, _ = joint_transforms(model.geometry.chain, model.geometry.params.nominal[:model.geometry.n_kin])
     zero = np.zeros(len(chain))
     offsets = [np.linalg.inv(F) @ L for F, L in zip(_model_frames(origins, zero), _template_frames(chain, zero))]
     rng = np.random.default_rng(0)
@@ -170,29 +178,73 @@ def _nominal_offsets(model: CalibratedModel, chain) -> list[np.ndarray]:
     return offsets
 
 
-def _fidelity_note(model: CalibratedModel) -> str | None:
-    """What a geometric export leaves out, with the test RMSE of the geometric part alone."""
-    if model.is_geometric:
-        return None
-    parts = "; ".join(f"{b['name']} ({b['type']}): {b['corrects']}" for b in model.non_geometric)
-    geo = model.metrics.get("geometric", {}).get("test", {}).get("rmse")
+def _mm(value) -> str:
+    return "n/a" if value is None else f"{value:.4f} mm"
+
+
+def export_summary(model: CalibratedModel) -> dict:
+    """Which geometry the URDF and DH table hold and what it scores (mm):
+    ``{"source", "note", "test_rmse": {"export", "method", "lm"}, "train_rmse": {...}, "left_out"}``.
+
+    ``source`` is 'method' (a geometric method: its own geometry, no note), 'fitted' or 'lm' (see
+    :mod:`calib_core.export_geometry`), or 'geometric part' for a file written before the export
+    geometry was stored (the method's geometric part, as then).
+    """
+    algorithm = model.document.get("algorithm")
     full = model.metrics.get("after", {}).get("test", {}).get("rmse")
-    fmt = (lambda v: "n/a" if v is None else f"{v:.4f} mm")
+    if model.is_geometric:
+        return {"source": "method", "note": None, "test_rmse": {"export": full, "method": full, "lm": None},
+                "train_rmse": None, "left_out": []}
+    left_out = [f"{b['name']} ({b['type']}): {b['corrects']}" for b in model.non_geometric]
     joints = ("The joint-angle terms depend on the joint angles, so no URDF joint origin or DH row can "
               "hold them: a controller applies them by adding dq(q) to the commanded angles, from the "
               "named terms (joint, function, value, std) in the ArmCal JSON model. "
               if any(b["type"] == "joint_errors" for b in model.non_geometric) else "")
-    return (f"This export holds the calibrated geometry only. Left out: {parts}. {joints}"
-            f"Test RMSE of the geometric part alone: {fmt(geo)} (the whole {model.document.get('algorithm')} "
-            f"model: {fmt(full)}). The ArmCal JSON model keeps everything.")
+    stored = model.document.get("export_geometry")
+    if stored is None:
+        geo = model.metrics.get("geometric", {}).get("test", {}).get("rmse")
+        note = (f"This export holds the calibrated geometry only. Left out: {'; '.join(left_out)}. {joints}"
+                f"Test RMSE of the geometric part alone: {_mm(geo)} (the whole {algorithm} model: {_mm(full)}). "
+                f"The ArmCal JSON model keeps everything.")
+        return {"source": "geometric part", "note": note, "test_rmse": {"export": geo, "method": full, "lm": None},
+                "train_rmse": None, "left_out": left_out}
+    source, scores = stored["source"], stored["candidates"]
+    other = "lm" if source == "fitted" else "fitted"
+    train = {k: v["train"]["rmse"] for k, v in scores.items()}
+    test = {"export": scores[source]["test"]["rmse"], "method": full, "lm": scores["lm"]["test"]["rmse"],
+            "fitted": scores["fitted"]["test"]["rmse"]}
+    n_train = model.document.get("training", {}).get("n_train")
+    fitted_what = (f"the geometry fitted to the whole {algorithm} model's own predictions over its {n_train} "
+                   f"training poses and {stored['dense']['n']} poses sampled in the calibrated region")
+    what = {"fitted": fitted_what, "lm": "lm's geometry of the training rows"}
+    note = (f"This export holds {what[source]}, which is closer to the training rows than {what[other]} "
+            f"({_mm(train[source])} against {_mm(train[other])}, the sensor set-up registered on the training "
+            f"rows). Test RMSE: this geometry {_mm(test['export'])}, the whole {algorithm} model {_mm(full)}, "
+            f"lm's geometry {_mm(test['lm'])}. Left out: {'; '.join(left_out)}. {joints}"
+            f"The ArmCal JSON model keeps everything.")
+    return {"source": source, "note": note, "test_rmse": test, "train_rmse": train, "left_out": left_out}
+
+
+def export_line(model: CalibratedModel) -> str | None:
+    """One line on what the URDF and DH table hold, for a terminal (None for a geometric method)."""
+    summary = export_summary(model)
+    if summary["source"] == "method":
+        return None
+    t = summary["test_rmse"]
+    what = {"fitted": "the geometry fitted to the model's predictions", "lm": "lm's geometry (better on the "
+            "training rows than the one fitted to the model's predictions)",
+            "geometric part": "the method's geometric part"}[summary["source"]]
+    return (f"URDF and DH table hold {what}: test RMSE {_mm(t['export'])} against {_mm(t['method'])} for the whole "
+            f"{model.document.get('algorithm')} model and {_mm(t['lm'])} for lm's geometry")
 
 
 def to_urdf(model: CalibratedModel, template: str | None = None) -> str:
     """URDF text of the calibrated geometry (see the module docstring)."""
-    origins, flange = joint_transforms(model)
+    kin, tool = exported_parts(model)
+    origins, flange = joint_transforms(model.geometry.chain, kin)
     T_tool = np.eye(4)
-    T_tool[:3, 3] = model.tool
-    note = _fidelity_note(model)
+    T_tool[:3, 3] = tool
+    note = export_summary(model)["note"]
     if template is None:
         root = ET.Element("robot", name=f"{model.robot.key}_calibrated")
         ET.SubElement(root, "link", name="base_link")
@@ -239,16 +291,19 @@ def to_urdf(model: CalibratedModel, template: str | None = None) -> str:
 def to_dh_csv(model: CalibratedModel) -> str:
     """The calibrated DH/MDH table per joint (mm, deg), the setup and any caveat as ``#`` lines."""
     out = io.StringIO()
-    note = _fidelity_note(model)
+    summary = export_summary(model)
+    kin, tool = exported_parts(model)
     out.write(f"# ArmCal calibrated {model.robot.convention.upper()} table, robot {model.robot.key}, "
               f"method {model.document.get('algorithm')}; lengths mm, angles deg\n")
-    out.write(f"# tool_mm (flange frame): {','.join(repr(float(v)) for v in model.tool)}\n")
-    if note:
-        out.write(f"# {note}\n")
+    out.write(f"# tool_mm (flange frame): {','.join(repr(float(v)) for v in tool)}\n")
+    if summary["note"]:
+        out.write(f"# geometry: {summary['source']}\n")
+        out.write("# test_rmse_mm: " + ", ".join(f"{k} {_mm(v)}" for k, v in summary["test_rmse"].items()) + "\n")
+        out.write(f"# {summary['note']}\n")
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(["joint", "a_mm", "d_mm", "theta_offset_deg", "alpha_deg", "beta_deg"])
     names = model.geometry.params.names
-    values = model.geometry.values
+    values = kin
     for j in range(model.robot.n_joints):
         row = [j + 1]
         for f in ("a", "d", "theta", "alpha", "beta"):
@@ -270,10 +325,9 @@ def export(model: CalibratedModel, fmt: str, template: str | None = None) -> str
         return to_dh_csv(model)
     if fmt == "json":
         doc = dict(model.document)
-        note = _fidelity_note(model)
-        doc["geometric_export_note"] = note
+        doc["geometric_export_note"] = export_summary(model)["note"]
         return json.dumps(doc, indent=1)
     raise ValueError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
 
 
-__all__ = ["FORMATS", "export", "to_urdf", "to_dh_csv", "joint_transforms", "rpy"]
+__all__ = ["FORMATS", "export", "export_summary", "export_line", "exported_parts", "to_urdf", "to_dh_csv", "joint_transforms", "rpy"]

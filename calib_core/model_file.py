@@ -14,6 +14,17 @@ A model file (``format: "armcal-model"``, ``version: 1``; no pickle) holds
 * ``metrics``: ``after`` (the whole predictor) and ``geometric`` (``geometry`` alone) on the
   training and test splits (mm), so an export can say what leaving out a block costs.
 
+Fields added within version 1 (a file without them still loads; its exports and validations
+fall back to ``geometry`` and the nominal parameters):
+
+* ``region``: the calibrated region, ``unit`` 'rad', ``joint_min`` and ``joint_max`` (nj,) and
+  ``training_joints`` (N, nj): where the model was fitted (validation warns on repeated poses);
+* ``baseline``: ``values`` (n_full,) of the nominal robot with the set-up fitted on the training
+  rows (the run's "before" model), the reference a validation shows beside the model;
+* ``export_geometry``: what a URDF or DH table holds (:mod:`export_geometry`): ``source``
+  'method' (the geometry above; a geometric method), 'fitted' or 'lm', ``values`` (n_full,),
+  ``candidates`` (each one's metrics, set-up registered on the training rows) and ``dense``.
+
 Blocks (``{"type": ..., "name": ...}``; arrays as nested lists, internal units mm and rad):
 
 ``kinematic``
@@ -53,12 +64,14 @@ from pathlib import Path
 
 import numpy as np
 
+from . import export_geometry as _export_geometry
 from . import metrics as _metrics
 from .algorithms.base import Calibrator
 from .algorithms.bp import JointErrorNetwork
 from .algorithms.compensator import (Compensated, Network, NetworkResidual, ResidualCompensator,
                                      joint_features)
 from .algorithms.em import weighted_median
+from .algorithms.lm import LevenbergMarquardt
 from .algorithms.physical import JointErrorTerm, joint_error_basis
 from .algorithms.rbf import RBFResidual
 from .calibrate import jsonable
@@ -548,6 +561,15 @@ class CalibratedModel:
         geometry = _field(document, "geometry", "model file")
         self.geometry = self.context.model(_field(geometry, "values", "geometry"))
         self.predictor = load_block(_field(document, "predictor", "model file"), self.context)
+        self.region = _region(document.get("region"), robot.n_joints)
+        baseline = document.get("baseline")
+        self.baseline = None if baseline is None else \
+            self.context.model(_field(baseline, "values", "baseline"))
+        exported = document.get("export_geometry")
+        if exported is None or exported.get("source") == "method":
+            self.export_geometry = self.geometry
+        else:
+            self.export_geometry = self.context.model(_field(exported, "values", "export_geometry"))
 
     @classmethod
     def load(cls, path) -> "CalibratedModel":
@@ -636,6 +658,30 @@ class CalibratedModel:
     def metrics(self) -> dict:
         return self.document.get("metrics", {})
 
+    def nominal_model(self) -> CalibrationModel:
+        """The nominal robot: the stored ``baseline`` (nominal kinematics, set-up fitted on the
+        training rows), or for an older file the nominal parameters with the calibrated set-up."""
+        if self.baseline is not None:
+            return self.baseline
+        k = self.geometry.n_kin
+        values = self.geometry.values.copy()
+        values[:k] = self.geometry.params.nominal[:k]
+        values[k:k + 3] = self.geometry.params.nominal[k:k + 3]
+        return self.geometry.with_values(values)
+
+
+def _region(d, n_joints: int) -> dict | None:
+    """The ``region`` field checked: joint_min, joint_max (nj,) and training_joints (N, nj), rad."""
+    if d is None:
+        return None
+    if d.get("unit", "rad") != "rad":
+        raise ModelFileError(f"region.unit: expected 'rad', got {d.get('unit')!r}")
+    out = {k: _array(_field(d, k, "region"), f"region.{k}", (n_joints,)) for k in ("joint_min", "joint_max")}
+    joints = _array(_field(d, "training_joints", "region"), "region.training_joints")
+    if joints.ndim != 2 or joints.shape[1] != n_joints:
+        raise ModelFileError(f"region.training_joints: expected rows of {n_joints} joint angles")
+    return {**out, "training_joints": joints}
+
 
 def _joints(joints, n_joints: int) -> np.ndarray:
     q = np.asarray(joints, dtype=float)
@@ -661,7 +707,7 @@ def _setup(model: CalibrationModel) -> dict:
 
 
 def _document(geometry: CalibrationModel, predictor: dict, *, algorithm: str, kind: str, options: dict,
-              metrics: dict, training: dict) -> dict:
+              metrics: dict, training: dict, extra: dict | None = None) -> dict:
     p = geometry.params
     doc = jsonable({
         "format": FORMAT, "version": VERSION,
@@ -676,6 +722,7 @@ def _document(geometry: CalibrationModel, predictor: dict, *, algorithm: str, ki
         "predictor": predictor,
         "metrics": metrics,
         "training": training,
+        **(extra or {}),
     })
     loaded = CalibratedModel(doc)      # the file must read back
     doc["non_geometric"] = loaded.non_geometric
@@ -700,16 +747,33 @@ def model_document(run) -> dict:
     geometric = {split: _metrics.summarize(_metrics.point_errors(data.measurements,
                                                                  geometry.predict(None, data.joints)))
                  for split, data in (("train", prepared.train), ("test", prepared.test))}
+    q = prepared.train.joints
+    region = {"unit": "rad", "joint_min": q.min(axis=0), "joint_max": q.max(axis=0), "training_joints": q}
     doc = _document(geometry, encode(cal), algorithm=cal.key, kind=cal.kind, options=cal.get_params(),
                     metrics={"after": run.metrics["after"], "before": run.metrics["before"],
                              "geometric": geometric},
                     training={"n_train": len(prepared.train), "n_test": len(prepared.test),
-                              "seed": prepared.options.seed, "test_fraction": prepared.options.test_fraction})
-    q = prepared.train.joints[:20]
-    gap = float(np.max(np.abs(CalibratedModel(doc).predict(q) - cal.predict(q)))) if len(q) else 0.0
+                              "seed": prepared.options.seed, "test_fraction": prepared.options.test_fraction},
+                    extra={"region": region, "baseline": {"name": "nominal robot, set-up fitted on the "
+                                                                  "training rows", "values": prepared.model.values}})
+    loaded = CalibratedModel(doc)
+    gap = float(np.max(np.abs(loaded.predict(q[:20]) - cal.predict(q[:20])))) if len(q) else 0.0
     if not gap <= 1e-6:
         raise ModelFileError(f"{cal.key}: the saved model predicts {gap:.3g} mm away from the fitted method")
+    doc["export_geometry"] = _export_geometry_field(loaded, run)
     return doc
+
+
+def _export_geometry_field(model: CalibratedModel, run) -> dict:
+    """The ``export_geometry`` field: the method's geometry for a geometric method, else the better
+    on the training rows of a geometry fitted to the model's predictions and lm's
+    (:func:`export_geometry.choose`)."""
+    if model.is_geometric:
+        return {"source": "method"}
+    prepared = run.prepared
+    lm = LevenbergMarquardt().fit(prepared.train, prepared.model)
+    chosen = _export_geometry.choose(model.geometry, model.predict, lm.result_.values, prepared.train, prepared.test)
+    return jsonable(chosen)
 
 
 def save_model(run, path) -> dict:

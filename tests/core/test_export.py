@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 from calib_core.calibrate import run_calibration
-from calib_core.export import export
+from calib_core.export import export, export_summary
+from calib_core.export_geometry import fit_to_predictions
+from calib_core.kinematics import forward
 from calib_core.measurement import build_model
 from calib_core.model_file import CalibratedModel, geometric_document, model_document
 from calib_core.robots import list_robots, load_robot, parse_robot
@@ -119,19 +121,43 @@ def network_model():
     return CalibratedModel(model_document(run)), run
 
 
-def test_a_non_geometric_correction_is_named_with_the_geometric_rmse(network_model):
+def test_a_non_geometric_method_exports_the_chosen_geometry_and_says_so(network_model):
     model, run = network_model
-    geo = model.metrics["geometric"]["test"]["rmse"]
+    stored = model.document["export_geometry"]
+    source, scores = stored["source"], stored["candidates"]
+    assert source in ("fitted", "lm")
+    assert scores[source]["train"]["rmse"] <= min(c["train"]["rmse"] for c in scores.values())   # chosen on training rows
     full = run.metrics["after"]["test"]["rmse"]
     for fmt in ("urdf", "dh-csv"):
         text = export(model, fmt)
         assert "Left out: ann residual network" in text
-        assert f"geometric part alone: {geo:.4f} mm" in text and f"{full:.4f} mm" in text
+        assert f"this geometry {scores[source]['test']['rmse']:.4f} mm" in text
+        assert f"the whole ann model {full:.4f} mm" in text and f"lm's geometry {scores['lm']['test']['rmse']:.4f} mm" in text
+    assert f"# geometry: {source}" in export(model, "dh-csv")
+    # the URDF's tool point is the export geometry's, not the method's geometric part (ann's is nominal)
+    q = poses(model, n=50)
+    g = model.export_geometry
+    want = forward(g.chain, g.values[:g.n_kin], q, g.values[g.n_kin:g.n_kin + 3])
+    urdf = urdf_fk(export(model, "urdf"), "armcal_tool", q)
+    assert np.abs(urdf - want).max() < 1e-6
+    assert np.abs(urdf - model.tool_positions_geometric(q)).max() > 0.1
     doc = json.loads(export(model, "json"))
     assert doc["predictor"]["type"] == "residual_network" and "Left out" in doc["geometric_export_note"]
     assert "Left out" not in export(perturbed("irb120"), "urdf")
     with pytest.raises(ValueError, match="format: expected one of urdf, dh-csv, json"):
         export(model, "step")
+
+
+def test_a_file_written_before_the_export_geometry_exports_as_then(network_model):
+    model, run = network_model
+    old = CalibratedModel({k: v for k, v in model.document.items() if k not in ("export_geometry", "region", "baseline")})
+    geo = model.metrics["geometric"]["test"]["rmse"]
+    text = export(old, "urdf")
+    assert "This export holds the calibrated geometry only. Left out: ann residual network" in text
+    assert f"geometric part alone: {geo:.4f} mm" in text
+    q = poses(model, n=50)
+    assert np.abs(urdf_fk(text, "armcal_tool", q) - old.tool_positions_geometric(q)).max() < 1e-6
+    assert export_summary(old)["source"] == "geometric part"
 
 
 def test_physical_export_note_names_compliance_and_harmonics():
@@ -140,7 +166,19 @@ def test_physical_export_note_names_compliance_and_harmonics():
     model = CalibratedModel(model_document(run))
     for fmt in ("urdf", "dh-csv"):
         text = export(model, fmt)
-        assert "This export holds the calibrated geometry only. Left out: phys gravity compliance" in text
+        assert "Left out: phys gravity compliance" in text
         assert "joint compliance under gravity (joints 2, 3) and joint-angle harmonics (orders 1, 2" in text
         assert "no URDF joint origin or DH row can hold them" in text
     assert "Left out" not in export(perturbed("irb120"), "dh-csv")
+
+
+def test_the_fitted_geometry_recovers_a_geometric_truth():
+    """Fitted to a geometric model's own predictions, the geometry is that model (1e-6 mm over the region)."""
+    data, truth = simulate(replace(PRESETS["laser-tracker"], n_poses=80), seed=3, nongeometric=False)
+    run = run_calibration(data, truth.robot, "lm", truth.run_options)
+    start = run.prepared.model                       # nominal kinematics: the fit has mm to travel
+    target = start.with_values(run.calibrator.result_.values)
+    values = fit_to_predictions(start, lambda q: target.predict(None, q), run.prepared.train.joints, n_dense=500)
+    q = np.random.default_rng(2).uniform(run.prepared.train.joints.min(0), run.prepared.train.joints.max(0), (300, 6))
+    assert np.abs(start.predict_full(values, q) - target.predict(None, q)).max() < 1e-6
+    assert np.abs(start.predict(None, q) - target.predict(None, q)).max() > 0.5

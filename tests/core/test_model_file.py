@@ -76,6 +76,35 @@ def test_bad_files_are_named(session, tmp_path):
         CalibratedModel.load(tmp_path / "x.json")
 
 
+def test_the_file_keeps_region_baseline_and_export_geometry_within_version_1(session):
+    data, truth = session
+    run = run_calibration(data, truth.robot, "ann", truth.run_options, algorithm_options=FAST.get("ann", {}))
+    doc = json.loads(json.dumps(model_document(run)))
+    assert doc["version"] == 1
+    model = CalibratedModel(doc)
+    np.testing.assert_allclose(model.region["training_joints"], run.prepared.train.joints)
+    np.testing.assert_allclose(model.region["joint_min"], run.prepared.train.joints.min(axis=0))
+    np.testing.assert_allclose(model.nominal_model().values, run.prepared.model.values)   # the run's "before"
+    assert doc["export_geometry"]["source"] in ("fitted", "lm")
+    np.testing.assert_allclose(model.export_geometry.values, doc["export_geometry"]["values"])
+    lm = run_calibration(data, truth.robot, "lm", truth.run_options)
+    assert doc["export_geometry"]["candidates"]["lm"]["train"]["rmse"] == \
+        pytest.approx(lm.metrics["after"]["train"]["rmse"], abs=1e-3)      # lm's geometry, frame re-registered
+    assert json.loads(json.dumps(model_document(lm)))["export_geometry"] == {"source": "method"}
+    # an older file (no such fields) still loads: export and nominal fall back to the stored geometry
+    old = CalibratedModel({k: v for k, v in doc.items() if k not in ("region", "baseline", "export_geometry")})
+    assert old.region is None and old.export_geometry is old.geometry
+    # and a wrong field is named
+    bad = json.loads(json.dumps(doc))
+    bad["region"]["joint_max"] = [0.0]
+    with pytest.raises(ModelFileError, match=r"region.joint_max: expected shape \(6,\)"):
+        CalibratedModel(bad)
+    bad = json.loads(json.dumps(doc))
+    del bad["export_geometry"]["values"]
+    with pytest.raises(ModelFileError, match="export_geometry: missing field 'values'"):
+        CalibratedModel(bad)
+
+
 def test_a_new_block_type_registers_without_touching_the_reader(session):
     """The physical method's hook: a calibrator with ``model_block`` and a registered block class."""
     from calib_core.model_file import KinematicBlock, encode, load_block, register_block

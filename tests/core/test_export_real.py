@@ -1,0 +1,47 @@
+"""On the real IRB120 tracker data, phys's URDF is no worse than lm's on held-out rows.
+
+The URDF is read back with the test's own forward kinematics, the tracker frame registered on the
+training rows (Kabsch + LM refine), the RMSE taken on the test rows; both splits of
+benchmarks/bench_export.py (random 785/197, and rows 1-800 / 801-982).
+"""
+import numpy as np
+import pytest
+
+from calib_core.calibrate import RunOptions, run_calibration
+from calib_core.data import Dataset
+from calib_core.export import export
+from calib_core.model_file import CalibratedModel, model_document
+from calib_core.registration import register_frame
+from calib_core.robots import load_robot
+from tests.core.test_export import urdf_fk
+
+
+def held_out_rmse(urdf: str, train: Dataset, test: Dataset) -> float:
+    frame = register_frame(urdf_fk(urdf, "armcal_tool", train.joints), train.measurements)
+    e = np.linalg.norm(frame.apply(urdf_fk(urdf, "armcal_tool", test.joints)) - test.measurements, axis=1)
+    return float(np.sqrt(np.mean(e ** 2)))
+
+
+@pytest.mark.parametrize("split", ["random", "rows"])
+def test_phys_urdf_is_no_worse_than_lm_urdf_on_held_out_rows(real_position, split):
+    if split == "random":
+        data, options = real_position, RunOptions(seed=0)
+    else:
+        data = Dataset(joints=real_position.joints, measurements=real_position.measurements, measurement="position",
+                       split=np.array(["train"] * 800 + ["test"] * (len(real_position) - 800)))
+        options = RunOptions(test_fraction=None)
+    scores = {}
+    for key in ("lm", "phys"):
+        run = run_calibration(data, load_robot("irb120"), key, options)
+        model = CalibratedModel(model_document(run))
+        scores[key] = held_out_rmse(export(model, "urdf"), run.prepared.train, run.prepared.test)
+        if key == "phys":
+            # what phys's URDF held before: its geometric part alone, far worse than lm's
+            train, test = run.prepared.train, run.prepared.test
+            frame = register_frame(model.tool_positions_geometric(train.joints), train.measurements)
+            e = np.linalg.norm(frame.apply(model.tool_positions_geometric(test.joints)) - test.measurements, axis=1)
+            assert np.sqrt(np.mean(e ** 2)) > scores["lm"] + 0.05
+            assert model.document["export_geometry"]["candidates"]["lm"]["test"]["rmse"] == \
+                pytest.approx(scores["lm"], abs=1e-6)
+    print(split, scores)
+    assert scores["phys"] <= scores["lm"] + 1e-6
