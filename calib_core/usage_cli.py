@@ -9,6 +9,8 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from .model_file import CalibratedModel
 
 
@@ -25,12 +27,13 @@ def _read(path: str) -> str:
 
 
 def cmd_export(args) -> int:
-    from .export import export
+    from .export import export, export_summary
     model = CalibratedModel.load(args.model)
     template = _read(args.template) if args.template else None
     _write(export(model, args.format, template), args.out)
-    for block in model.non_geometric if args.format != "json" else []:
-        print(f"note: the {args.format} export leaves out {block['name']} ({block['type']})", file=sys.stderr)
+    summary = export_summary(model)
+    if args.format != "json" and summary["note"]:
+        print(f"note: {summary['note']}", file=sys.stderr)
     return 0
 
 
@@ -50,11 +53,26 @@ def cmd_compensate(args) -> int:
     model = CalibratedModel.load(args.model)
     start, targets = read_table(_read(args.targets), model.robot.n_joints, targets=True,
                                 angle_unit=args.angle_unit, length_unit=args.length_unit)
-    result = compensate(model, targets, start, damping=args.damping)
+    start_pose = None if args.start is None else _pose(args.start, model.robot.n_joints, args.angle_unit)
+    if start_pose is not None and start is not None:
+        raise ValueError("--start: the targets file gives nominal solutions (q1..qn); --start is for the "
+                         "nominal inverse kinematics without them")
+    result = compensate(model, targets, start, start_pose=start_pose, damping=args.damping,
+                        max_change_deg=args.max_change, nominal_tolerance_mm=args.nominal_tolerance)
     _write(json.dumps(result.to_dict()) + "\n" if args.json else result.to_csv(), args.out)
-    print(f"{len(targets)} targets, {result.iterations} iterations, largest predicted error "
-          f"{result.error.max():.3g} mm, {int(result.at_limit.sum())} at a joint limit", file=sys.stderr)
+    print(result.summary_line(), file=sys.stderr)
     return 0
+
+
+def _pose(text: str, n_joints: int, angle_unit: str):
+    """``--start q1,...,qn`` in the file's angle unit -> (n,) rad."""
+    try:
+        values = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        raise ValueError(f"--start: expected {n_joints} comma-separated joint angles, got {text!r}") from None
+    if values.shape != (n_joints,):
+        raise ValueError(f"--start: expected {n_joints} joint angles, got {len(values)}")
+    return np.radians(values) if angle_unit == "deg" else values
 
 
 def cmd_validate(args) -> int:
@@ -67,8 +85,10 @@ def cmd_validate(args) -> int:
     else:
         data = read_dataset(args.data, measurement=model.measurement, angle_unit=args.angle_unit,
                             length_unit=args.length_unit, n_joints=model.robot.n_joints)
-    report = validate(model, data)
+    report = validate(model, data, keep_frame=args.keep_frame, sensor_moved=args.sensor_moved)
     print(json.dumps(report) if args.json else format_validation(report))
+    for warning in report["warnings"] if args.json else []:
+        print(f"warning: {warning}", file=sys.stderr)
     return 0
 
 
@@ -99,7 +119,15 @@ def add_commands(sub) -> None:
     com.add_argument("model")
     com.add_argument("targets", help="CSV with x,y,z (base frame) and optional q1..q6 nominal solutions")
     _unit_arguments(com)
-    com.add_argument("--damping", type=float, default=1.0, help="damped least squares lambda, mm")
+    com.add_argument("--damping", type=float, default=1.0, help="damped least squares lambda, mm (default 1)")
+    com.add_argument("--start", metavar="Q1,...,Q6", default=None,
+                     help="without nominal solutions in the file: the pose the nominal inverse kinematics "
+                          "starts from and prefers (angle unit of --angle-unit; default the zero pose)")
+    com.add_argument("--max-change", type=float, default=1.0, metavar="DEG",
+                     help="flag a command that changes a joint by more than this from nominal (default 1 deg)")
+    com.add_argument("--nominal-tolerance", type=float, default=3.0, metavar="MM",
+                     help="flag a nominal solution whose nominal tool point misses its target by more "
+                          "(default 3 mm)")
     com.add_argument("--json", action="store_true")
     com.add_argument("--out")
     com.set_defaults(func=cmd_compensate)
@@ -109,5 +137,9 @@ def add_commands(sub) -> None:
     val.add_argument("data", help="data file (as for calibrate) or a laser-tracker folder")
     _unit_arguments(val)
     val.add_argument("--smr", type=int, default=1)
+    val.add_argument("--keep-frame", action="store_true",
+                     help="3-D data: keep the stored tracker frame (default: register it on this session)")
+    val.add_argument("--sensor-moved", action="store_true",
+                     help="cable data: register the anchor and cable offset on this session (default: keep them)")
     val.add_argument("--json", action="store_true")
     val.set_defaults(func=cmd_validate)

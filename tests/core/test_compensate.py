@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from calib_core.calibrate import RunOptions, run_calibration
-from calib_core.compensate import compensate, predict_table, read_table
+from calib_core.compensate import compensate, nominal_errors, nominal_solutions, predict_table, read_table
 from calib_core.data import Dataset, DatasetError
 from calib_core.kinematics import forward
 from calib_core.model_file import CalibratedModel, model_document
@@ -83,11 +83,70 @@ def test_tables_read_and_name_bad_cells(world):
     joints, points = read_table(text, 6, targets=True)
     np.testing.assert_allclose(points, model.tool_positions(np.radians([[10, 20, 30, 0, 45, 0]])))
     np.testing.assert_allclose(joints, q)
-    comp = compensate(model, points)                # no nominal solution: from the zero pose
-    assert comp.error.max() < 1e-6
+    comp = compensate(model, points)                # no nominal solution: the nominal inverse kinematics
+    assert comp.error.max() < 1e-6 and comp.nominal_source == "computed"
     with pytest.raises(DatasetError, match="x, y, z"):
         read_table("q1,q2,q3,q4,q5,q6\n1,2,3,4,5,6\n", 6, targets=True)
     with pytest.raises(DatasetError, match="row 2 .line 3., column 'y'"):
         read_table("x,y,z\n1,2,3\n1,abc,3\n", 6, targets=True)
     with pytest.raises(DatasetError, match="all of q1"):
         read_table("x,y,z,q1\n1,2,3,4\n", 6, targets=True)
+
+
+@pytest.fixture(scope="module")
+def lm_model(world):
+    truth, data, _ = world
+    return CalibratedModel(model_document(run_calibration(data, truth.robot, "lm", RunOptions(tool=(0, 0, 118)))))
+
+
+def nominal_points(model, q):
+    """The nominal robot's tool points (nominal kinematics, calibrated tool) of joints q."""
+    return forward(model.geometry.chain, model.robot.parameter_vector, q, model.tool)
+
+
+def test_without_nominal_solutions_the_change_is_from_the_nominal_inverse_kinematics(world, lm_model):
+    _, _, q_nominal = world
+    model = lm_model
+    targets = nominal_points(model, q_nominal)
+    computed = compensate(model, targets)
+    # every computed nominal solution reaches its target on the nominal robot, and the change
+    # reported is the calibrated correction from it: as small as from the true nominal solutions
+    assert computed.nominal_source == "computed" and computed.nominal_error.max() < 1e-3
+    assert np.abs(nominal_points(model, computed.start) - targets).max() < 1e-3
+    given = compensate(model, targets, q_nominal)
+    assert np.median(np.abs(computed.change_deg)) < 2 * np.median(np.abs(given.change_deg)) + 0.05
+    assert computed.summary()["nominal_miss"] == 0 and computed.error.max() < 1e-6
+    # a start pose picks the solution: from the true nominal solution, the inverse kinematics stays there
+    one = compensate(model, targets[:1], start_pose=q_nominal[0])
+    np.testing.assert_allclose(one.start[0], q_nominal[0], atol=1e-4)
+    # from the zero pose, a single target reached far from zero is found nearer zero
+    sol, err = nominal_solutions(model, targets)
+    assert err.max() < 1e-3 and np.median(np.linalg.norm(sol, axis=1)) < np.median(np.linalg.norm(q_nominal, axis=1))
+
+
+def test_each_row_flags_what_to_check(world, lm_model):
+    _, _, q_nominal = world
+    model = lm_model
+    lo, hi = model.robot.joint_limits.T
+    targets = nominal_points(model, q_nominal[:4])
+    wrong = q_nominal[:4].copy()
+    wrong[1, 1] += np.radians(20)                    # row 2: not a nominal solution of its target
+    targets[2] += [0.0, 0.0, -2000.0]                # row 3: out of reach
+    wrong[3, 1] = hi[1]                              # row 4: joint 2 on its limit, reaching its target there
+    targets[3] = model.tool_positions(wrong[3:4])[0]
+    comp = compensate(model, targets, wrong)
+    flags = comp.row_flags()
+    assert flags[0] == []
+    assert "nominal_miss" in flags[1] and "large_change" in flags[1]
+    assert comp.nominal_error[1] > 50.0
+    assert "not_converged" in flags[2]
+    assert "at_limit" in flags[3]
+    s = comp.summary()
+    assert (s["nominal_miss"], s["not_converged"], s["n_targets"]) == (2, 1, 4) and s["at_limit"] >= 1   # row 3 misses too
+    assert compensate(model, targets[:1], wrong[:1], max_change_deg=1e-6).summary()["large_change"] == 1
+    table = comp.to_csv().splitlines()
+    assert table[0].endswith("predicted_error_mm,at_limit,nominal_error_mm,flags")
+    assert "nominal_miss;large_change" in table[2] or "large_change;nominal_miss" in table[2]
+    assert nominal_errors(model, targets[:1], wrong[:1])[0] < 1e-9 and comp.nominal_error[3] < 3.0
+    with pytest.raises(ValueError, match="start_pose, q2: .* outside the joint limits"):
+        compensate(model, targets, start_pose=np.array([0, 3.0, 0, 0, 0, 0]))

@@ -25,12 +25,23 @@ def test_the_loop_from_the_command_line(tmp_path, capsys):
     rows = list(csv.DictReader(open(tmp_path / "p.csv")))
     targets = tmp_path / "t.csv"
     targets.write_text("x,y,z\n" + "".join(f"{float(r['x']) + 0.5},{r['y']},{r['z']}\n" for r in rows))
-    assert main(["compensate", str(model), str(targets), "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
+    assert main(["compensate", str(model), str(targets), "--json", "--start", "10,20,-30,40,50,60"]) == 0
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
     assert out["max_error_mm"] < 1e-6 and len(out["rows"]) == 2
-    assert main(["validate", str(model), str(tmp_path / "s.csv"), "--json"]) == 0
+    assert out["summary"]["nominal"] == "computed" and out["summary"]["not_converged"] == 0
+    assert "2 targets (computed nominal solutions)" in captured.err and "not converged" in captured.err
+    # the nominal solution starts the correction: the change is from it, not from the zero pose
+    assert max(abs(v) for r in out["rows"] for v in r["change_deg"]) < 5.0
+    assert main(["compensate", str(model), str(targets), "--max-change", "0.0001"]) == 0
+    assert "2 change more than 0.0001 deg" in capsys.readouterr().err
+    assert main(["validate", str(model), str(tmp_path / "s.csv"), "--json", "--keep-frame"]) == 0
     val = json.loads(capsys.readouterr().out)
     assert np.isclose(val["metrics"]["test"]["rmse"], report["metrics"]["after"]["test"]["rmse"])
+    assert main(["validate", str(model), str(tmp_path / "s.csv")]) == 0
+    captured = capsys.readouterr().out
+    assert "tracker frame registered on this session" in captured and "\nnominal " in captured
+    assert "warning: this looks like the training session itself" in captured
     # a bad file is one line naming the problem, exit 2
     (tmp_path / "bad.json").write_text('{"format": "x"}')
     assert main(["predict", str(tmp_path / "bad.json"), str(tmp_path / "q.csv")]) == 2
