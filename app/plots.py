@@ -537,12 +537,16 @@ def workspace(job: CalibrationJob, result: CalibrationResult) -> dict:
 
 
 def validation_errors(validation) -> dict:
-    """A validation's error per point: the whole model and its geometric part alone."""
+    """A validation's error per point: the nominal robot (its set-up registered on the session), the
+    model's geometric part alone and the whole model."""
     points = validation.data["points"]
     idx = np.array([p["index"] for p in points], np.int32)
     fig = go.Figure()
     algorithm = validation.data.get("algorithm") or ""
-    for key, name, color in (("geometric", "geometric part", BEFORE_COLOR), ("after", "model", method_color(algorithm))):
+    traces = [("geometric", "geometric part", FALLBACK_COLOR), ("after", "model", method_color(algorithm))]
+    if points and "nominal" in points[0]:          # validations stored before the nominal baseline have none
+        traces.insert(0, ("nominal", "nominal robot", BEFORE_COLOR))
+    for key, name, color in traces:
         fig.add_trace(go.Scattergl(x=idx, y=np.array([p[key] for p in points], np.float32), mode="markers",
                                    name=name, marker={"size": 5, "color": color},
                                    hovertemplate="point %{x}: %{y:.4f} mm<extra>" + name + "</extra>"))

@@ -108,30 +108,56 @@ class Compare:
 
 @dataclass(frozen=True)
 class Compensation:
-    """Joint commands (deg) per target and the remaining predicted error (mm)."""
+    """Joint commands (deg) per target, their change from the nominal solution (deg), the remaining
+    predicted error (mm); ``flags`` per row (``large_change``, ``nominal_miss``, ``at_limit``,
+    ``not_converged``) and ``summary`` (their counts, the thresholds, ``nominal``: given/computed)."""
 
     joints_deg: list[list[float]]
     change_deg: list[list[float]]
     predicted_error_mm: list[float]
     at_limit: list[bool]
     prediction: str
+    nominal_deg: list[list[float]]
+    nominal_error_mm: list[float]
+    flags: list[list[str]]
+    summary: dict
     csv: str = field(repr=False)
 
     @property
     def max_error_mm(self) -> float:
         return max(self.predicted_error_mm)
 
+    @classmethod
+    def from_json(cls, d: dict) -> "Compensation":
+        rows = d["rows"]
+        return cls([r["joints_deg"] for r in rows], [r["change_deg"] for r in rows],
+                   [r["predicted_error_mm"] for r in rows], [r["at_limit"] for r in rows], d["prediction"],
+                   [r["nominal_deg"] for r in rows], [r["nominal_error_mm"] for r in rows],
+                   [r["flags"] for r in rows], d["summary"], d["csv"])
+
 
 @dataclass(frozen=True)
 class Validation:
-    """A stored model scored on a session: ``metrics[split]`` (``all``, and ``train``/``test``)."""
+    """A stored model scored on a session: ``metrics[split]`` (``all``, and ``train``/``test``) in mm,
+    ``baseline`` the nominal robot's metrics on it (its own set-up registered), ``registration`` (the
+    tracker frame or cable anchor: ``mode`` registered/kept, ``residual_rmse_mm``, ``change``) and
+    ``warnings`` (repeated training poses, the training session itself)."""
 
     id: int
     job_id: int
     session_id: int
     rmse: float | None
     metrics: dict
+    baseline: dict
+    registration: dict
+    warnings: list[str]
     raw: dict = field(repr=False)
+
+    @classmethod
+    def from_json(cls, d: dict) -> "Validation":
+        data = d["data"]
+        return cls(d["id"], d["job_id"], d["session_id"], d["rmse"], data["metrics"],
+                   data["baseline"]["metrics"], data["registration"], data["warnings"], d)
 
 
 class ArmCal:
@@ -297,21 +323,24 @@ class ArmCal:
         job_id = job.id if isinstance(job, Job) else int(job)
         return self._call("POST", f"/jobs/{job_id}/predict", json={"joints": _rows(joints_deg)}).json()["points"]
 
-    def compensate(self, job: Job | int, targets, joints_deg=None, *, damping: float = 1.0) -> Compensation:
-        """Joint commands reaching each target (mm, base frame), from nominal solutions (deg) if given."""
+    def compensate(self, job: Job | int, targets, joints_deg=None, *, damping: float = 1.0, start_deg=None,
+                   max_change_deg: float = 1.0, nominal_tolerance_mm: float = 3.0) -> Compensation:
+        """Joint commands reaching each target (mm, base frame), from nominal solutions (deg) if given,
+        else from the nominal inverse kinematics (from ``start_deg``, default the zero pose)."""
         job_id = job.id if isinstance(job, Job) else int(job)
-        body: dict[str, Any] = {"targets": _rows(targets), "damping": damping}
+        body: dict[str, Any] = {"targets": _rows(targets), "damping": damping, "max_change_deg": max_change_deg,
+                                "nominal_tolerance_mm": nominal_tolerance_mm}
         if joints_deg is not None:
             body["joints"] = _rows(joints_deg)
-        d = self._call("POST", f"/jobs/{job_id}/compensate", json=body).json()
-        rows = d["rows"]
-        return Compensation([r["joints_deg"] for r in rows], [r["change_deg"] for r in rows],
-                            [r["predicted_error_mm"] for r in rows], [r["at_limit"] for r in rows],
-                            d["prediction"], d["csv"])
+        if start_deg is not None:
+            body["start"] = _rows([start_deg])[0]
+        return Compensation.from_json(self._call("POST", f"/jobs/{job_id}/compensate", json=body).json())
 
-    def validate(self, job: Job | int, session: Session | int) -> Validation:
-        """Score the job's model on another session (same robot and setup)."""
+    def validate(self, job: Job | int, session: Session | int, *, keep_frame: bool = False,
+                 sensor_moved: bool = False) -> Validation:
+        """Score the job's model on another session of the same robot; the tracker frame is registered
+        on it unless ``keep_frame`` (cable data: the anchor only with ``sensor_moved``)."""
         job_id = job.id if isinstance(job, Job) else int(job)
         session_id = session.id if isinstance(session, Session) else int(session)
-        d = self._call("POST", f"/jobs/{job_id}/validate", json={"session_id": session_id}).json()
-        return Validation(d["id"], d["job_id"], d["session_id"], d["rmse"], d["data"]["metrics"], d)
+        body = {"session_id": session_id, "keep_frame": keep_frame, "sensor_moved": sensor_moved}
+        return Validation.from_json(self._call("POST", f"/jobs/{job_id}/validate", json=body).json())

@@ -139,6 +139,27 @@ function droppedList(result) {
   return h("ul", { id: "dropped" }, result.dropped.map((d) => h("li", {}, h("strong", {}, d.name), `: ${d.reason}`)));
 }
 
+const GEOMETRY = { fitted: "the geometry fitted to the whole model's own predictions (training poses and a dense sample of the calibrated region)",
+  lm: "lm's geometry of the training rows (closer to them than the geometry fitted to the model's predictions)",
+  "geometric part": "the method's geometric part (a model file written before ArmCal chose the exported geometry)" };
+
+/** Which geometry the URDF and DH table hold, with its test RMSE beside the method's and lm's. */
+async function showExportGeometry(box) {
+  let g;
+  try { g = await api(`/jobs/${jobId}/export-geometry`); } catch (err) { box.replaceChildren(h("p", { class: "small error" }, err.message)); return; }
+  box.dataset.source = g.source;
+  if (g.source === "method") { box.replaceChildren(); box.dataset.ready = "true"; return; }
+  const t = g.test_rmse;
+  box.replaceChildren(h("div", { class: "small result-note", id: "export-note" },
+    h("p", {}, "The URDF and the DH table hold ", h("strong", {}, GEOMETRY[g.source] || g.source), "."),
+    h("p", {}, "Test RMSE: this geometry ", h("strong", { dataset: { metric: "export", value: t.export ?? "" } }, `${fmt(t.export, 4)} mm`),
+      ", the whole model ", h("span", { dataset: { metric: "method", value: t.method ?? "" } }, `${fmt(t.method, 4)} mm`),
+      ", lm's geometry ", h("span", { dataset: { metric: "lm", value: t.lm ?? "" } }, `${fmt(t.lm, 4)} mm`),
+      " (the sensor set-up registered on the training rows)."),
+    g.left_out.length ? h("p", {}, "Left out: ", g.left_out.join("; "), ". The model file keeps everything.") : null));
+  box.dataset.ready = "true";
+}
+
 async function showResult(job, algos) {
   const box = document.getElementById("result");
   box.replaceChildren(stateBox("Loading the result…"));
@@ -164,10 +185,7 @@ async function showResult(job, algos) {
           download(`/api/v1/jobs/${jobId}/export?format=json`, "Robot file with estimates (JSON)"),
           download(`/api/v1/jobs/${jobId}/export?format=csv`, "Parameters (CSV)"),
           download(`/api/v1/jobs/${jobId}/residuals.csv`, "Residuals (CSV)")),
-        algos[job.algorithm]?.kind && algos[job.algorithm].kind !== "geometric"
-          ? h("p", { class: "small result-note", id: "export-note" }, `${job.algorithm} is a ${algos[job.algorithm].kind} method: `,
-            "the URDF and the DH table hold its calibrated geometry only and say what they leave out; the model file keeps everything.")
-          : null,
+        h("div", { id: "export-geometry" }),
         h("p", {}, h("a", { class: "button", href: `/jobs/${jobId}/compensate`, id: "compensate-link" }, "Compensate target points…"))),
       h("section", { class: "card", "aria-labelledby": "drop-h" },
         h("h2", { id: "drop-h" }, "Dropped parameters"),
@@ -178,6 +196,7 @@ async function showResult(job, algos) {
     diagnosticsCard(result) || "",
     validationCard(job));
   box.dataset.ready = "true";
+  showExportGeometry(document.getElementById("export-geometry"));
   const truth = truthCard(jobId, job.session_id).then((card) => { if (card) box.append(card); return card; }).catch(() => null);
   // the per-point plot first, the others after it so they do not delay it
   await renderPlot(document.getElementById("plot-errors"), `/jobs/${jobId}/plots/errors`, { figure: errorsFigure });

@@ -49,11 +49,19 @@ def test_the_lab_loop_from_a_script(secured, tmp_path):
         assert isinstance(comp, Compensation) and comp.max_error_mm < 1e-6 and len(comp.joints_deg) == 5
         np.testing.assert_allclose(model.tool_positions(np.radians(comp.joints_deg)), points + [1.0, 0.0, -0.5],
                                    atol=1e-6)
+        assert comp.summary["nominal"] == "given" and len(comp.flags) == 5 and len(comp.nominal_error_mm) == 5
+        computed = api.compensate(table.best_job_id, points[:2], start_deg=q[0], max_change_deg=0.25)
+        assert computed.summary["nominal"] == "computed" and computed.summary["max_change_deg"] == 0.25
+        assert max(computed.nominal_error_mm) < 1e-3 and computed.max_error_mm < 1e-6
         again = api.upload(tmp_path / "cell3.csv", name="cell 3, next day", tool=(0, 0, 118))
-        val = api.validate(table.best_job_id, again)
-        assert isinstance(val, Validation)
+        val = api.validate(table.best_job_id, again, keep_frame=True)
+        assert isinstance(val, Validation) and val.registration["mode"] == "kept"
         best = api.result(table.best_job_id)
         assert val.metrics["test"]["rmse"] == pytest.approx(best.test_rmse, rel=1e-9)
+        assert val.baseline["all"]["rmse"] > val.metrics["all"]["rmse"]
+        assert any("training session itself" in w for w in val.warnings)
+        registered = api.validate(table.best_job_id, again)
+        assert registered.registration["mode"] == "registered" and registered.registration["change"]["rotation_deg"] < 0.1
         with pytest.raises(ArmCalError, match="session_id: no session 999999"):
             api.validate(table.best_job_id, 999999)
         (slow,) = api.submit(session.id, "ekf", options={"n_passes": 300})

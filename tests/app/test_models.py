@@ -61,7 +61,13 @@ def test_exports(service, tracker_jobs):
     assert "armcal_flange" in urdf.text and "Left out" not in urdf.text
     assert "Left out: rbf RBF network" in service.client.get(f"/jobs/{rbf}/export", params={"format": "urdf"}).text
     table = service.client.get(f"/jobs/{rbf}/export", params={"format": "dh-csv"}).text
-    assert "geometric part alone" in table and "theta_offset_deg" in table
+    assert "Test RMSE: this geometry" in table and "theta_offset_deg" in table
+    geometry = service.client.get(f"/jobs/{rbf}/export-geometry").json()
+    assert geometry["source"] in ("fitted", "lm") and geometry["note"] in table
+    assert geometry["test_rmse"]["method"] == pytest.approx(
+        service.client.get(f"/jobs/{rbf}/result").json()["metrics"]["after"]["test"]["rmse"])
+    assert f"this geometry {geometry['test_rmse']['export']:.4f} mm" in table
+    assert service.client.get(f"/jobs/{lm}/export-geometry").json()["source"] == "method"
     model = service.client.get(f"/jobs/{rbf}/export", params={"format": "model"}).json()
     assert model["predictor"]["type"] == "rbf_network"
     legacy = service.client.get(f"/jobs/{rbf}/export").json()
@@ -91,20 +97,38 @@ def test_compensate_reaches_targets(service, tracker_jobs, tracker):
     assert bad.status_code == 422 and "column 'z'" in bad.json()["detail"]
     bad = service.client.post(f"/jobs/{job}/compensate", json={"targets": [[1, 2, 3], [1, 2]]})
     assert bad.status_code == 422 and "targets[1]" in bad.json()["detail"]
+    # without nominal solutions: the nominal inverse kinematics from a start pose, flags counted
+    start = np.degrees(q[0]).tolist()
+    out = service.client.post(f"/jobs/{job}/compensate", json={"targets": targets[:1].tolist(), "start": start,
+                                                               "max_change_deg": 0.5}).json()
+    assert out["summary"]["nominal"] == "computed" and out["summary"]["max_change_deg"] == 0.5
+    assert out["rows"][0]["nominal_error_mm"] < 1e-3 and out["max_error_mm"] < 1e-6
+    assert set(out["rows"][0]["flags"]) <= {"large_change", "nominal_miss", "at_limit", "not_converged"}
+    off = service.client.post(f"/jobs/{job}/compensate", json={"targets": targets[:1].tolist(),
+                                                               "joints": [[0, 0, 0, 0, 0, 0]]}).json()
+    assert "nominal_miss" in off["rows"][0]["flags"] and off["summary"]["nominal_miss"] == 1
+    bad = service.client.post(f"/jobs/{job}/compensate", json={"targets": [[400, 0, 500]], "start": [0, 0]})
+    assert bad.status_code == 422 and "start: expected 6 joint angles" in bad.json()["detail"]
 
 
 def test_validate_on_the_same_data_equals_the_job(service, tracker_jobs, paper_session):
     sessions, jobs = tracker_jobs
     job = jobs["lm"]["id"]
-    r = service.client.post(f"/jobs/{job}/validate", json={"session_id": sessions[1]["id"]})
+    r = service.client.post(f"/jobs/{job}/validate", json={"session_id": sessions[1]["id"], "keep_frame": True})
     assert r.status_code == 201, r.text
     v = r.json()
     result = service.client.get(f"/jobs/{job}/result").json()
     for split in ("train", "test"):
         for k, value in result["metrics"]["after"][split].items():
             assert v["data"]["metrics"][split][k] == pytest.approx(value, rel=1e-9)
+    assert v["data"]["registration"]["mode"] == "kept"
+    assert any("training session itself" in w for w in v["data"]["warnings"])
+    own = service.client.post(f"/jobs/{job}/validate", json={"session_id": sessions[0]["id"]}).json()
+    assert own["data"]["registration"]["mode"] == "registered"
+    assert any("own training session" in w for w in own["data"]["warnings"])
     listed = service.client.get(f"/jobs/{job}/validations").json()
-    assert listed["count"] >= 1 and listed["data"][0]["id"] == v["id"] and "points" not in listed["data"][0]["data"]
+    assert listed["count"] >= 2 and listed["data"][0]["id"] == own["id"] and "points" not in listed["data"][0]["data"]
+    assert listed["data"][1]["data"]["baseline"]["metrics"]["all"]["rmse"] > 1.0       # the nominal robot
     for kind in ("errors", "workspace"):
         fig = service.client.get(f"/jobs/{job}/validations/{v['id']}/plots/{kind}").json()
         assert fig["data"] and "layout" in fig
@@ -143,3 +167,31 @@ def test_templates_upload_as_they_are(service, measurement, fmt):
     from calib_core.data import read_dataset
     data = read_dataset(io.StringIO(r.text) if fmt == "csv" else io.StringIO(r.text), filename=f"t.{fmt}")
     assert data.measurement == measurement and len(data) == 3
+
+
+def test_validation_after_the_tracker_moved(service, tracker_jobs, tracker):
+    """The same robot measured by a tracker set up again (20 deg about z, +400 mm): the same figures."""
+    data, _, _ = tracker
+    sessions, jobs = tracker_jobs
+    c, s = np.cos(np.radians(20)), np.sin(np.radians(20))
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    text = "q1,q2,q3,q4,q5,q6,x,y,z\n" + "".join(
+        ",".join(repr(float(v)) for v in [*np.degrees(q), *(y @ R.T + [400.0, 0, 0])]) + "\n"
+        for q, y in zip(data.joints, data.measurements))
+    r = service.upload(text.encode(), filename="moved.csv", name="tracker moved", tool="0,0,118")
+    assert r.status_code == 201, r.text
+    job = jobs["rbf"]["id"]
+    moved = service.client.post(f"/jobs/{job}/validate", json={"session_id": r.json()["id"]}).json()["data"]
+    same = service.client.post(f"/jobs/{job}/validate", json={"session_id": sessions[1]["id"],
+                                                              "keep_frame": True}).json()["data"]
+    for k in ("rmse", "mean_abs", "max", "sd"):
+        assert moved["metrics"]["all"][k] == pytest.approx(same["metrics"]["all"][k], abs=0.03)
+        assert moved["baseline"]["metrics"]["all"][k] == pytest.approx(same["baseline"]["metrics"]["all"][k], abs=1e-6)
+    assert moved["registration"]["change"]["rotation_deg"] == pytest.approx(20.0, abs=0.05)
+    assert moved["registration"]["change"]["translation_norm_mm"] == pytest.approx(400.0, abs=2.0)
+    kept = service.client.post(f"/jobs/{job}/validate", json={"session_id": r.json()["id"], "keep_frame": True})
+    assert kept.json()["data"]["metrics"]["all"]["rmse"] > 100.0
+    listed = service.client.get(f"/jobs/{job}/validations").json()["data"]
+    assert {v["data"]["registration"]["mode"] for v in listed} == {"registered", "kept"}
+    bad = service.client.post(f"/jobs/{job}/validate", json={"session_id": r.json()["id"], "keep_frame": "maybe"})
+    assert bad.status_code == 422

@@ -74,6 +74,18 @@ def test_compensate_page_uploads_targets_and_downloads_joints(browser, web, loop
     np.testing.assert_allclose(model.tool_positions(commands), targets, atol=1e-6)
     _no_overflow(page, "compensate")
     page.screenshot(f"compensate-{size}")
+    # a nominal solution that is none (the zero pose for the first target) is flagged and counted
+    wrong = table.splitlines()[:2] + [",".join(table.splitlines()[2].split(",")[:3] + ["0"] * 6)]
+    page.page.fill("#targets-text", "\n".join(wrong) + "\n")
+    page.page.fill("#nominal_tolerance_mm", "10")          # the simulated robot is mm off nominal
+    page.page.click("#compensate-button")
+    page.page.wait_for_function("() => document.querySelectorAll('#commands-table tbody tr').length === 2")
+    page.page.wait_for_selector("#compensation[data-ready='true']", state="attached")
+    flags = page.page.eval_on_selector_all("#commands-table tbody tr", "rs => rs.map(r => r.dataset.flags)")
+    assert "nominal_miss" not in flags[0] and "nominal_miss" in flags[1]
+    assert page.page.get_attribute("#compensation-flags li[data-flag=nominal_miss]", "data-count") == "1"
+    assert "more than 10 mm" in page.page.text_content("#compensation-flags li[data-flag=nominal_miss]")
+    assert page.page.locator("#commands-table tbody tr[data-row='2'] [data-flag=nominal_miss]").count() == 1
     # a bad table names the cell, next to the form
     page.allow_http_error(422)
     page.page.fill("#targets-text", "x,y,z\n1,2,abc\n")
@@ -95,6 +107,7 @@ def test_job_page_validates_on_another_session(browser, web, loop, size):
     assert f"/api/v1/jobs/{job}/model" in hrefs and f"/api/v1/jobs/{job}/export?format=urdf" in hrefs
     for href in hrefs:
         assert web.client.get(href.removeprefix("/api/v1")).status_code == 200
+    page.page.wait_for_selector("#export-geometry[data-ready='true']", state="attached")
     assert page.page.locator("#export-note").count() == 0           # lm is geometric
     page.page.wait_for_selector("#validate-session option", state="attached")
     page.page.select_option("#validate-session", str(loop["sessions"][1]["id"]))
@@ -107,20 +120,43 @@ def test_job_page_validates_on_another_session(browser, web, loop, size):
     result = web.client.get(f"/jobs/{job}/result").json()
     shown = page.page.get_attribute(f"#validations-table tr[data-validation-id='{v['id']}'] td[data-metric=rmse]", "data-value")
     assert float(shown) == v["data"]["metrics"]["all"]["rmse"]
-    # the same data set: the validation gives back the run's own test metrics
-    assert v["data"]["metrics"]["test"]["rmse"] == pytest.approx(result["metrics"]["after"]["test"]["rmse"], rel=1e-9)
+    # the same data set, the frame registered on it: close to the run's own test metrics, and said so
+    assert v["data"]["metrics"]["test"]["rmse"] == pytest.approx(result["metrics"]["after"]["test"]["rmse"], abs=0.02)
+    page.page.wait_for_selector(f"#validation-details[data-validation-id='{v['id']}']", state="attached")
+    assert "registered on this session" in page.page.text_content("#validation-registration")
+    baseline = v["data"]["baseline"]["metrics"]["all"]["rmse"]
+    assert float(page.page.get_attribute("#validation-baseline strong", "data-value")) == baseline
+    assert float(page.page.get_attribute(f"#validations-table tr[data-validation-id='{v['id']}'] "
+                                         "td[data-metric=nominal-rmse]", "data-value")) == baseline
+    assert "training session itself" in page.page.text_content("#validation-details")
+    assert "registered" in page.page.text_content(f"#validations-table tr[data-validation-id='{v['id']}'] td[data-metric=setup]")
+    # keeping the stored frame gives the run's own test metrics back exactly
+    page.page.check("#validate-keep-frame")
+    page.page.click("#validate-button")
+    page.page.wait_for_function(f"() => Number(document.getElementById('validations').dataset.count) === {before + 2}")
+    kept = web.client.get(f"/jobs/{job}/validations").json()["data"][0]
+    assert kept["data"]["registration"]["mode"] == "kept"
+    assert kept["data"]["metrics"]["test"]["rmse"] == pytest.approx(result["metrics"]["after"]["test"]["rmse"], rel=1e-9)
+    page.page.wait_for_selector(f"#validation-details[data-validation-id='{kept['id']}']", state="attached")
+    assert "stored tracker frame was kept" in page.page.text_content("#validation-registration")
     _no_overflow(page, "job")
     page.screenshot(f"job-validation-{size}")
     context.close()
     assert not page.errors, page.errors
 
 
-def test_network_job_says_what_its_exports_leave_out(page, web, loop):
+def test_network_job_says_which_geometry_its_exports_hold(page, web, loop):
     page.goto(f"/jobs/{loop['ann']}")
-    page.page.wait_for_selector("#result[data-plots-done='true']", state="attached")
-    assert "geometry only" in page.page.text_content("#export-note")
+    page.page.wait_for_selector("#export-geometry[data-ready='true']", state="attached")
+    geometry = web.client.get(f"/jobs/{loop['ann']}/export-geometry").json()
+    note = page.page.text_content("#export-note")
+    assert "The URDF and the DH table hold" in note and "Left out: ann residual network" in note
+    assert page.page.get_attribute("#export-geometry", "data-source") == geometry["source"]
+    for key in ("export", "method", "lm"):
+        shown = page.page.get_attribute(f"#export-note [data-metric={key}]", "data-value")
+        assert float(shown) == geometry["test_rmse"][key]
     urdf = web.client.get(f"/jobs/{loop['ann']}/export", params={"format": "urdf"}).text
-    assert "Left out: ann residual network" in urdf
+    assert "Left out: ann residual network" in urdf and geometry["note"] in urdf
 
 
 @pytest.mark.parametrize("size", VIEWPORTS)

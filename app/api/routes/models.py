@@ -15,6 +15,7 @@ from sqlalchemy import func, select
 from calib_core.compensate import compensate, read_table
 from calib_core.data import DatasetError
 from calib_core.export import export as export_model
+from calib_core.export import export_summary
 from calib_core.model_file import CalibratedModel
 from calib_core.validate import validate
 
@@ -73,6 +74,15 @@ def model_export_response(db, job_id: int, fmt: str) -> Response:
     return Response(text, media_type=media, headers={"Content-Disposition": f'attachment; filename="{name}"'})
 
 
+@router.get("/jobs/{job_id}/export-geometry")
+def job_export_geometry(db: SessionDep, job_id: IdPath) -> dict:
+    """What the URDF and DH table hold: ``source`` ('method', 'fitted', 'lm' or 'geometric part'), the
+    ``note`` they carry, and the test RMSE (mm) of that geometry beside the whole method's and lm's
+    (``test_rmse``: export, method, lm, fitted), the training RMSE that chose it (``train_rmse``)."""
+    _, model = loaded_model(db, job_id)
+    return export_summary(model)
+
+
 Rows = Annotated[list[list[float]], Field(max_length=MAX_ROWS)]
 
 
@@ -99,6 +109,12 @@ class CompensateIn(BaseModel):
     angle_unit: Literal["deg", "rad"] = "deg"
     length_unit: Literal["mm", "m"] = "mm"
     damping: float = Field(default=1.0, gt=0, le=1000, description="damped least squares lambda [mm]")
+    start: list[float] | None = Field(default=None, max_length=64, description=(
+        "without nominal solutions: the pose (angle_unit) the nominal inverse kinematics starts from and "
+        "prefers; default the zero pose"))
+    max_change_deg: float = Field(default=1.0, gt=0, le=360, description="flag a change from nominal above this [deg]")
+    nominal_tolerance_mm: float = Field(default=3.0, gt=0, le=1e4, description=(
+        "flag a nominal solution whose nominal tool point misses its target by more [mm]"))
 
 
 def _array(rows, name: str, width: int, scale: float):
@@ -151,16 +167,32 @@ async def job_compensate(db: SessionDep, job_id: IdPath, body: CompensateIn) -> 
                                                             np.pi / 180 if body.angle_unit == "deg" else 1.0)
             if start is not None and len(start) != len(targets):
                 raise HTTPException(status_code=422, detail=f"joints: {len(start)} rows for {len(targets)} targets")
-        result = await run_in_threadpool(compensate, model, targets, start, damping=body.damping)
+        start_pose = None
+        if body.start is not None:
+            if start is not None:
+                raise HTTPException(status_code=422, detail="start: the request gives nominal solutions "
+                                                            "(joints); start is for the nominal inverse kinematics")
+            if len(body.start) != nj:
+                raise HTTPException(status_code=422, detail=f"start: expected {nj} joint angles, got {len(body.start)}")
+            start_pose = _array([body.start], "start", nj, np.pi / 180 if body.angle_unit == "deg" else 1.0)[0]
+        result = await run_in_threadpool(compensate, model, targets, start, start_pose=start_pose,
+                                         damping=body.damping, max_change_deg=body.max_change_deg,
+                                         nominal_tolerance_mm=body.nominal_tolerance_mm)
     except (DatasetError, ValueError) as exc:
         raise _user_error(exc) from None
     return {**result.to_dict(), "csv": result.to_csv()}
 
 
 class ValidateIn(BaseModel):
+    """The session to score the model on, and whether the sensor's set-up is registered on it."""
+
     model_config = ConfigDict(extra="forbid")
 
     session_id: int = Field(ge=1, le=MAX_ID)
+    keep_frame: bool = Field(default=False, description=(
+        "3-D data: keep the stored tracker frame (default: register it on the session, 6 DoF)"))
+    sensor_moved: bool = Field(default=False, description=(
+        "cable data: register the anchor and cable offset on the session (default: keep them)"))
 
 
 class ValidationPublic(BaseModel):
@@ -183,7 +215,9 @@ class ValidationsPublic(BaseModel):
 
 @router.post("/jobs/{job_id}/validate", response_model=ValidationPublic, status_code=201)
 async def job_validate(db: SessionDep, job_id: IdPath, body: ValidateIn) -> Validation:
-    """Score the job's model on another session (same robot and setup); stored and listed."""
+    """Score the job's model on another session of the same robot, the tracker frame registered on it
+    (or the stored one kept: ``keep_frame``; cable: the anchor registered with ``sensor_moved``), beside
+    the nominal robot (``data.baseline``), with ``data.registration`` and ``data.warnings``; stored and listed."""
     job, model = loaded_model(db, job_id)
     ms = db.get(MeasurementSession, body.session_id)
     if ms is None:
@@ -193,7 +227,8 @@ async def job_validate(db: SessionDep, job_id: IdPath, body: ValidateIn) -> Vali
                                                     f"the model is {job.session.robot.key!r}")
     data = crud.dataset_of(db, session=ms)
     try:
-        report = await run_in_threadpool(validate, model, data)
+        report = await run_in_threadpool(validate, model, data, keep_frame=body.keep_frame,
+                                         sensor_moved=body.sensor_moved, same_session=ms.id == job.session_id)
     except (DatasetError, ValueError) as exc:
         raise HTTPException(status_code=422, detail=f"session_id: {exc}") from None
     row = Validation(job_id=job_id, session_id=ms.id, rmse=report["metrics"]["all"]["rmse"], data=report)
