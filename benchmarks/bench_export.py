@@ -90,8 +90,11 @@ def one(data: Dataset, options: RunOptions, method: str) -> dict:
     urdf = export(model, "urdf")
     p = run.prepared
     stored = doc["export_geometry"]
+    frame = register_frame(model.tool_positions_geometric(p.train.joints), p.train.measurements)
+    own = np.linalg.norm(frame.apply(model.tool_positions_geometric(p.test.joints)) - p.test.measurements, axis=1)
     return {"method": method, "method_test": run.metrics["after"]["test"]["rmse"],
             "urdf_test": urdf_test_rmse(urdf, p.train, p.test), "source": stored["source"],
+            "own_geometry_test": float(np.sqrt(np.mean(own ** 2))),
             "candidates": stored.get("candidates"), "seconds": time.perf_counter() - start}
 
 
@@ -115,14 +118,15 @@ def main(argv=None) -> int:
         report.append({"split": name, "rows": rows})
         if not args.json:
             print(name)
-            print(f"  {'method':<7}{'method test':>13}{'its URDF':>11}{'geometry':>10}{'lm URDF':>10}"
-                  f"{'URDF - lm':>11}{'fitted':>9}   (test RMSE, mm; frame registered on the training rows;")
-            print(f"  {'':<71}fitted: the candidate fitted to the model's predictions)")
+            print("  test RMSE, mm, the tracker frame registered on the training rows; fitted: the candidate "
+                  "fitted to the model's predictions; own: the method's geometric part (what its URDF held before)")
+            print(f"  {'method':<7}{'method':>9}{'its URDF':>10}{'geometry':>10}{'lm URDF':>9}"
+                  f"{'URDF - lm':>11}{'fitted':>8}{'own':>8}")
             for r in rows:
                 fitted = r["candidates"]["fitted"]["test"]["rmse"] if r["candidates"] else None
-                print(f"  {r['method']:<7}{r['method_test']:>13.4f}{r['urdf_test']:>11.4f}{r['source']:>10}"
-                      f"{lm_urdf:>10.4f}{r['urdf_test'] - lm_urdf:>+11.4f}"
-                      f"{'-' if fitted is None else format(fitted, '.4f'):>9}")
+                print(f"  {r['method']:<7}{r['method_test']:>9.4f}{r['urdf_test']:>10.4f}{r['source']:>10}"
+                      f"{lm_urdf:>9.4f}{r['urdf_test'] - lm_urdf:>+11.4f}"
+                      f"{'-' if fitted is None else format(fitted, '.4f'):>8}{r['own_geometry_test']:>8.4f}")
             print()
     if args.json:
         print(json.dumps(report, indent=1))

@@ -108,7 +108,8 @@ def euler_zyx(E: np.ndarray) -> np.ndarray:
 
 
 def frame_change(old_M, old_t, new_M, new_t) -> dict:
-    """The rigid motion D with ``T_new = D T_old`` (tracker moved by D in its old frame):
+    """The rigid motion D with ``T_new = D T_old``, mapping a point's coordinates in the old tracker
+    frame to those in the new one:
     ``{"rotation_deg", "axis", "translation_mm": [x, y, z], "translation_norm_mm"}``."""
     R = np.asarray(new_M, float) @ np.asarray(old_M, float).T
     d = np.asarray(new_t, float) - R @ np.asarray(old_t, float)

@@ -127,6 +127,11 @@ def validate(model: CalibratedModel, data: Dataset, *, keep_frame: bool = False,
         raise DatasetError(f"the data has {data.n_joints} joint columns but {model.robot.key} has "
                            f"{model.robot.n_joints} joints")
     check_dataset(data, joint_limits=model.robot.joint_limits)
+    needed = 3 if data.measurement == "position" else 4
+    if len(data) < needed:
+        raise DatasetError(f"the session has {len(data)} point(s); registering the "
+                           f"{'tracker frame' if needed == 3 else 'cable anchor and offset'} of the nominal "
+                           f"baseline needs at least {needed}")
     q = data.joints
     points, geo_points = model.tool_positions(q), model.tool_positions_geometric(q)
     nominal = model.nominal_model()

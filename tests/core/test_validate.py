@@ -47,6 +47,8 @@ def test_validate_refuses_other_data():
     model = CalibratedModel(model_document(run_calibration(cable, truth.robot, "lm", truth.run_options)))
     with pytest.raises(DatasetError, match="calibrated on cable data"):
         validate(model, position)
+    with pytest.raises(DatasetError, match="the session has 3 point.s.; registering the cable anchor"):
+        validate(model, cable.subset(np.arange(3)))
 
 
 def rigid(data: Dataset, degrees: float, shift) -> Dataset:
