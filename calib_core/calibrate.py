@@ -174,6 +174,7 @@ class CalibrationRun:
             "warnings": list(self.warnings),
             "message": result.message,
             "diagnostics": self.diagnostics(),
+            "region": self.region(),
         }
         if self.rounds is not None:
             out["ensemble_rounds"] = self.rounds
@@ -183,16 +184,23 @@ class CalibrationRun:
             out["extra"] = result.extra
         return jsonable(out)
 
+    def region(self) -> dict:
+        """The calibrated region (:meth:`Region.to_dict`, deg) and how many test points lie outside."""
+        region = self.calibrator.region_
+        test = self.prepared.test.joints
+        return {**region.to_dict(), "test_out_of_region": int((~region.inside(test)).sum()) if len(test) else 0}
+
     def points(self) -> list[dict]:
-        """Per-point errors (mm): index in the data set, split, before, after; for 3-D data also
-        ``dx, dy, dz``, measured - predicted after calibration (tracker frame)."""
+        """Per-point errors (mm): index in the data set, split, before, after, ``in_region``; for 3-D
+        data also ``dx, dy, dz``, measured - predicted after calibration (tracker frame)."""
         p = self.prepared
         rows = []
         for split, index, data in (("train", p.train_index, p.train), ("test", p.test_index, p.test)):
             diff = data.measurements - self.calibrator.predict(data.joints) if data.dim == 3 and len(data) else None
+            inside = self.calibrator.region_.inside(data.joints) if len(data) else []
             for k, i in enumerate(index):
                 row = {"index": int(i), "split": split, "before": float(self.errors["before"][split][k]),
-                       "after": float(self.errors["after"][split][k])}
+                       "after": float(self.errors["after"][split][k]), "in_region": bool(inside[k])}
                 if diff is not None:
                     row.update(dx=float(diff[k, 0]), dy=float(diff[k, 1]), dz=float(diff[k, 2]))
                 rows.append(row)

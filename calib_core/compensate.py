@@ -15,7 +15,11 @@ the joints clipped to the robot's limits:
 
 So the change reported is from the nominal solution, and each row says what to check: a change
 above ``max_change_deg``, a nominal solution that misses its target on the nominal robot by more
-than ``nominal_tolerance_mm``, a joint on its limit, a correction that did not converge.
+than ``nominal_tolerance_mm``, a joint on its limit, a correction that did not converge, a command
+outside the calibrated region (``out_of_region``: the calibration was not measured there).
+
+With ``tool`` (3,) mm in the flange frame the targets are for another tool point than the
+calibrated one: the prediction uses what transfers (:attr:`CalibratedModel.transfer`).
 
 Tables (CSV) use degrees and mm by default: ``q1..qn`` for poses; ``x, y, z`` and optional
 ``q1..qn`` (nominal solutions) for targets.
@@ -95,18 +99,21 @@ def read_table(text: str, n_joints: int, *, targets: bool, angle_unit: str = "de
     return joints, points
 
 
-def predict_table(model: CalibratedModel, joints: np.ndarray) -> str:
-    """CSV ``q1..qn`` (deg), ``x, y, z`` (mm, base frame) of the calibrated tool points."""
-    p = model.tool_positions(joints)
+def predict_table(model: CalibratedModel, joints: np.ndarray, tool=None) -> str:
+    """CSV ``q1..qn`` (deg), ``x, y, z`` (mm, base frame) of the calibrated tool points (of
+    ``tool`` (3,) mm when given), and ``in_region`` (1/0; empty for a file without its region)."""
+    p = model.tool_positions(joints, tool)
+    inside = model.in_region(joints)
     out = io.StringIO()
     w = csv.writer(out, lineterminator="\n")
-    w.writerow([f"q{j + 1}" for j in range(joints.shape[1])] + ["x", "y", "z"])
-    for q, xyz in zip(np.degrees(joints), p):
-        w.writerow([repr(float(v)) for v in q] + [repr(float(v)) for v in xyz])
+    w.writerow([f"q{j + 1}" for j in range(joints.shape[1])] + ["x", "y", "z", "in_region"])
+    for i, (q, xyz) in enumerate(zip(np.degrees(joints), p)):
+        w.writerow([repr(float(v)) for v in q] + [repr(float(v)) for v in xyz] +
+                   ["" if inside is None else int(inside[i])])
     return out.getvalue()
 
 
-FLAGS = ("large_change", "nominal_miss", "at_limit", "not_converged")
+FLAGS = ("large_change", "nominal_miss", "at_limit", "not_converged", "out_of_region")
 CONVERGED_MM = 0.01          # a remaining predicted error above this is no convergence
 
 
@@ -137,6 +144,10 @@ class Compensation:
         'given' or 'computed' (nominal inverse kinematics).
     max_change_deg, nominal_tolerance_mm : float
         The thresholds of the flags.
+    in_region : ndarray (N,) bool or None
+        The command lies inside the calibrated region (None: the model file has no region).
+    tool : ndarray (3,) mm or None
+        Another tool point the targets are for (None: the calibrated one).
     """
 
     targets: np.ndarray
@@ -151,6 +162,8 @@ class Compensation:
     nominal_source: str
     max_change_deg: float = 1.0
     nominal_tolerance_mm: float = 3.0
+    in_region: np.ndarray | None = None
+    tool: np.ndarray | None = None
 
     @property
     def change_deg(self) -> np.ndarray:
@@ -162,7 +175,8 @@ class Compensation:
         """Per flag of :data:`FLAGS`, a (N,) bool array."""
         return {"large_change": np.abs(self.change_deg).max(axis=1) > self.max_change_deg,
                 "nominal_miss": self.nominal_error > self.nominal_tolerance_mm,
-                "at_limit": self.at_limit, "not_converged": ~(self.error <= CONVERGED_MM)}
+                "at_limit": self.at_limit, "not_converged": ~(self.error <= CONVERGED_MM),
+                "out_of_region": np.zeros(len(self.targets), bool) if self.in_region is None else ~self.in_region}
 
     def row_flags(self) -> list[list[str]]:
         flags = self.flags
@@ -172,7 +186,9 @@ class Compensation:
         """Counts per flag, the thresholds and where the nominal solutions came from."""
         return {"n_targets": len(self.targets), **{f: int(v.sum()) for f, v in self.flags.items()},
                 "max_change_deg": self.max_change_deg, "nominal_tolerance_mm": self.nominal_tolerance_mm,
-                "converged_mm": CONVERGED_MM, "nominal": self.nominal_source}
+                "converged_mm": CONVERGED_MM, "nominal": self.nominal_source,
+                "region_known": self.in_region is not None,
+                "tool": None if self.tool is None else self.tool.tolist()}
 
     def summary_line(self) -> str:
         """One line for a terminal: targets, iterations, largest error, the flag counts."""
@@ -181,7 +197,9 @@ class Compensation:
                 f"predicted error {float(self.error.max()):.3g} mm; {s['large_change']} change more than "
                 f"{self.max_change_deg:g} deg, {s['nominal_miss']} nominal solutions miss their target by more "
                 f"than {self.nominal_tolerance_mm:g} mm, {s['at_limit']} at a joint limit, {s['not_converged']} "
-                f"not converged (remaining error above {CONVERGED_MM:g} mm)")
+                f"not converged (remaining error above {CONVERGED_MM:g} mm), "
+                + (f"{s['out_of_region']} outside the calibrated region" if s["region_known"]
+                   else "calibrated region unknown (older model file)"))
 
     def to_csv(self) -> str:
         nj = self.joints.shape[1]
@@ -208,9 +226,9 @@ class Compensation:
                                                                self.row_flags())]}
 
 
-def _joint_jacobian(model: CalibratedModel, joints: np.ndarray) -> np.ndarray:
-    """d tool point / d q (N, 3, nj) of the calibrated geometry, analytic."""
-    return _chain_joint_jacobian(model.geometry.chain, model.kinematics, model.tool, joints)
+def _joint_jacobian(model: CalibratedModel, joints: np.ndarray, tool=None) -> np.ndarray:
+    """d tool point / d q (N, 3, nj) of the calibrated geometry (at ``tool`` when given), analytic."""
+    return _chain_joint_jacobian(model.geometry.chain, model.kinematics, model.tool if tool is None else tool, joints)
 
 
 def _chain_joint_jacobian(chain, kin, tool, joints) -> np.ndarray:
@@ -253,18 +271,18 @@ CHUNK = 5000        # targets solved together by the nominal inverse kinematics
 
 def nominal_solutions(model: CalibratedModel, targets: np.ndarray, start_pose: np.ndarray | None = None, *,
                       damping: float = 1.0, max_iter: int = 300, tol: float = 1e-6,
-                      max_step: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+                      max_step: float = 0.2, tool=None) -> tuple[np.ndarray, np.ndarray]:
     """Nominal inverse kinematics: joints (N, nj) rad and their nominal errors (N,) mm.
 
     The nominal robot is the robot file's kinematics with the calibrated tool point. Each target
     is solved from ``start_pose`` (nj,) rad (default the zero pose within the limits) and from
     the :data:`N_NEAREST` of :data:`N_SEEDS` fixed seed poses whose nominal tool points are
     nearest it; the solution within ``tol`` nearest the start (joint space) is kept, else the
-    one nearest the target.
+    one nearest the target. ``tool`` (3,) mm: another tool point than the calibrated one.
     """
     nj = model.robot.n_joints
     lo, hi = model.robot.joint_limits.T
-    chain, tool = model.geometry.chain, model.tool
+    chain, tool = model.geometry.chain, model.tool if tool is None else np.asarray(tool, dtype=float)
     kin = model.geometry.params.nominal[:model.geometry.n_kin]
     ref = np.clip(np.zeros(nj) if start_pose is None else np.asarray(start_pose, float), lo, hi)
     mid, half = (lo + hi) / 2, np.minimum((hi - lo) / 2, np.pi) * 0.9
@@ -272,7 +290,7 @@ def nominal_solutions(model: CalibratedModel, targets: np.ndarray, start_pose: n
     seed_points = forward(chain, kin, seeds, tool)
     if len(targets) > CHUNK:          # bounded memory: (N_NEAREST + 1) problems per target
         parts = [nominal_solutions(model, targets[i:i + CHUNK], start_pose, damping=damping, max_iter=max_iter,
-                                   tol=tol, max_step=max_step) for i in range(0, len(targets), CHUNK)]
+                                   tol=tol, max_step=max_step, tool=tool) for i in range(0, len(targets), CHUNK)]
         return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
     nearest = np.argsort(np.linalg.norm(targets[:, None, :] - seed_points[None], axis=2), axis=1)[:, :N_NEAREST]
     starts = np.concatenate([np.broadcast_to(ref, (len(targets), 1, nj)), seeds[nearest]], axis=1)
@@ -288,16 +306,18 @@ def nominal_solutions(model: CalibratedModel, targets: np.ndarray, start_pose: n
     return q[rows, pick], err[rows, pick]
 
 
-def nominal_errors(model: CalibratedModel, targets: np.ndarray, joints: np.ndarray) -> np.ndarray:
-    """|nominal robot's tool point at joints - target| (N,) mm (nominal kinematics, calibrated tool)."""
+def nominal_errors(model: CalibratedModel, targets: np.ndarray, joints: np.ndarray, tool=None) -> np.ndarray:
+    """|nominal robot's tool point at joints - target| (N,) mm (nominal kinematics, the calibrated
+    tool or ``tool``)."""
     kin = model.geometry.params.nominal[:model.geometry.n_kin]
-    return np.linalg.norm(forward(model.geometry.chain, kin, joints, model.tool) - targets, axis=1)
+    tool = model.tool if tool is None else tool
+    return np.linalg.norm(forward(model.geometry.chain, kin, joints, tool) - targets, axis=1)
 
 
 def compensate(model: CalibratedModel, targets: np.ndarray, start: np.ndarray | None = None, *,
                start_pose: np.ndarray | None = None, damping: float = 1.0, max_iter: int = 100,
                tol: float = 1e-6, max_step: float = 0.2, max_change_deg: float = 1.0,
-               nominal_tolerance_mm: float = 3.0) -> Compensation:
+               nominal_tolerance_mm: float = 3.0, tool=None) -> Compensation:
     """Joint commands whose calibrated tool point reaches each target.
 
     Parameters
@@ -316,6 +336,9 @@ def compensate(model: CalibratedModel, targets: np.ndarray, start: np.ndarray | 
         Largest joint change per iteration [rad].
     max_change_deg, nominal_tolerance_mm : float
         Thresholds of the ``large_change`` and ``nominal_miss`` flags.
+    tool : array-like (3,) mm, optional
+        The targets are for this tool point (flange frame) instead of the calibrated one; the
+        prediction then uses what transfers (:attr:`CalibratedModel.transfer`).
     """
     targets = np.asarray(targets, dtype=float)
     if targets.ndim != 2 or targets.shape[1] != 3 or not np.all(np.isfinite(targets)):
@@ -331,8 +354,12 @@ def compensate(model: CalibratedModel, targets: np.ndarray, start: np.ndarray | 
             j = bad[0]
             raise ValueError(f"start_pose, q{j + 1}: {np.degrees(start_pose[j]):.3f} deg is outside the joint limits "
                              f"[{np.degrees(lo[j]):.1f}, {np.degrees(hi[j]):.1f}]")
+    if tool is not None:
+        tool = np.asarray(tool, dtype=float)
+        if tool.shape != (3,) or not np.all(np.isfinite(tool)):
+            raise ValueError(f"tool: expected three finite numbers (mm, flange frame), got {tool!r}")
     if start is None:
-        q0, nominal_error = nominal_solutions(model, targets, start_pose, damping=damping)
+        q0, nominal_error = nominal_solutions(model, targets, start_pose, damping=damping, tool=tool)
         source = "computed"
     else:
         q0 = np.asarray(start, float)
@@ -343,12 +370,12 @@ def compensate(model: CalibratedModel, targets: np.ndarray, start: np.ndarray | 
             i, j = outside[0]
             raise ValueError(f"row {i + 1}, column q{j + 1}: nominal solution {np.degrees(q0[i, j]):.3f} deg is "
                              f"outside the joint limits [{np.degrees(lo[j]):.1f}, {np.degrees(hi[j]):.1f}]")
-        nominal_error, source = nominal_errors(model, targets, q0), "given"
-    q, error, it = _dls(model.tool_positions, lambda x: _joint_jacobian(model, x), targets, q0, lo, hi,
-                        damping=damping, max_iter=max_iter, tol=tol, max_step=max_step)
+        nominal_error, source = nominal_errors(model, targets, q0, tool), "given"
+    q, error, it = _dls(lambda x: model.tool_positions(x, tool), lambda x: _joint_jacobian(model, x, tool), targets,
+                        q0, lo, hi, damping=damping, max_iter=max_iter, tol=tol, max_step=max_step)
     at_limit = np.any((q <= lo + 1e-9) | (q >= hi - 1e-9), axis=1)
-    return Compensation(targets, q0, q, model.tool_positions(q), error, at_limit, it, model.tool_prediction,
-                        nominal_error, source, max_change_deg, nominal_tolerance_mm)
+    return Compensation(targets, q0, q, model.tool_positions(q, tool), error, at_limit, it, model.tool_prediction,
+                        nominal_error, source, max_change_deg, nominal_tolerance_mm, model.in_region(q), tool)
 
 
 __all__ = ["read_table", "predict_table", "compensate", "nominal_solutions", "nominal_errors", "Compensation",

@@ -74,7 +74,7 @@ from . import metrics as _metrics
 from .algorithms.base import Calibrator
 from .algorithms.bp import JointErrorNetwork
 from .algorithms.compensator import (Compensated, Network, NetworkResidual, ResidualCompensator,
-                                     joint_features)
+                                     joint_features, transfer_correction)
 from .algorithms.em import weighted_median
 from .algorithms.lm import LevenbergMarquardt
 from .algorithms.physical import JointErrorTerm, joint_error_basis
@@ -83,6 +83,7 @@ from .calibrate import jsonable
 from .kinematics import forward, forward_frames
 from .measurement import CalibrationModel, build_model, tracker_rotation
 from .parameters import to_display
+from .region import Region
 from .robots import RobotModelError, parse_robot
 
 FORMAT = "armcal-model"
@@ -177,8 +178,16 @@ class KinematicBlock:
     def from_dict(cls, d, ctx, where):
         return cls(ctx.model(_field(d, "values", where)), d.get("name", "geometry"))
 
+    transfer = "moves with the tool"
+
     def predict(self, joints):
         return self.model.predict(None, joints)
+
+    def predict_for_tool(self, joints, tool):
+        return self.model.with_tool(tool).predict(None, joints)
+
+    def geometry(self) -> CalibrationModel:
+        return self.model
 
     def joint_errors(self, joints):
         """Plain geometry corrects no joint: zeros (N, nj)."""
@@ -209,10 +218,12 @@ class _Basis:
     def to_dict(model: CalibrationModel | None):
         return None if model is None else {"values": model.values, "mask": model.mask}
 
-    def __call__(self, joints):
+    def __call__(self, joints, tool=None):
+        """The term at the model's tool point, or (``tool`` (3,) mm) at another one."""
         if self.model is None:
             return 0.0
-        J = self.model.jacobian(None, joints)[1] * self.model.scale
+        model = self.model if tool is None else self.model.with_tool(tool)
+        J = model.jacobian(None, joints)[1] * model.scale
         return J @ self.beta
 
 
@@ -244,11 +255,24 @@ class ResidualNetworkBlock:
                    _field(d, "activation", where), thetas, float(_field(d, "y_scale", where)), basis,
                    d.get("name", "residual network"), _ranges(d, ctx, where))
 
-    def predict(self, joints):
+    transfer = ("its correction at the calibrated tool point is carried as the smallest joint-angle "
+                "change that makes it")
+
+    def _network(self, joints):
         X = (joint_features(_held(self.ranges, joints), self.features) - self.mean) / self.scale
         k = self.net.n_params
-        out = np.mean([self.net.forward(t[:k], X) for t in self.thetas], axis=0)
-        return self.base.predict(joints) + self.y_scale * out + self.basis(joints)
+        return self.y_scale * np.mean([self.net.forward(t[:k], X) for t in self.thetas], axis=0)
+
+    def predict(self, joints):
+        return self.base.predict(joints) + self._network(joints) + self.basis(joints)
+
+    def predict_for_tool(self, joints, tool):
+        geometry = self.base.geometry()
+        return (self.base.predict_for_tool(joints, tool) + self.basis(joints, tool)
+                + transfer_correction(geometry, geometry.with_tool(tool), joints, self._network(joints)))
+
+    def geometry(self) -> CalibrationModel:
+        return self.base.geometry()
 
     def blocks(self):
         return [self] + self.base.blocks()
@@ -281,16 +305,28 @@ class RBFNetworkBlock:
                    float(_field(d, "width", where)), _array(_field(d, "coef", where), f"{where}.coef"),
                    basis_model, d.get("name", "RBF network"), ctx.template.dim, _ranges(d, ctx, where))
 
+    transfer = "its correction is left out (it applies to the calibrated tool point only)"
+
+    def _basis(self, joints, tool=None):
+        if self.basis_model is None:
+            return 0.0
+        model = self.basis_model if tool is None else self.basis_model.with_tool(tool)
+        c = len(self.centres) + 1
+        return (model.jacobian(None, joints)[1] * model.scale) @ self.coef[self.dim * c:]
+
     def predict(self, joints):
         X = (joint_features(_held(self.ranges, joints), self.features) - self.mean) / self.scale
         d2 = ((X[:, None, :] - self.centres[None]) ** 2).sum(-1)
         phi = np.column_stack([np.exp(-0.5 * d2 / self.width ** 2), np.ones(len(X))])
         dim, c = self.dim, phi.shape[1]
         out = np.stack([phi @ self.coef[d * c:(d + 1) * c] for d in range(dim)], axis=1)
-        if self.basis_model is not None:
-            J = self.basis_model.jacobian(None, joints)[1] * self.basis_model.scale
-            out = out + J @ self.coef[dim * c:]
-        return self.base.predict(joints) + out
+        return self.base.predict(joints) + out + self._basis(joints)
+
+    def predict_for_tool(self, joints, tool):
+        return self.base.predict_for_tool(joints, tool) + self._basis(joints, tool)
+
+    def geometry(self) -> CalibrationModel:
+        return self.base.geometry()
 
     def blocks(self):
         return [self] + self.base.blocks()
@@ -321,8 +357,16 @@ class JointErrorNetworkBlock:
         X = (joint_features(_held(self.ranges, joints), self.features) - self.mean) / self.scale
         return self.angle_scale * self.net.forward(self.theta[:self.net.n_params], X)
 
+    transfer = "its joint-angle corrections move with the tool"
+
     def predict(self, joints):
         return self.model.predict(None, joints + self.joint_errors(joints)) + self.basis(joints)
+
+    def predict_for_tool(self, joints, tool):
+        return self.model.with_tool(tool).predict(None, joints + self.joint_errors(joints)) + self.basis(joints, tool)
+
+    def geometry(self) -> CalibrationModel:
+        return self.model
 
     def blocks(self):
         return [self]
@@ -344,8 +388,13 @@ class WeightedMedianBlock:
             raise ModelFileError(f"{where}.votes: expected non-negative votes with a positive sum")
         return cls(members, votes, d.get("name", "weighted median"))
 
+    transfer = "each member by its own rule"
+
     def predict(self, joints):
         return weighted_median(np.stack([m.predict(joints) for m in self.members]), self.votes)
+
+    def predict_for_tool(self, joints, tool):
+        return weighted_median(np.stack([m.predict_for_tool(joints, tool) for m in self.members]), self.votes)
 
     def blocks(self):
         return [self] + [b for m in self.members for b in m.blocks()]
@@ -410,14 +459,22 @@ class JointErrorBlock:
         """dq (N, nj) rad at commanded joints (N, nj) rad (harmonics held at the range ends)."""
         return joint_error_basis(self.terms, joints, _held(self.ranges, joints)) @ self.coef
 
+    transfer = "its joint-angle corrections move with the tool"
+
     def predict(self, joints):
         return self.model.predict(None, joints + self.joint_errors(joints))
 
-    def tool_points(self, joints):
-        """Tool points (N, 3) mm in the base frame at the corrected joints."""
+    def predict_for_tool(self, joints, tool):
+        return self.model.with_tool(tool).predict(None, joints + self.joint_errors(joints))
+
+    def geometry(self) -> CalibrationModel:
+        return self.model
+
+    def tool_points(self, joints, tool=None):
+        """Tool points (N, 3) mm in the base frame at the corrected joints (``tool``: another one)."""
         m = self.model
         return forward(m.chain, m.values[:m.n_kin], joints + self.joint_errors(joints),
-                       m.values[m.n_kin:m.n_kin + 3])
+                       m.values[m.n_kin:m.n_kin + 3] if tool is None else np.asarray(tool, dtype=float))
 
     def blocks(self):
         return [self]
@@ -440,8 +497,16 @@ class ShiftedJointsBlock:
         return cls(shift, load_block(_field(d, "network", where), ctx, f"{where}.network"),
                    d.get("name", "shifted joints"))
 
+    transfer = "its joint-angle corrections move with the tool"
+
     def predict(self, joints):
         return self.network.predict(joints + self.shift.joint_errors(joints))
+
+    def predict_for_tool(self, joints, tool):
+        return self.network.predict_for_tool(joints + self.shift.joint_errors(joints), tool)
+
+    def geometry(self) -> CalibrationModel:
+        return self.network.geometry()
 
     def blocks(self):
         return [self] + self.network.blocks() + self.shift.blocks()
@@ -475,8 +540,13 @@ class StackBlock:
         return (f"the prediction is a weighted sum of {len(self.members)} members "
                 f"({', '.join(f'{n} {w:.2f}' for n, w in zip(self.names, self.weights))})")
 
+    transfer = "each member by its own rule, with the same weights"
+
     def predict(self, joints):
         return np.tensordot(self.weights, np.stack([m.predict(joints) for m in self.members]), axes=1)
+
+    def predict_for_tool(self, joints, tool):
+        return np.tensordot(self.weights, np.stack([m.predict_for_tool(joints, tool) for m in self.members]), axes=1)
 
     def blocks(self):
         return [self] + [b for m in self.members for b in m.blocks()]
@@ -593,6 +663,7 @@ class CalibratedModel:
         self.geometry = self.context.model(_field(geometry, "values", "geometry"))
         self.predictor = load_block(_field(document, "predictor", "model file"), self.context)
         self.region = _region(document.get("region"), robot.n_joints)
+        self.calibrated_region = None if self.region is None else Region.fit(self.region["training_joints"])
         baseline = document.get("baseline")
         self.baseline = None if baseline is None else \
             self.context.model(_field(baseline, "values", "baseline"))
@@ -625,6 +696,20 @@ class CalibratedModel:
     def non_geometric(self) -> list[dict]:
         """The blocks that are not plain geometry: ``{"type", "name", "corrects"}``."""
         return [{"type": b.type_name, "name": b.name, "corrects": _describe(b)} for b in self.predictor.blocks()]
+
+    @property
+    def transfer(self) -> list[dict]:
+        """What carries to another tool point: per non-geometric block ``{"type", "name",
+        "transfer"}`` (the geometry always moves with the tool)."""
+        return [{"type": b.type_name, "name": b.name, "transfer": b.transfer} for b in self.predictor.blocks()
+                if b.type_name not in ("stack", "weighted_median")]
+
+    def in_region(self, joints: np.ndarray) -> np.ndarray | None:
+        """True (N,) for poses inside the calibrated region (:meth:`Region.inside`); None for a
+        file written before ArmCal stored its training joints."""
+        if self.calibrated_region is None:
+            return None
+        return self.calibrated_region.inside(_joints(joints, self.robot.n_joints))
 
     @property
     def is_geometric(self) -> bool:
@@ -672,18 +757,31 @@ class CalibratedModel:
         return "full" if self.measurement == "position" or self.is_geometric or \
             hasattr(self.predictor, "tool_points") else "geometric"
 
-    def tool_positions(self, joints: np.ndarray) -> np.ndarray:
+    def tool_positions(self, joints: np.ndarray, tool=None) -> np.ndarray:
         """Tool points (N, 3) mm in the robot base frame, as calibrated (see :attr:`tool_prediction`).
 
         A predictor that corrects the joints only (``joint_errors``) gives its points directly,
-        the forward kinematics at the corrected joints, for cable and tracker data alike.
+        the forward kinematics at the corrected joints, for cable and tracker data alike. With
+        ``tool`` (3,) mm in the flange frame: the points of that other tool from what transfers
+        (:attr:`transfer`; for a cable model's length corrections: the geometry's).
         """
+        q = _joints(joints, self.robot.n_joints)
+        if tool is not None:
+            tool = np.asarray(tool, dtype=float)
+            if tool.shape != (3,) or not np.all(np.isfinite(tool)):
+                raise ValueError(f"tool: expected three finite numbers (mm, flange frame), got {tool!r}")
+            if hasattr(self.predictor, "tool_points"):
+                return self.predictor.tool_points(q, tool)
+            if self.measurement == "cable":
+                return forward(self.geometry.chain, self.kinematics, q, tool)
+            M, t = self.base2tracker()
+            return (self.predictor.predict_for_tool(q, tool) - t) @ M
         if self.is_geometric or self.tool_prediction == "geometric":
-            return self.tool_positions_geometric(joints)
+            return self.tool_positions_geometric(q)
         if hasattr(self.predictor, "tool_points"):
-            return self.predictor.tool_points(_joints(joints, self.robot.n_joints))
+            return self.predictor.tool_points(q)
         M, t = self.base2tracker()
-        return (self.predict(joints) - t) @ M
+        return (self.predict(q) - t) @ M
 
     @property
     def metrics(self) -> dict:

@@ -37,14 +37,43 @@ def cmd_export(args) -> int:
     return 0
 
 
+def _tool(text: str | None):
+    """``--tool X,Y,Z`` (mm, flange frame) -> (3,) or None."""
+    if text is None:
+        return None
+    try:
+        values = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        values = np.array([])
+    if values.shape != (3,) or not np.all(np.isfinite(values)):
+        raise ValueError(f"--tool: expected X,Y,Z in mm (flange frame), got {text!r}")
+    return values
+
+
+def _notes(model: CalibratedModel, joints: np.ndarray, tool) -> None:
+    """Standard error: what a prediction for another tool leaves out, and poses out of region."""
+    if tool is not None:
+        moved = [f"{t['name']}: {t['transfer']}" for t in model.transfer]
+        print("note: another tool point: the geometry moves with it" + (f"; {'; '.join(moved)}" if moved else ""),
+              file=sys.stderr)
+    elif model.tool_prediction != "full":
+        print("note: a cable model's non-geometric correction acts on lengths; the points are its "
+              "calibrated geometry's", file=sys.stderr)
+    inside = model.in_region(joints)
+    if inside is None:
+        print("note: the model file has no calibrated region (written before ArmCal stored it)", file=sys.stderr)
+    elif not inside.all():
+        print(f"note: {int((~inside).sum())} of {len(inside)} poses lie outside the calibrated region "
+              "(in_region 0): the calibration was not measured there", file=sys.stderr)
+
+
 def cmd_predict(args) -> int:
     from .compensate import predict_table, read_table
     model = CalibratedModel.load(args.model)
     joints, _ = read_table(_read(args.poses), model.robot.n_joints, targets=False, angle_unit=args.angle_unit)
-    _write(predict_table(model, joints), args.out)
-    if model.tool_prediction != "full":
-        print("note: a cable model's non-geometric correction acts on lengths; the points are its "
-              "calibrated geometry's", file=sys.stderr)
+    tool = _tool(args.tool)
+    _write(predict_table(model, joints, tool), args.out)
+    _notes(model, joints, tool)
     return 0
 
 
@@ -57,10 +86,13 @@ def cmd_compensate(args) -> int:
     if start_pose is not None and start is not None:
         raise ValueError("--start: the targets file gives nominal solutions (q1..qn); --start is for the "
                          "nominal inverse kinematics without them")
+    tool = _tool(args.tool)
     result = compensate(model, targets, start, start_pose=start_pose, damping=args.damping,
-                        max_change_deg=args.max_change, nominal_tolerance_mm=args.nominal_tolerance)
+                        max_change_deg=args.max_change, nominal_tolerance_mm=args.nominal_tolerance, tool=tool)
     _write(json.dumps(result.to_dict()) + "\n" if args.json else result.to_csv(), args.out)
     print(result.summary_line(), file=sys.stderr)
+    if tool is not None:
+        _notes(model, result.joints[:0], tool)
     return 0
 
 
@@ -112,6 +144,8 @@ def add_commands(sub) -> None:
     pre.add_argument("model")
     pre.add_argument("poses", help="CSV with q1..q6")
     _unit_arguments(pre, lengths=False)
+    pre.add_argument("--tool", metavar="X,Y,Z", help="another tool point (mm, flange frame): predict it from "
+                     "what transfers (the note on standard error says what)")
     pre.add_argument("--out")
     pre.set_defaults(func=cmd_predict)
 
@@ -128,6 +162,8 @@ def add_commands(sub) -> None:
     com.add_argument("--nominal-tolerance", type=float, default=3.0, metavar="MM",
                      help="flag a nominal solution whose nominal tool point misses its target by more "
                           "(default 3 mm)")
+    com.add_argument("--tool", metavar="X,Y,Z", help="the targets are for another tool point (mm, flange "
+                     "frame); the prediction uses what transfers")
     com.add_argument("--json", action="store_true")
     com.add_argument("--out")
     com.set_defaults(func=cmd_compensate)

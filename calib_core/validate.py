@@ -49,8 +49,12 @@ def _repeats(model: CalibratedModel, joints: np.ndarray, tolerance_deg: float) -
             "n_training": len(training), "tolerance_deg": tolerance_deg}
 
 
-def _warnings(repeats: dict | None, same_session: bool) -> list[str]:
+def _warnings(repeats: dict | None, same_session: bool, outside: int | None = None) -> list[str]:
     out = []
+    if outside:
+        out.append(f"{outside} poses lie outside the calibrated region (a joint beyond its training range, or "
+                   "farther from every training pose than the training poses are from each other): there the "
+                   "model extrapolates")
     if same_session:
         out.append("this is the model's own training session: the figures are not a validation")
     if repeats is None:
@@ -118,7 +122,9 @@ def validate(model: CalibratedModel, data: Dataset, *, keep_frame: bool = False,
     dict
         ``{"algorithm", "robot", "measurement", "n_points", "metrics": {"all"|"train"|"test": M},
         "geometric_metrics", "baseline": {"name", "metrics"}, "registration": {"what", "mode",
-        "residual_rmse_mm", "change"}, "repeats", "warnings", "calibration_metrics", "points"}``.
+        "residual_rmse_mm", "change"}, "repeats", "out_of_region", "warnings", "calibration_metrics",
+        "points"}`` (``out_of_region``: poses outside the calibrated region, None for an older file
+        without it; each point says ``in_region``).
     """
     if data.measurement != model.measurement:
         raise DatasetError(f"measurement: the model was calibrated on {model.measurement} data, "
@@ -150,10 +156,12 @@ def validate(model: CalibratedModel, data: Dataset, *, keep_frame: bool = False,
         for split in ("train", "test"):
             groups[split] = np.flatnonzero(np.asarray(data.split) == split)
     diff = data.measurements - pred
+    inside = model.in_region(q)
     points_out = []
     for i in range(len(data)):
         row = {"index": i, "split": None if data.split is None else str(data.split[i]),
-               "after": float(err[i]), "geometric": float(err_geo[i]), "nominal": float(err_nom[i])}
+               "after": float(err[i]), "geometric": float(err_geo[i]), "nominal": float(err_nom[i]),
+               "in_region": None if inside is None else bool(inside[i])}
         if data.dim == 3:
             row.update(dx=float(diff[i, 0]), dy=float(diff[i, 1]), dz=float(diff[i, 2]))
         points_out.append(row)
@@ -164,7 +172,9 @@ def validate(model: CalibratedModel, data: Dataset, *, keep_frame: bool = False,
         "measurement": model.measurement, "n_points": len(data),
         "metrics": summary(err), "geometric_metrics": summary(err_geo),
         "baseline": {"name": "nominal robot, its own set-up registered on this session", "metrics": summary(err_nom)},
-        "registration": registration, "repeats": repeats, "warnings": _warnings(repeats, same_session),
+        "registration": registration, "repeats": repeats,
+        "out_of_region": None if inside is None else int((~inside).sum()),
+        "warnings": _warnings(repeats, same_session, None if inside is None else int((~inside).sum())),
         "calibration_metrics": model.metrics.get("after"),
         "points": points_out,
     })

@@ -5,7 +5,8 @@ const app = document.getElementById("app");
 const jobId = Number(location.pathname.split("/").filter(Boolean)[1]) || null;
 // the targets are the nominal IRB120's tool points (tool 0,0,118 mm) of the joints beside them
 const EXAMPLE = "x,y,z,q1,q2,q3,q4,q5,q6\n466.897,0,381.67,0,20,-10,0,60,0\n406.251,-263.822,233.679,-33,35,-5,0,50,0\n";
-const FLAG_TEXT = { large_change: "large change", nominal_miss: "nominal misses", at_limit: "at limit", not_converged: "not converged" };
+const FLAG_TEXT = { large_change: "large change", nominal_miss: "nominal misses", at_limit: "at limit", not_converged: "not converged",
+  out_of_region: "outside the calibrated region" };
 
 function field(label, control, hint) {
   return h("div", { class: "field" }, h("label", { for: control.id }, label), control,
@@ -91,7 +92,10 @@ async function main() {
           h("li", { dataset: { flag: "large_change", count: sm.large_change } }, `${sm.large_change} change a joint by more than ${sm.max_change_deg}° from the nominal solution`),
           h("li", { dataset: { flag: "nominal_miss", count: sm.nominal_miss } }, `${sm.nominal_miss} nominal solutions miss their target on the nominal robot by more than ${sm.nominal_tolerance_mm} mm`),
           h("li", { dataset: { flag: "at_limit", count: sm.at_limit } }, `${sm.at_limit} need a joint at its limit`),
-          h("li", { dataset: { flag: "not_converged", count: sm.not_converged } }, `${sm.not_converged} did not converge (remaining predicted error above ${sm.converged_mm} mm)`)),
+          h("li", { dataset: { flag: "not_converged", count: sm.not_converged } }, `${sm.not_converged} did not converge (remaining predicted error above ${sm.converged_mm} mm)`),
+          h("li", { dataset: { flag: "out_of_region", count: sm.out_of_region } }, sm.region_known
+            ? `${sm.out_of_region} commands lie outside the calibrated region (the calibration was not measured there)`
+            : "the model file has no calibrated region (older file): not checked")),
         r.prediction !== "full" ? h("p", { class: "small result-note" },
           "This cable model's non-geometric correction acts on cable lengths, not on points: the commands use its calibrated geometry.") : null,
         h("div", { class: "toolbar" }, h("a", { class: "button", href, download: `job${jobId}-joint-commands.csv`, id: "commands-download" },

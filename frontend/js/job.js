@@ -78,6 +78,14 @@ function metricsTable(result) {
         METRICS.map(([k]) => numCell(m[k], 4, { dataset: { metric: k, value: m[k] ?? "" } }))));
     }
   }
+  const region = result.region;
+  const regionNote = region && typeof region.test_out_of_region === "number"
+    ? h("p", { class: region.test_out_of_region ? "small result-note" : "small muted", id: "region-note",
+      dataset: { outside: region.test_out_of_region } },
+      region.test_out_of_region
+        ? `${region.test_out_of_region} of the ${result.n_test} test points lie outside the calibrated region (a joint beyond its training range, or far from every training pose): there the model extrapolates.`
+        : `All ${result.n_test} test points lie inside the calibrated region.`)
+    : null;
   const ci = result.test_rmse_interval;
   const note = ci && ci.low !== null && ci.low !== undefined
     ? h("p", { class: "small", id: "test-interval", dataset: { low: ci.low, high: ci.high } },
@@ -88,7 +96,7 @@ function metricsTable(result) {
     h("caption", { class: "small muted", style: "text-align:left" }, "Std is the paper's name for the mean absolute error; sd is the true standard deviation. All in mm."),
     h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "split"), h("th", { scope: "col" }, "model"),
       METRICS.map(([, t]) => h("th", { class: "num", scope: "col" }, `${t} [mm]`)))),
-    h("tbody", {}, rows))), note);
+    h("tbody", {}, rows))), note, regionNote);
 }
 
 function membersTable(result) {

@@ -50,7 +50,15 @@ def test_model_file_predicts_what_the_job_reported(service, tracker_jobs, tracke
         q = np.degrees(data.joints[:4])
         pred = service.client.post(f"/jobs/{job['id']}/predict", json={"joints": q.tolist()}).json()
         np.testing.assert_allclose(pred["points"], model.tool_positions(data.joints[:4]), atol=1e-9)
-        assert pred["prediction"] == "full"
+        assert pred["prediction"] == "full" and pred["in_region"] == [True] * 4 and pred["transfer"] is None
+        # another tool point: what transfers, and the answer says what
+        other = service.client.post(f"/jobs/{job['id']}/predict",
+                                    json={"joints": q.tolist(), "tool": [150, 0, 120]}).json()
+        np.testing.assert_allclose(other["points"], model.tool_positions(data.joints[:4], (150, 0, 120)), atol=1e-9)
+        assert other["tool"] == [150, 0, 120]
+        assert [t["type"] for t in other["transfer"]] == ([] if key == "lm" else ["rbf_network"])
+        bad = service.client.post(f"/jobs/{job['id']}/predict", json={"joints": q.tolist(), "tool": [1, 2]})
+        assert bad.status_code == 422
 
 
 def test_exports(service, tracker_jobs):

@@ -224,6 +224,8 @@ def test_ensemble_job_page_shows_rounds(page, web, all_jobs):
     assert kept in page.page.inner_text("#members-note")
     low = float(page.page.get_attribute("#test-interval", "data-low"))
     assert low == result["test_rmse_interval"]["low"]
+    outside = page.page.get_attribute("#region-note", "data-outside")
+    assert int(outside) == result["region"]["test_out_of_region"]
     page.screenshot("job-em-1280")
 
 

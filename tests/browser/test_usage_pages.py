@@ -72,6 +72,9 @@ def test_compensate_page_uploads_targets_and_downloads_joints(browser, web, loop
     rows = list(csv.DictReader(io.StringIO(open(info.value.path()).read())))
     commands = np.radians([[float(r[f"q{j}"]) for j in range(1, 7)] for r in rows])
     np.testing.assert_allclose(model.tool_positions(commands), targets, atol=1e-6)
+    outside = int((~model.in_region(commands)).sum())          # commands beyond the calibrated region
+    assert page.page.get_attribute("#compensation-flags li[data-flag=out_of_region]", "data-count") == str(outside)
+    assert "outside the calibrated region" in page.page.text_content("#compensation-flags li[data-flag=out_of_region]")
     _no_overflow(page, "compensate")
     page.screenshot(f"compensate-{size}")
     # a nominal solution that is none (the zero pose for the first target) is flagged and counted

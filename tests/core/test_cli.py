@@ -39,6 +39,9 @@ def test_calibrate_json_shape(session):
     assert "correlation" in report["diagnostics"] and "indices" in report["diagnostics"]
     assert p["theta2"]["unit"] == "deg" and p["theta2"]["nominal"] == pytest.approx(-90)
     assert {d["name"] for d in report["dropped"]} >= {"theta1", "d1"}
+    assert report["status"] == "succeeded" and report["success"] and report["warnings"] == []
+    assert len(report["region"]["ranges_deg"]) == 6 and report["region"]["n_poses"] == 96
+    assert 0 <= report["region"]["test_out_of_region"] <= 24
 
 
 def test_calibrate_table_and_fixed_anchor(session):

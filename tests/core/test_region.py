@@ -90,3 +90,21 @@ def test_the_model_file_predicts_like_the_method_outside_the_region(tracker, key
     run = run_calibration(data, truth.robot, key, truth.run_options, algorithm_options=options)
     loaded = CalibratedModel(model_document(run))
     np.testing.assert_allclose(loaded.predict(q_out), run.calibrator.predict(q_out), rtol=0, atol=1e-6)
+
+
+def test_a_joint_range_split_flags_its_test_rows():
+    """Trained on q1 above its median, tested below: every test row lies beyond joint 1's range and
+    the run says so (result and per-point flags), for em as for lm."""
+    data, truth = simulate(replace(PRESETS["laser-tracker"], n_poses=120), seed=5)
+    median = np.median(data.joints[:, 0])
+    split = np.where(data.joints[:, 0] > median, "train", "test").astype(object)
+    for key, options in (("lm", None), ("em", {"members": ["lm", "phys"], "cv_folds": 2, "cv": "blocked"})):
+        run = run_calibration(replace(data, split=split), truth.robot, key, truth.run_options, algorithm_options=options)
+        test = run.prepared.test
+        beyond = run.calibrator.region_.excess(test.joints) > np.radians(1.0)
+        assert beyond.sum() >= 0.9 * len(test)
+        report = run.to_dict(points=True)
+        assert report["region"]["test_out_of_region"] >= beyond.sum()
+        flagged = [p for p in report["points"] if p["split"] == "test" and not p["in_region"]]
+        assert len(flagged) == report["region"]["test_out_of_region"]
+        assert all(p["in_region"] for p in report["points"] if p["split"] == "train")

@@ -83,3 +83,22 @@ def test_the_own_tool_gives_the_own_prediction(two_tools, key):
     np.testing.assert_allclose(cal.predict_for_tool(q, tool), cal.predict(q), rtol=0, atol=1e-5)
     cls = calibrator_class(key)
     assert cls.transfer in ("full", "partial") and cls.transfer_note
+
+
+@pytest.mark.parametrize("key", ["lm", "phys", "rbf", "bp", "ann", "em"])
+def test_the_model_file_predicts_another_tool_as_the_method_does(key):
+    from dataclasses import replace
+    from calib_core.calibrate import run_calibration
+    from calib_core.model_file import CalibratedModel, model_document
+    from calib_core.simulate import PRESETS, simulate
+    data, truth = simulate(replace(PRESETS["laser-tracker"], n_poses=100), seed=2)
+    options = {"ann": {"n_networks": 1, "max_iter": 40},
+               "em": {"members": ["lm", "phys", "phys+rbf", "phys+bp", "svm"], "cv_folds": 2,
+                      "member_options": {"svm": {"n_networks": 1, "max_iter": 30}}}}.get(key)
+    run = run_calibration(data, truth.robot, key, truth.run_options, algorithm_options=options)
+    model = CalibratedModel(model_document(run))
+    q = np.concatenate([data.joints[:10], data.joints[:3] + np.radians([25, 0, 0, 0, 0, 0])])
+    M, t = model.base2tracker()
+    np.testing.assert_allclose(model.tool_positions(q, TOOL_B), (run.calibrator.predict_for_tool(q, TOOL_B) - t) @ M,
+                               rtol=0, atol=1e-6)
+    assert all(entry["transfer"] for entry in model.transfer)

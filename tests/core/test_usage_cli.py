@@ -46,3 +46,45 @@ def test_the_loop_from_the_command_line(tmp_path, capsys):
     (tmp_path / "bad.json").write_text('{"format": "x"}')
     assert main(["predict", str(tmp_path / "bad.json"), str(tmp_path / "q.csv")]) == 2
     assert "format: expected 'armcal-model'" in capsys.readouterr().err
+
+
+def test_predict_and_compensate_for_another_tool_say_what_transfers(tmp_path, capsys):
+    """--tool: the points of another tool from what transfers (phys: everything; a residual network:
+    carried through joint space), the note says so; poses beyond the calibrated ranges are flagged."""
+    from calib_core.calibrate import run_calibration
+    from calib_core.model_file import CalibratedModel, save_model
+    data, truth = simulate("laser-tracker", seed=4)
+    q = np.radians([[10, 20, -30, 40, 50, 60], [-20, 10, 5, 0, 30, 0], [160, 20, 0, 0, 30, 0]])
+    (tmp_path / "q.csv").write_text("q1,q2,q3,q4,q5,q6\n" + "".join(",".join(map(str, r)) + "\n" for r in np.degrees(q)))
+    for key in ("phys", "svm"):
+        options = {"n_networks": 1, "max_iter": 40} if key == "svm" else None
+        run = run_calibration(data, truth.robot, key, truth.run_options, algorithm_options=options)
+        path = tmp_path / f"{key}.json"
+        save_model(run, path)
+        model = CalibratedModel.load(path)
+        tool = np.array([150.0, -3.0, 121.0])
+        assert main(["predict", str(path), str(tmp_path / "q.csv"), "--tool", "150,-3,121", "--out",
+                     str(tmp_path / "p.csv")]) == 0
+        err = capsys.readouterr().err
+        rows = list(csv.DictReader(open(tmp_path / "p.csv")))
+        points = np.array([[float(r[c]) for c in "xyz"] for r in rows])
+        M, t = model.base2tracker()
+        expected = (run.calibrator.predict_for_tool(q, tool) - t) @ M       # the fitted method's own rule
+        np.testing.assert_allclose(points, expected, atol=1e-6)
+        assert not np.allclose(points, model.tool_positions(q), atol=1.0)   # another point, 150 mm away
+        inside = model.in_region(q)
+        assert [r["in_region"] for r in rows] == [str(int(v)) for v in inside] and not inside[2]
+        assert f"{int((~inside).sum())} of 3 poses lie outside the calibrated region" in err
+        if key == "svm":
+            assert "carried as the smallest joint-angle change" in err
+        else:
+            assert "joint-angle corrections move with the tool" in err
+        targets = tmp_path / "t.csv"
+        targets.write_text("x,y,z\n" + "".join(f"{x},{y},{z}\n" for x, y, z in points[:2]))
+        assert main(["compensate", str(path), str(targets), "--json", "--tool", "150,-3,121",
+                     "--start", "10,20,-30,40,50,60"]) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["max_error_mm"] < 1e-6 and out["summary"]["tool"] == [150.0, -3.0, 121.0]
+        assert out["summary"]["region_known"] and "out_of_region" in out["summary"]
+    assert main(["predict", str(path), str(tmp_path / "q.csv"), "--tool", "1,2"]) == 2
+    assert "--tool: expected X,Y,Z" in capsys.readouterr().err

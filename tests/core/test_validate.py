@@ -88,7 +88,12 @@ def test_a_tracker_moved_rigidly_gives_the_same_figures(real_phys, real_position
     assert after_move["registration"]["residual_rmse_mm"] == pytest.approx(after_move["metrics"]["all"]["rmse"])
     # the nominal baseline is shown, and this model beats it on new rows
     assert after_move["metrics"]["all"]["rmse"] < after_move["baseline"]["metrics"]["all"]["rmse"]
-    assert after_move["warnings"] == []                     # rows 801-982 are no training poses
+    # rows 801-982 are no training poses; those beyond the calibrated region are counted and named
+    outside = int((~model.in_region(day2.joints)).sum())
+    assert after_move["out_of_region"] == outside
+    assert [p["in_region"] for p in after_move["points"]] == list(model.in_region(day2.joints))
+    assert [w for w in after_move["warnings"] if "calibrated region" not in w] == []
+    assert any(f"{outside} poses lie outside the calibrated region" in w for w in after_move["warnings"]) == (outside > 0)
     # keeping the stored frame after the move is what validate did before: a figure in metres
     kept = validate(model, moved, keep_frame=True)
     assert kept["metrics"]["all"]["rmse"] > 100.0

@@ -84,6 +84,9 @@ def job_export_geometry(db: SessionDep, job_id: IdPath) -> dict:
 
 
 Rows = Annotated[list[list[float]], Field(max_length=MAX_ROWS)]
+Tool = Annotated[list[float], Field(min_length=3, max_length=3)] | None
+TOOL_HELP = ("another tool point (x, y, z mm in the flange frame): predicted from what transfers "
+             "(the answer's 'transfer' says what)")
 
 
 class PredictIn(BaseModel):
@@ -94,6 +97,7 @@ class PredictIn(BaseModel):
     joints: Rows | None = None
     csv: str | None = Field(default=None, max_length=20_000_000)
     angle_unit: Literal["deg", "rad"] = "deg"
+    tool: Tool = Field(default=None, description=TOOL_HELP)
 
 
 class CompensateIn(BaseModel):
@@ -115,6 +119,7 @@ class CompensateIn(BaseModel):
     max_change_deg: float = Field(default=1.0, gt=0, le=360, description="flag a change from nominal above this [deg]")
     nominal_tolerance_mm: float = Field(default=3.0, gt=0, le=1e4, description=(
         "flag a nominal solution whose nominal tool point misses its target by more [mm]"))
+    tool: Tool = Field(default=None, description=TOOL_HELP)
 
 
 def _array(rows, name: str, width: int, scale: float):
@@ -144,11 +149,13 @@ def job_predict(db: SessionDep, job_id: IdPath, body: PredictIn) -> dict:
             joints, _ = read_table(body.csv, nj, targets=False, angle_unit=body.angle_unit)
         else:
             joints = _array(body.joints, "joints", nj, np.pi / 180 if body.angle_unit == "deg" else 1.0)
-        points = model.tool_positions(joints)
+        points = model.tool_positions(joints, body.tool)
     except (DatasetError, ValueError) as exc:
         raise _user_error(exc) from None
+    inside = model.in_region(joints)
     return {"frame": "robot base", "unit": "mm", "prediction": model.tool_prediction,
-            "points": points.tolist()}
+            "points": points.tolist(), "in_region": None if inside is None else inside.tolist(),
+            "tool": body.tool, "transfer": model.transfer if body.tool is not None else None}
 
 
 @router.post("/jobs/{job_id}/compensate")
@@ -177,10 +184,11 @@ async def job_compensate(db: SessionDep, job_id: IdPath, body: CompensateIn) -> 
             start_pose = _array([body.start], "start", nj, np.pi / 180 if body.angle_unit == "deg" else 1.0)[0]
         result = await run_in_threadpool(compensate, model, targets, start, start_pose=start_pose,
                                          damping=body.damping, max_change_deg=body.max_change_deg,
-                                         nominal_tolerance_mm=body.nominal_tolerance_mm)
+                                         nominal_tolerance_mm=body.nominal_tolerance_mm, tool=body.tool)
     except (DatasetError, ValueError) as exc:
         raise _user_error(exc) from None
-    return {**result.to_dict(), "csv": result.to_csv()}
+    return {**result.to_dict(), "csv": result.to_csv(),
+            "transfer": model.transfer if body.tool is not None else None}
 
 
 class ValidateIn(BaseModel):
