@@ -146,6 +146,15 @@ class CalibrationModel:
     def with_x(self, x: np.ndarray) -> "CalibrationModel":
         return self.with_values(self.full(x))
 
+    def layout(self) -> dict:
+        """``{"robot", "parameters"}``: the robot file (mm, deg) and the parameter layout (names,
+        units, groups, nominal values, identified flags, the fixed tracker rotation), as a model
+        file stores them."""
+        p = self.params
+        return {"robot": self.robot.to_dict(),
+                "parameters": {"names": p.names, "units": p.units, "groups": p.groups, "nominal": p.nominal,
+                               "identified": self.mask, "base2tracker_fixed": self.base2tracker}}
+
     def with_tool(self, tool) -> "CalibrationModel":
         """The same model with the tool point (3,) mm in the flange frame replaced."""
         values = self.values.copy()

@@ -46,6 +46,9 @@ Blocks (``{"type": ..., "name": ...}``; arrays as nested lists, internal units m
     ``cos(q2)``, ``sin(2q4)`` or ``cos((q2+q3))``, ``unit`` 'deg' or 'rad', ``joint`` from 1).
 ``shifted_joints``
     the ``network`` block evaluated at ``q + dq(q)``, dq from the ``joint_errors`` block.
+``robot_model``
+    the ``block`` on another parameterisation of the same arm: its own ``robot`` and ``parameters``
+    (as the file's), the same measurement and set-up (an ``em`` member on the MDH file).
 ``stack``
     ``sum_m weight_m member_m(q)`` over ``members`` (``{name, weight, block}``; ``em``'s
     cross-validated stacking or selection).
@@ -157,6 +160,33 @@ def _held(ranges, joints) -> np.ndarray:
 def ranges_of(fitted) -> list:
     """A fitted calibrator's calibrated ranges as ``ranges_deg`` (JSON lists)."""
     return np.degrees(np.column_stack([fitted.region_.low, fitted.region_.high])).tolist()
+
+
+def layout(robot_dict, measurement, params: dict, where: str = "") -> CalibrationModel:
+    """The model layout (robot, measurement, parameter names, nominal values, identified mask,
+    fixed tracker rotation) of a file's ``robot``, ``measurement`` and ``parameters`` fields."""
+    at = f"{where}." if where else ""
+    try:
+        robot = parse_robot(_field({"robot": robot_dict} if robot_dict is not None else {}, "robot",
+                                   where or "model file"))
+    except RobotModelError as exc:
+        raise ModelFileError(f"{at}robot: {exc}") from None
+    if measurement not in ("cable", "position"):
+        raise ModelFileError(f"{at}measurement: expected 'cable' or 'position', got {measurement!r}")
+    start = build_model(robot, measurement, np.zeros((1, robot.n_joints)), np.zeros((1, 3 if measurement ==
+                        "position" else 1)))
+    names = list(_field(params, "names", f"{at}parameters"))
+    if names != list(start.params.names):
+        raise ModelFileError(f"{at}parameters.names: expected {list(start.params.names)} for {robot.key} "
+                             f"({measurement}), got {names}")
+    nominal = _array(_field(params, "nominal", f"{at}parameters"), f"{at}parameters.nominal", (len(names),))
+    mask = np.asarray(_field(params, "identified", f"{at}parameters"), dtype=bool)
+    if mask.shape != (len(names),):
+        raise ModelFileError(f"{at}parameters.identified: expected {len(names)} flags")
+    R0 = _array(_field(params, "base2tracker_fixed", f"{at}parameters"), f"{at}parameters.base2tracker_fixed",
+                (3, 3))
+    return replace(start, params=replace(start.params, nominal=nominal), values=nominal.copy(), mask=mask,
+                   base2tracker=R0)
 
 
 def load_block(d: dict, ctx: Context, where: str = "predictor"):
@@ -512,6 +542,38 @@ class ShiftedJointsBlock:
         return [self] + self.network.blocks() + self.shift.blocks()
 
 
+@register_block("robot_model")
+class RobotModelBlock:
+    """A ``block`` on another parameterisation of the same arm (its own ``robot`` and
+    ``parameters``, e.g. the modified-DH file of an ensemble member), same set-up and sensor."""
+
+    def __init__(self, block, robot_key, name):
+        self.block, self.robot_key, self.name = block, robot_key, name
+        self.transfer = block.transfer if hasattr(block, "transfer") else "moves with the tool"
+
+    @classmethod
+    def from_dict(cls, d, ctx, where):
+        template = layout(_field(d, "robot", where), ctx.template.measurement, _field(d, "parameters", where), where)
+        return cls(load_block(_field(d, "block", where), Context(template), f"{where}.block"), template.robot.key,
+                   d.get("name", f"on {template.robot.key}"))
+
+    @property
+    def description(self) -> str:
+        return f"a member on the robot file {self.robot_key} (another parameterisation of the same arm)"
+
+    def predict(self, joints):
+        return self.block.predict(joints)
+
+    def predict_for_tool(self, joints, tool):
+        return self.block.predict_for_tool(joints, tool)
+
+    def geometry(self) -> CalibrationModel:
+        return self.block.geometry()
+
+    def blocks(self):
+        return [self] + self.block.blocks()
+
+
 @register_block("stack")
 class StackBlock:
     """``sum_m weight_m member_m(q)``: the members' predictions combined with convex weights."""
@@ -637,32 +699,13 @@ class CalibratedModel:
         version = document.get("version")
         if version != VERSION:
             raise ModelFileError(f"version: this reader knows version {VERSION}, the file is {version!r}")
-        try:
-            robot = parse_robot(_field(document, "robot", "model file"))
-        except RobotModelError as exc:
-            raise ModelFileError(f"robot: {exc}") from None
-        params = _field(document, "parameters", "model file")
         measurement = _field(document, "measurement", "model file")
-        if measurement not in ("cable", "position"):
-            raise ModelFileError(f"measurement: expected 'cable' or 'position', got {measurement!r}")
-        start = build_model(robot, measurement, np.zeros((1, robot.n_joints)), np.zeros((1, 3 if measurement ==
-                            "position" else 1)))
-        names = list(_field(params, "names", "parameters"))
-        if names != list(start.params.names):
-            raise ModelFileError(f"parameters.names: expected {list(start.params.names)} for {robot.key} "
-                                 f"({measurement}), got {names}")
-        nominal = _array(_field(params, "nominal", "parameters"), "parameters.nominal", (len(names),))
-        mask = np.asarray(_field(params, "identified", "parameters"), dtype=bool)
-        if mask.shape != (len(names),):
-            raise ModelFileError(f"parameters.identified: expected {len(names)} flags")
-        R0 = _array(_field(params, "base2tracker_fixed", "parameters"), "parameters.base2tracker_fixed", (3, 3))
-        template = replace(start, params=replace(start.params, nominal=nominal), values=nominal.copy(),
-                           mask=mask, base2tracker=R0)
+        template = layout(document.get("robot"), measurement, _field(document, "parameters", "model file"))
         self.context = Context(template)
         geometry = _field(document, "geometry", "model file")
         self.geometry = self.context.model(_field(geometry, "values", "geometry"))
         self.predictor = load_block(_field(document, "predictor", "model file"), self.context)
-        self.region = _region(document.get("region"), robot.n_joints)
+        self.region = _region(document.get("region"), template.robot.n_joints)
         self.calibrated_region = None if self.region is None else Region.fit(self.region["training_joints"])
         baseline = document.get("baseline")
         self.baseline = None if baseline is None else \
@@ -841,9 +884,7 @@ def _document(geometry: CalibrationModel, predictor: dict, *, algorithm: str, ki
     doc = jsonable({
         "format": FORMAT, "version": VERSION,
         "algorithm": algorithm, "kind": kind, "options": options,
-        "robot": geometry.robot.to_dict(), "measurement": geometry.measurement,
-        "parameters": {"names": p.names, "units": p.units, "groups": p.groups, "nominal": p.nominal,
-                       "identified": geometry.mask, "base2tracker_fixed": geometry.base2tracker},
+        **geometry.layout(), "measurement": geometry.measurement,
         "geometry": {"values": geometry.values,
                      "display": [{"name": n, "unit": to_display(0, u)[1], "value": float(to_display(v, u)[0])}
                                  for n, u, v in zip(p.names, p.units, geometry.values)]},

@@ -509,9 +509,17 @@ class BoostingEnsemble(Calibrator):
                     "members": [encode(m) for m in self.members_[:t]], "votes": self._votes()}
         names = self.round_methods_
         keep = [m for m, a in enumerate(self.weights_) if a > 0]
+
+        def block(m):   # a member on another parameterisation carries its own layout
+            if not parse_member(names[m])[1]:
+                return encode(self.members_[m])
+            member_model = self.members_[m].model_
+            return {"type": "robot_model", "name": f"{names[m]} on {member_model.robot.key}",
+                    **member_model.layout(), "block": encode(self.members_[m])}
+
         return {"type": "stack", "name": f"em {self.combine} of {len(names)} members", "combine": self.combine,
                 "members": [{"name": names[m], "weight": float(self.weights_[m]),
-                             "oof_rmse": float(self.oof_rmse_[m]), "block": encode(self.members_[m])}
-                            for m in keep],
+                             "oof_rmse": float(self.oof_rmse_[m]), "block": block(m)} for m in keep],
                 "left_out": [n for n, a in zip(names, self.weights_) if not a > 0]}
+
 

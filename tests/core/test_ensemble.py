@@ -11,6 +11,7 @@ from calib_core.algorithms.combiner import (SHRINKAGES, choose, convex_weights, 
                                             random_folds, stack_losses)
 from calib_core.algorithms.em import weighted_median
 from calib_core.calibrate import evaluate, prepare
+from calib_core.model_file import CalibratedModel, model_document
 from calib_core.simulate import simulate
 
 LIGHT = {"member_options": {"rbf": {"n_centers": 16}, "svm": {"max_iter": 40}, "bp": {"max_iter": 30}},
@@ -266,6 +267,14 @@ def test_members_on_the_modified_dh_file(paper):
     assert test["phys@mdh"] < test["lm"]
     # the reported parameters stay in the run's own layout (the DH file)
     assert cal.result_.extra["parameters_from"] == "lm" and cal.result_.values.shape == paper.model.values.shape
+    # the model file carries the member with its own robot file and parameters
+    run = evaluate(paper, cal, "irb120")
+    doc = model_document(run)
+    block = next(m["block"] for m in doc["predictor"]["members"] if m["name"] == "phys@mdh")
+    assert block["type"] == "robot_model" and block["robot"]["key"] == "irb120_mdh"
+    assert "beta3" in block["parameters"]["names"]
+    loaded = CalibratedModel(doc)
+    np.testing.assert_allclose(loaded.predict(paper.test.joints), cal.predict(paper.test.joints), rtol=0, atol=1e-9)
     plain = replace(paper.model, robot=replace(paper.model.robot, alternatives={}))
     cal = make_calibrator("em", members=("lm", "phys@mdh"), cv_folds=2).fit(paper.train, plain)
     assert cal.round_methods_ == ["lm"]
