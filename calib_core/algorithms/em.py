@@ -2,7 +2,7 @@
 
 ``combine='stack'`` (default; a discrete super learner, van der Laan et al. 2007):
 
-1. the training samples (non-zero weight) are cut into ``cv_folds`` folds, at random or
+1. the training samples (non-zero weight) are cut into ``cv_folds`` folds (default 5), at random or
    blocked in joint space (``cv='blocked'``: k-means clusters of the standardised joints, so
    that a held-out fold lies where the other folds did not reach and the combiner sees each
    member extrapolate; :mod:`.combiner`); every member is fitted on the other folds and predicts
@@ -70,17 +70,17 @@ LOSSES = {
 }
 COMBINES = ("stack", "select", "adaboost")
 CV_KINDS = ("random", "blocked")
-DEFAULT_MEMBERS = ("lm", "ekf", "phys", "phys3", "phys3+rbf", "phys3+bp", "ekf+svm", "svm")
+DEFAULT_MEMBERS = ("lm", "ekf", "phys", "phys3", "phys3+rbf", "phys3+bp", "ekf+svm", "svm", "phys@mdh", "phys3@mdh")
 PARAMETERISATIONS = ("mdh",)                        # the "@p" of a member "base@p"
 MEMBER_COMPENSATORS = ("svm", "rbf", "ann", "bp")   # b of a member "a+b"
 # Named member variants: name -> (method key, options).
 VARIANTS = {"phys3": ("phys", {"harmonics": (1, 2, 3)})}
 # Network settings inside the stack (K + 1 fits per member): a member on its own (``svm``:
-# geometry + network on the nominal model) keeps svm's 5 networks of 400 iterations with the
-# sine-cosine features; a network on a fitted member's residual (the b of "a+b",
-# ``COMPENSATOR_OPTIONS``) runs lighter. Chosen on the tuning seeds (see the module docstring).
+# geometry + network on the nominal model) runs 3 networks of svm's 400 iterations with the
+# sine-cosine features (with 5 folds, 5 networks took two thirds of em's time); a network on a
+# fitted member's residual (the b of "a+b", ``COMPENSATOR_OPTIONS``) runs lighter.
 MEMBER_OPTIONS = {
-    "svm": {"features": "trig"},
+    "svm": {"features": "trig", "n_networks": 3},
     "bp": {"max_iter": 100},
     "rbf": {"width_factors": (1.0, 2.0), "lambdas": (1e-3, 1e-2, 1e-1)},
     "ann": {"n_networks": 1, "max_iter": 150},
@@ -142,9 +142,12 @@ class BoostingEnsemble(Calibrator):
         ``{member key or variant: {option: value}}`` over ``MEMBER_OPTIONS`` (a member on its
         own) or ``COMPENSATOR_OPTIONS`` (the b of "a+b"); e.g. ``{"svm": ...}`` reaches both.
     cv : {'random', 'blocked'}
-        Folds of the stacking cross-validation at random or blocked in joint space.
+        Folds of the stacking cross-validation at random (default) or blocked in joint space
+        (measured on random and joint-range splits: random did as well or better on both).
     cv_folds : int
-        Folds of the stacking cross-validation (2 <= cv_folds <= min(50, samples); default 3).
+        Folds of the stacking cross-validation (2 <= cv_folds <= min(50, samples); default 5:
+        with fewer, the members' out-of-fold fits see too few poses and the weights favour the
+        members with fewer terms).
     select_margin : float
         Paired standard errors by which a member's out-of-fold error must beat the stack's to
         replace it (default 1; 0 takes the lower, a large value always keeps the stack).
@@ -187,7 +190,7 @@ class BoostingEnsemble(Calibrator):
     }
 
     def __init__(self, combine: str = "stack", members=DEFAULT_MEMBERS, member_options=None,
-                 cv: str = "random", cv_folds: int = 3, select_margin: float = 1.0, methods=BASE_METHODS,
+                 cv: str = "random", cv_folds: int = 5, select_margin: float = 1.0, methods=BASE_METHODS,
                  loss: str = "linear", learning_rate: float = 1.0, base_options=None,
                  member_compensator: str | None = "bp", validation_fraction: float = 0.2, random_state=0):
         self.combine = combine

@@ -146,14 +146,14 @@ def test_stack_no_worse_than_its_best_member_on_test(stack, paper):
 
 
 def test_a_network_alone_and_a_network_on_a_member_get_their_own_settings(paper):
-    """svm alone keeps its 5 networks (sine-cosine features); svm on lm's residual runs light;
+    """svm alone runs 3 networks (sine-cosine features); svm on lm's residual runs light;
     a user's member_options for "svm" reach both."""
     cal = make_calibrator("em", members=("lm", "lm+svm", "svm"), cv_folds=2,
                           member_options={"svm": {"max_iter": 20}}).fit(paper.train, paper.model)
     alone, on_lm = cal.fitted_["svm"], cal.fitted_["lm+svm"]
-    assert (alone.n_networks, alone.features, alone.max_iter) == (5, "trig", 20)
+    assert (alone.n_networks, alone.features, alone.max_iter) == (3, "trig", 20)
     assert (on_lm.n_networks, on_lm.features, on_lm.max_iter) == (1, "trig", 20)
-    assert len(alone.residual_model_.thetas_) == 5 and len(on_lm.residual_model_.thetas_) == 1
+    assert len(alone.residual_model_.thetas_) == 3 and len(on_lm.residual_model_.thetas_) == 1
     assert on_lm.base_ is cal.fitted_["lm"]
 
 
