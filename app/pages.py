@@ -2,14 +2,15 @@
 
 Page addresses are shared as links, keep them: ``/`` sessions, ``/sessions/{id}``, ``/jobs/{id}``,
 ``/jobs/{id}/compensate``, ``/compare?job_ids=1,2,3``. Each page is one HTML file whose ES module reads the id from the URL and
-talks to ``/api/v1``. plotly.js is served from the installed ``plotly`` package (no CDN: the
-dashboard works on a lab network without internet).
+talks to ``/api/v1``. plotly.js is Plotly's strict bundle vendored in ``frontend/vendor/`` (no CDN:
+the dashboard works on a lab network without internet). The strict bundle draws WebGL traces
+without generated functions, so it runs under the CSP's ``script-src 'self'`` (no ``unsafe-eval``);
+the plotly package's own ``plotly.min.js`` does not (regl's compiled shaders call ``new Function``).
 """
 from __future__ import annotations
 
 from pathlib import Path
 
-import plotly
 from fastapi import APIRouter, FastAPI, HTTPException
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
@@ -17,7 +18,7 @@ from fastapi.staticfiles import StaticFiles
 from .api.deps import IdPath
 
 FRONTEND = Path(__file__).resolve().parents[1] / "frontend"
-PLOTLY_JS = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
+PLOTLY_JS = FRONTEND / "vendor" / "plotly-strict.min.js"   # its version: frontend/vendor/README.md
 
 router = APIRouter(include_in_schema=False)
 
@@ -51,7 +52,7 @@ def compare_page() -> FileResponse:
     return _page("compare.html")
 
 
-@router.get("/static/vendor/plotly.min.js")
+@router.get("/static/vendor/plotly-strict.min.js")
 def plotly_js() -> FileResponse:
     if not PLOTLY_JS.is_file():
         raise HTTPException(status_code=404, detail=f"plotly.js: not found at {PLOTLY_JS}")

@@ -153,16 +153,16 @@ const webgl = (() => {
 })();
 
 let plotlyPromise = null;
-/** plotly.js (served from the installed plotly package), loaded once, in parallel with the API calls. */
+/** plotly.js (the strict bundle in frontend/vendor, no eval), loaded once, in parallel with the API calls. */
 export function loadPlotly() {
   if (window.Plotly) return Promise.resolve(window.Plotly);
   if (!plotlyPromise) {
     plotlyPromise = new Promise((resolve, reject) => {
       const script = document.createElement("script");
-      script.src = "/static/vendor/plotly.min.js";
+      script.src = "/static/vendor/plotly-strict.min.js";
       script.async = true;
       script.onload = () => { performance.mark("plotly-ready"); resolve(window.Plotly); };
-      script.onerror = () => reject(new Error("plotly.js could not be loaded from /static/vendor/plotly.min.js"));
+      script.onerror = () => reject(new Error("plotly.js could not be loaded from /static/vendor/plotly-strict.min.js"));
       document.head.append(script);
     });
   }
@@ -173,11 +173,32 @@ if (document.body && document.body.dataset.page !== "sessions") loadPlotly().cat
 /** Resolves once the browser has painted the next frame (a task after the frame's callbacks). */
 const afterPaint = () => new Promise((resolve) => requestAnimationFrame(() => setTimeout(resolve, 0)));
 
+// trace types Plotly draws with WebGL (into canvases under .gl-container); the rest are SVG
+const GL_TRACES = new Set(["scattergl", "scatterpolargl", "splom", "parcoords", "scatter3d", "surface", "mesh3d",
+  "cone", "streamtube", "isosurface", "volume"]);
+
+/**
+ * Why Plotly.react resolved on `target` without drawing `data` (null when it drew): its
+ * "WebGL is not supported" box, no WebGL canvas for WebGL traces, fewer SVG trace groups
+ * than visible SVG traces.
+ */
+function notDrawn(target, data) {
+  if (target.querySelector(".no-webgl")) return "WebGL is not available in this browser";
+  const shown = data.filter((t) => t.visible !== false && t.visible !== "legendonly");
+  const gl = shown.filter((t) => GL_TRACES.has(t.type)).length;
+  const canvases = [...target.querySelectorAll(".gl-container canvas")].filter((c) => c.width > 0 && c.height > 0);
+  if (gl && !canvases.length) return "its WebGL canvas is missing";
+  if (target.querySelectorAll("g.trace, g.hm").length < shown.length - gl) return "its traces were not drawn";
+  return null;
+}
+
 /**
  * Fetch a figure from the API and draw it with Plotly.react into `container`
- * (a .plot element). After Plotly has drawn and the frame is painted, container.dataset.rendered = "true"
+ * (a .plot element). After Plotly has drawn (its WebGL canvas or SVG traces are there, no
+ * "WebGL is not supported" box) and the frame is painted, container.dataset.rendered = "true"
  * and the performance mark "rendered:<container id>" is set
- * (tests and scripts wait on it); on an error it is "error", with no data "empty".
+ * (tests and scripts wait on it); on an error, or a figure Plotly could not draw, it is
+ * "error", with no data "empty".
  */
 export async function renderPlot(container, path, { emptyText, figure } = {}) {
   container.dataset.rendered = "false";
@@ -216,6 +237,13 @@ export async function renderPlot(container, path, { emptyText, figure } = {}) {
     { responsive: true, displaylogo: false, modeBarButtonsToRemove: ["lasso2d", "select2d"] });
   await afterPaint();
   container.removeAttribute("aria-busy");
+  const problem = notDrawn(target, fig.data);
+  if (problem) {
+    state.textContent = `Plot not drawn: ${problem}`;
+    state.classList.add("error");
+    container.dataset.rendered = "error";
+    return null;
+  }
   container.dataset.rendered = "true";
   if (container.id) performance.mark(`rendered:${container.id}`);
   container.dataset.fetchMs = String(Math.round(fetched - started));

@@ -196,7 +196,7 @@ def test_oversized_streamed_body_refused_while_it_streams(locked):
 
 
 @pytest.mark.parametrize("path, status", [("/", 200), ("/sessions/1", 200), ("/static/js/common.js", 200),
-                                          ("/static/vendor/plotly.min.js", 200), (API + "/health", 200),
+                                          ("/static/vendor/plotly-strict.min.js", 200), (API + "/health", 200),
                                           (API + "/sessions", 401), (API + "/nope", 401), ("/nope", 404),
                                           ("/docs", 200), (API + "/openapi.json", 200)])
 def test_security_headers_on_every_response(locked, path, status):

@@ -6,6 +6,7 @@ Without Chromium or Playwright the tests skip with the reason, unless ``ARMCAL_R
 """
 from __future__ import annotations
 
+import base64
 import json
 import os
 from pathlib import Path
@@ -15,10 +16,11 @@ import pytest
 from tests.app.conftest import REPO, Service, paper, paper_csv, setup_fields  # noqa: F401 (fixtures)
 
 CHROMIUM = Path(os.environ.get("ARMCAL_CHROMIUM", "/usr/bin/chromium"))
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-quic",
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-background-networking", "--disable-quic",
                  "--no-first-run", "--disable-component-update", "--disable-sync",
-                 # WebGL (scattergl) through the software rasteriser, since the GPU is off
-                 "--enable-unsafe-swiftshader"]
+                 # WebGL on (scattergl, scatter3d) through ANGLE's software rasteriser; no --disable-gpu,
+                 # which would turn WebGL off and let the pages fall back to SVG unseen
+                 "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
 OUTPUT = REPO / "test-output"
 SCREENSHOTS = OUTPUT / "screenshots"
 WIDE = {"width": 1280, "height": 800}
@@ -46,6 +48,12 @@ def playwright_api():
 @pytest.fixture(scope="session")
 def browser(playwright_api):
     b = playwright_api.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
+    page = b.new_page()
+    webgl = page.evaluate("!!document.createElement('canvas').getContext('webgl')")
+    page.close()
+    if not webgl:
+        b.close()
+        _unavailable(f"Chromium at {CHROMIUM} has no WebGL with {' '.join(CHROMIUM_ARGS)}")
     yield b
     b.close()
 
@@ -59,8 +67,22 @@ def web(tmp_path_factory, browser):
     svc.stop()
 
 
+# every Content-Security-Policy violation becomes a console error (recorded as a test failure)
+REPORT_CSP_VIOLATIONS = """document.addEventListener('securitypolicyviolation', (e) => console.error(
+    `CSP violation: ${e.violatedDirective} blocked ${e.blockedURI || '(inline)'} in ${e.sourceFile}:${e.lineNumber}`));"""
+
+# the number of non-white pixels in a PNG (base64), counted by the page's own canvas
+COUNT_INK = """async (b64) => {
+    const img = new Image(); img.src = 'data:image/png;base64,' + b64; await img.decode();
+    const c = document.createElement('canvas'); c.width = img.width; c.height = img.height;
+    const ctx = c.getContext('2d'); ctx.drawImage(img, 0, 0);
+    const d = ctx.getImageData(0, 0, c.width, c.height).data; let n = 0;
+    for (let i = 0; i < d.length; i += 4) if (d[i] < 245 || d[i + 1] < 245 || d[i + 2] < 245) n++;
+    return n; }"""
+
+
 class Page:
-    """A Playwright page that records console errors and uncaught exceptions."""
+    """A Playwright page that records console errors, uncaught exceptions and CSP violations."""
 
     def __init__(self, page, base_url: str):
         self.page = page
@@ -69,6 +91,7 @@ class Page:
         self.allowed: list[str] = []
         page.on("console", self._console)
         page.on("pageerror", lambda e: self.errors.append(f"pageerror: {e}"))
+        page.add_init_script(REPORT_CSP_VIOLATIONS)
 
     def _console(self, message) -> None:
         if message.type == "error" and not any(a in message.text for a in self.allowed):
@@ -84,12 +107,37 @@ class Page:
             self.page.wait_for_selector("#app[data-ready]", state="attached", timeout=30_000)
 
     def wait_plots(self, timeout: float = 60_000) -> dict:
-        """Wait until every plot container has data-rendered set by the page after Plotly drew."""
+        """Wait until every plot container has data-rendered set by the page after Plotly drew.
+
+        Fails when Plotly shows its "WebGL is not supported" box anywhere, and when a figure the
+        page calls drawn has a WebGL layer with nothing on it (the SVG layers hidden for the look).
+        """
         self.page.wait_for_function(
             "() => { const p = [...document.querySelectorAll('.plot')];"
             " return p.length > 0 && p.every(e => e.dataset.rendered !== 'false'); }", timeout=timeout)
-        return self.page.evaluate("Object.fromEntries([...document.querySelectorAll('.plot')]"
-                                  ".map(e => [e.id, e.dataset.rendered]))")
+        boxes = self.page.evaluate("[...document.querySelectorAll('.no-webgl')].map(e => e.closest('.plot')?.id)")
+        assert not boxes, f"Plotly's 'WebGL is not supported' box in {boxes}"
+        rendered = self.page.evaluate("Object.fromEntries([...document.querySelectorAll('.plot')]"
+                                      ".map(e => [e.id, e.dataset.rendered]))")
+        for plot_id, state in rendered.items():
+            if state == "true":
+                ink = self.webgl_ink(plot_id)
+                assert ink is None or ink > 0, f"{plot_id}: the page says drawn, its WebGL layer is blank"
+        return rendered
+
+    def webgl_ink(self, plot_id: str) -> int | None:
+        """Non-white pixels of a plot's WebGL layer on screen (None: the plot has no WebGL canvas)."""
+        target = self.page.locator(f"#{plot_id} .plot-target")
+        if not target.locator(".gl-container canvas").count():
+            return None
+        target.scroll_into_view_if_needed()
+        hide = "([id, v]) => document.querySelectorAll(`#${id} .main-svg`).forEach(s => { s.style.visibility = v; })"
+        self.page.evaluate(hide, [plot_id, "hidden"])
+        try:
+            png = target.screenshot(animations="disabled")
+        finally:
+            self.page.evaluate(hide, [plot_id, ""])
+        return self.page.evaluate(COUNT_INK, base64.b64encode(png).decode())
 
     def screenshot(self, name: str) -> Path:
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)

@@ -103,6 +103,7 @@ def test_job_page_validates_on_another_session(browser, web, loop, size):
     page.page.wait_for_function(f"() => Number(document.getElementById('validations').dataset.count) === {before + 1}")
     page.page.wait_for_function("() => ['errors', 'workspace'].every(k => "
                                 "document.getElementById('plot-validation-' + k)?.dataset.rendered === 'true')")
+    assert set(page.wait_plots().values()) == {"true"}     # the validation's figures drawn, WebGL included
     v = web.client.get(f"/jobs/{job}/validations").json()["data"][0]
     result = web.client.get(f"/jobs/{job}/result").json()
     shown = page.page.get_attribute(f"#validations-table tr[data-validation-id='{v['id']}'] td[data-metric=rmse]", "data-value")
