@@ -15,7 +15,9 @@ One header line, then one data row per pose::
   ``y``, ``z`` (``'position'``); an optional ``split`` column with ``train`` or ``test``;
 * column names are case-insensitive and may come in any order; cells may be surrounded by
   whitespace;
-* the delimiter is ``,``, or ``;`` or a tab when the header uses it more often than ``,``.
+* the delimiter is ``,``, or ``;`` or a tab when the header uses it more often than ``,``, or
+  runs of spaces when the header has none of the three; an error about the header or a
+  row's cell count names the delimiter it was read with.
 
 JSON format
 -----------
@@ -56,6 +58,7 @@ _UNIT_SCALES = {  # factor from the unit to rad or mm
     "length_unit": {"mm": 1.0, "m": 1000.0},
 }
 _DELIMITERS = (",", ";", "\t")
+_DELIMITER_NAMES = {",": "commas", ";": "semicolons", "\t": "tabs", None: "spaces"}
 _JSON_TOP_KEYS = ("samples", "measurement", "angle_unit", "length_unit")
 _JSON_SAMPLE_KEYS = ("q", "L", "xyz", "x", "y", "z", "split")
 _NOT_CSV_OR_JSON = "not a CSV or JSON file"
@@ -396,9 +399,9 @@ def read_csv(source, *, measurement=None, angle_unit="deg", length_unit="mm", n_
     if not lines:
         raise DatasetError("empty file: no header and no data rows")
     header_line, header = lines[0]
-    delimiter = max(_DELIMITERS, key=header.count)
+    delimiter = _header_delimiter(header)
     names = _csv_cells(header, delimiter, {"line": header_line})
-    measurement, columns = _csv_header(names, n_joints, measurement, header_line)
+    measurement, columns = _csv_header(names, n_joints, measurement, header_line, delimiter)
     if len(lines) == 1:
         raise DatasetError("no data rows after the header", line=header_line)
     wanted = [f"q{j}" for j in range(1, n_joints + 1)] + list(MEASUREMENT_COLUMNS[measurement])
@@ -408,7 +411,8 @@ def read_csv(source, *, measurement=None, angle_unit="deg", length_unit="mm", n_
         cells = _csv_cells(text, delimiter, {"row": row, "line": line})
         if len(cells) != len(names):
             raise DatasetError(
-                f"expected {len(names)} cells (as in the header), got {len(cells)}", row=row, line=line
+                f"expected {len(names)} cells separated by {_DELIMITER_NAMES[delimiter]} (as in the header), "
+                f"got {len(cells)}", row=row, line=line
             )
         for k, name in enumerate(wanted):
             values[row - 1, k] = _csv_number(cells[columns[name]], {"row": row, "line": line, "column": name})
@@ -420,8 +424,19 @@ def read_csv(source, *, measurement=None, angle_unit="deg", length_unit="mm", n_
     return Dataset(joints, measurements, measurement, split)
 
 
+def _header_delimiter(header):
+    """The delimiter of a header line: ``,``, ``;`` or tab, whichever it holds most (``,`` on a
+    tie), or None (runs of spaces) when it holds none of them but several words."""
+    delimiter = max(_DELIMITERS, key=header.count)
+    if not header.count(delimiter) and len(header.split()) > 1:
+        return None
+    return delimiter
+
+
 def _csv_cells(text, delimiter, where):
-    """Return the whitespace-stripped cells of one CSV line."""
+    """Return the whitespace-stripped cells of one CSV line (``delimiter`` None: runs of spaces)."""
+    if delimiter is None:
+        return text.split()
     try:
         cells = next(csv.reader([text], delimiter=delimiter, strict=True))
     except csv.Error as exc:
@@ -438,7 +453,7 @@ def _csv_number(cell, where):
     return _finite(number, cell, where)
 
 
-def _csv_header(names, n_joints, measurement, line):
+def _csv_header(names, n_joints, measurement, line, delimiter=","):
     """Check the header cells; return the measurement kind and ``{column: cell index}``."""
     expected = (
         f"expected q1..q{n_joints} (n_joints={n_joints}), then L (cable) or x, y, z (position), "
@@ -461,7 +476,11 @@ def _csv_header(names, n_joints, measurement, line):
         else:
             columns[name] = index
     if unknown:
-        raise DatasetError(f"unknown column(s) {_names(unknown)}; {expected}", line=line)
+        other = sorted({_DELIMITER_NAMES[d] for d in (*_DELIMITERS, None) if d != delimiter
+                        and any((d or " ") in cell for cell in unknown)})
+        hint = (f"; the header was split at {_DELIMITER_NAMES[delimiter]}, but the cells hold {' and '.join(other)}: "
+                "use one delimiter (commas, semicolons, tabs or spaces) throughout") if other else ""
+        raise DatasetError(f"unknown column(s) {_names(unknown)}; {expected}{hint}", line=line)
     missing = [f"q{j}" for j in range(1, n_joints + 1) if f"q{j}" not in columns]
     if missing:
         raise DatasetError(f"missing column(s) {_names(missing)} (n_joints={n_joints})", line=line)
@@ -696,7 +715,7 @@ def read_dataset(source, *, filename=None, **kw) -> Dataset:
 
     The format follows the suffix (``.csv``, ``.json``) of ``filename`` or else of the source
     path; otherwise the content decides: JSON if its first non-space character is ``{`` or
-    ``[``, CSV if its first line holds a ``,``, ``;`` or tab.
+    ``[``, CSV if its first line holds a ``,``, ``;``, tab or several words.
 
     Parameters
     ----------
@@ -728,11 +747,11 @@ def _sniff_reader(text):
     if text.lstrip()[:1] in ("{", "["):
         return read_json
     lines = _content_lines(text)
-    if not lines or any(delimiter in lines[0][1] for delimiter in _DELIMITERS):
+    if not lines or any(delimiter in lines[0][1] for delimiter in _DELIMITERS) or len(lines[0][1].split()) > 1:
         return read_csv
     raise DatasetError(
-        f"{_NOT_CSV_OR_JSON}: the first line has no ',', ';' or tab and the content does not "
-        "start with '{' or '['",
+        f"{_NOT_CSV_OR_JSON}: the first line has no ',', ';', tab or space between words and the content "
+        "does not start with '{' or '['",
         line=lines[0][0],
     )
 

@@ -149,11 +149,32 @@ def test_csv_dialect_variants():
         csv_text("# robot: irb120", "", " Q1 , q2,q3 ,q4,q5,q6, l ", "", " 1, 2 ,3,4,5,6 , 1000 "),
         csv_text("L,q6,q5,q4,q3,q2,q1", "1000,6,5,4,3,2,1"),
         "\ufeff" + HEADER_CABLE + "\r\n" + ROW_CABLE + "\r\n",
+        csv_text(HEADER_CABLE.replace(",", " "), ROW_CABLE.replace(",", " ")),
+        csv_text("  q1   q2 q3 q4 q5 q6   L ", " 1  2 3    4 5 6   1000"),   # runs of spaces
     ]
     for text in variants:
         dataset = read_csv(text)
         np.testing.assert_array_equal(dataset.joints, reference.joints)
         np.testing.assert_array_equal(dataset.measurements, reference.measurements)
+    spaced = csv_text(HEADER_CABLE.replace(",", " "), ROW_CABLE.replace(",", " "))
+    np.testing.assert_array_equal(read_dataset(spaced).measurements, reference.measurements)   # sniffed as CSV
+
+
+@pytest.mark.parametrize("text, message", [
+    (csv_text("q1 q2,q3,q4,q5,q6,L", ROW_CABLE),
+     "unknown column(s) 'q1 q2'; expected q1..q6 (n_joints=6), then L (cable) or x, y, z (position), and "
+     "optionally split; the header was split at commas, but the cells hold spaces"),
+    (csv_text("q1;q2;q3;q4;q5,q6;L", ROW_CABLE.replace(",", ";")),
+     "the header was split at semicolons, but the cells hold commas"),
+    (csv_text(HEADER_CABLE, ROW_CABLE.replace(",", ";")),
+     "row 1 (line 2): expected 7 cells separated by commas (as in the header), got 1"),
+    (csv_text(HEADER_CABLE.replace(",", " "), ROW_CABLE),
+     "row 1 (line 2): expected 7 cells separated by spaces (as in the header), got 1"),
+])
+def test_csv_errors_name_the_delimiter(text, message):
+    with pytest.raises(DatasetError) as info:
+        read_csv(text)
+    assert message in str(info.value)
 
 
 def test_n_joints_keyword():
@@ -217,18 +238,19 @@ def test_read_dataset_filename_wins_and_forwards_keywords():
 
 
 @pytest.mark.parametrize(
-    "content, line",
+    "content, line, message",
     [
-        (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", None),
-        (b"\xff\xfe\xfa binary", None),
-        (b"q1,q2\x00\x01\x02\n", None),
-        ("-1.0 2.0 3.0 4.0 5.0 6.0 7.0\n", 1),
+        (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", None, "not a CSV or JSON file"),
+        (b"\xff\xfe\xfa binary", None, "not a CSV or JSON file"),
+        (b"q1,q2\x00\x01\x02\n", None, "not a CSV or JSON file"),
+        ("-1.0\n", 1, "not a CSV or JSON file"),
+        ("-1.0 2.0 3.0 4.0 5.0 6.0 7.0\n", 1, "no header: the first line holds numbers"),   # space-separated CSV
     ],
 )
-def test_read_dataset_rejects_other_content(tmp_path, content, line):
+def test_read_dataset_rejects_other_content(tmp_path, content, line, message):
     path = tmp_path / "data.bin"
     path.write_bytes(content if isinstance(content, bytes) else content.encode())
-    with pytest.raises(DatasetError, match="not a CSV or JSON file") as info:
+    with pytest.raises(DatasetError, match=message) as info:
         read_dataset(path)
     assert_location(info.value, line=line)
 
@@ -252,7 +274,7 @@ def test_read_dataset_rejects_other_content(tmp_path, content, line):
         (csv_text(HEADER_CABLE + ",Q3", ROW_CABLE + ",1"), "duplicate column 'q3'", {"line": 1, "column": "q3"}),
         (csv_text(HEADER_CABLE + ",temp,q7", ROW_CABLE + ",1,2"), "unknown column(s) 'temp', 'q7'", {"line": 1}),
         (csv_text(HEADER_CABLE + ",", ROW_CABLE + ","), "header cell 8 is empty", {"line": 1}),
-        (csv_text(HEADER_CABLE, ROW_CABLE, "1,2,3,4,5,6"), "expected 7 cells (as in the header), got 6",
+        (csv_text(HEADER_CABLE, ROW_CABLE, "1,2,3,4,5,6"), "expected 7 cells separated by commas (as in the header), got 6",
          {"row": 2, "line": 3}),
         (csv_text(HEADER_CABLE, ROW_CABLE, "", "# pose 2", "1,2,abc,4,5,6,7"), "not a number: 'abc'",
          {"row": 2, "line": 5, "column": "q3"}),
