@@ -3,7 +3,8 @@
 A busy database (a lock held longer than ``db_busy_seconds``, or no free pooled connection)
 and a full disk are 503 with ``Retry-After``: nothing was written, the client may retry.
 A request body nested too deeply is a 422; a 422 whose input holds NaN or Infinity
-serialises (the values are shown as text).
+serialises (the values are shown as text). A bad upload form's 422 is one line naming each
+field and the values it allows, not pydantic's list.
 """
 from __future__ import annotations
 
@@ -48,15 +49,37 @@ def _safe(value):
     return value
 
 
+def _shown(value) -> str:
+    shown = repr(value)
+    return shown if len(shown) <= 200 else shown[:197] + "..."
+
+
+def form_message(errors: list[dict]) -> str:
+    """One message for a bad upload form: each field, what was wrong and the values it allows."""
+    lines = []
+    for e in errors:
+        field = ".".join(str(p) for p in e.get("loc", ())[1:]) or "form"
+        ctx = e.get("ctx") or {}
+        if e.get("type") == "literal_error":
+            lines.append(f"{field}: got {_shown(e.get('input'))}; allowed: {ctx.get('expected')}")
+        elif e.get("type") == "bool_parsing":
+            lines.append(f"{field}: got {_shown(e.get('input'))}; allowed: true or false")
+        else:
+            lines.append(f"{field}: {e.get('msg')} (got {_shown(e.get('input'))})")
+    return "; ".join(lines)
+
+
 def install(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
-    async def _validation(_request: Request, exc: RequestValidationError):
+    async def _validation(request: Request, exc: RequestValidationError):
+        if request.headers.get("content-type", "").startswith(("multipart/form-data",
+                                                               "application/x-www-form-urlencoded")):
+            return JSONResponse({"detail": form_message(exc.errors())}, status_code=422)
         errors = []
         for e in exc.errors():
             e = dict(e)
             e.pop("ctx", None)
-            shown = repr(e.get("input"))
-            e["input"] = shown if len(shown) <= 200 else shown[:197] + "..."
+            e["input"] = _shown(e.get("input"))
             errors.append(_safe(jsonable(jsonable_encoder(e, custom_encoder={bytes: repr}))))
         return JSONResponse({"detail": errors}, status_code=422)
 

@@ -91,9 +91,20 @@ def test_bad_upload_is_rejected_and_stores_nothing(service, paper, case):
 
 
 def test_missing_form_field_names_it(service, paper_csv):
-    r = service.client.post("/sessions", files={"file": ("d.csv", paper_csv.read_bytes())})
-    assert r.status_code == 422
-    assert any(e["loc"][-1] == "robot" for e in r.json()["detail"])
+    """A bad upload form gets one message naming the field and what it allows, not pydantic's list."""
+    file = {"file": ("d.csv", paper_csv.read_bytes())}
+    robots = ", ".join(r["key"] for r in sorted(service.client.get("/robots").json()["data"], key=lambda r: r["key"]))
+    cases = [({"files": file}, f"robot: missing form field; give a robot key or id, one of {robots} "
+                               "(irb120_mdh: modified DH, for laser-tracker data of an IRB120)"),
+             ({"data": {"robot": "irb120"}, "files": {"other": ("x", b"1")}},
+              "file: missing form field; upload the measurement file (CSV or JSON) as 'file'"),
+             ({"files": file, "data": {"robot": "irb120", "measurement": "laser"}},
+              "measurement: got 'laser'; allowed: 'cable' or 'position'"),
+             ({"files": file, "data": {"robot": "irb120", "fix_tool": "maybe"}},
+              "fix_tool: got 'maybe'; allowed: true or false")]
+    for request, detail in cases:
+        r = service.client.post("/sessions", **request)
+        assert r.status_code == 422 and r.json()["detail"] == detail, r.text
 
 
 def test_delete_session_takes_its_jobs(service, paper_csv, setup_fields):

@@ -44,8 +44,9 @@ def _read_limited(file: UploadFile, limit: int) -> bytes:
 @router.post("", response_model=SessionPublic, status_code=201)
 def create_session(
     db: SessionDep, settings: SettingsDep,
-    file: Annotated[UploadFile, File(description="CSV (q1..q6, L or x,y,z, optional split) or JSON")],
-    robot: Annotated[str, Form(description="robot id or key, e.g. irb120", max_length=200)],
+    file: Annotated[UploadFile | None, File(description="CSV (q1..q6, L or x,y,z, optional split) or JSON")] = None,
+    robot: Annotated[str | None, Form(description="robot id or key, e.g. irb120 (irb120_mdh, modified DH, "
+                                                   "for laser-tracker data of an IRB120)", max_length=200)] = None,
     name: Annotated[str | None, Form(max_length=200)] = None,
     measurement: Annotated[Literal["cable", "position"] | None, Form(description="default: from the columns")] = None,
     angle_unit: Annotated[Literal["deg", "rad"] | None, Form(description="default deg (JSON: its own)")] = None,
@@ -61,10 +62,18 @@ def create_session(
     """Upload a measurement file; it is checked completely before one row is written.
 
     A plain ``def``: FastAPI runs it in the threadpool, so parsing a large file and writing its
-    rows never block the event loop (other requests, ``/health``, the event streams)."""
+    rows never block the event loop (other requests, ``/health``, the event streams).
+    ``file`` and ``robot`` are required; without them the 422 names the field (and the robots)."""
+    known = ", ".join(db.scalars(select(Robot.key).order_by(Robot.key)))
+    if file is None:
+        raise HTTPException(status_code=422, detail="file: missing form field; upload the measurement file "
+                                                    "(CSV or JSON) as 'file'")
+    if robot is None:
+        raise HTTPException(status_code=422, detail=f"robot: missing form field; give a robot key or id, one of "
+                                                    f"{known} (irb120_mdh: modified DH, for laser-tracker data "
+                                                    "of an IRB120)")
     robot_row = crud.get_robot(db, ref=robot)
     if robot_row is None:
-        known = ", ".join(db.scalars(select(Robot.key).order_by(Robot.key)))
         raise HTTPException(status_code=422, detail=f"robot: unknown robot {robot!r}; known: {known}")
     content = _read_limited(file, settings.upload_max_bytes)
     try:
