@@ -160,7 +160,8 @@ class ComparePublic(BaseModel):
 
     The lowest test RMSE leads; it is ``best`` (``verdict='best'``, ``best_job_id``)
     only when the interval of runner-up minus leader lies above zero, otherwise
-    ``verdict='tied'`` and the rows within noise of the leader have ``tied``.
+    ``verdict='tied'`` and the rows within noise of the leader have ``tied``
+    (``tied_job_ids``: the leader and those rows, in row order).
     ``paired``: the runs share their test points and were compared point by point.
     Nothing is ranked unless every row is on one session (``same_session``) and holds out
     the same test points: errors on different data are not comparable, and ``note`` says so.
@@ -170,6 +171,7 @@ class ComparePublic(BaseModel):
     best_job_id: int | None
     leader_job_id: int | None = None
     verdict: str | None = None
+    tied_job_ids: list[int] = []
     paired: bool = False
     same_session: bool = True
     session_ids: list[int] = []

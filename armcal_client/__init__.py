@@ -5,9 +5,9 @@
 ...     session = api.upload("session.csv", name="cell 3", tool=(0, 0, 118))
 ...     jobs = api.submit(session.id, ["lm", "ann"], seed=0)
 ...     done = api.wait(jobs, progress=print)
-...     table = api.compare(done)
-...     api.download_model(table.best_job_id, "model.json")
-...     joints = api.compensate(table.best_job_id, targets=[[400, 0, 500]])
+...     table = api.compare(done)              # table.verdict: "best", or "tied" (table.tied_job_ids)
+...     api.download_model(table.leader_job_id, "model.json")
+...     joints = api.compensate(table.leader_job_id, targets=[[400, 0, 500]])
 
 Lengths are mm and angles degrees, as everywhere at ArmCal's edges.
 """

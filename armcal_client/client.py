@@ -89,20 +89,34 @@ class Result:
 
 @dataclass(frozen=True)
 class CompareRow:
+    """One job of a comparison; ``best`` or ``tied`` (within noise of the leader, the leader too)."""
+
     job_id: int
     algorithm: str
     status: str
     test_rmse: float | None
     train_rmse: float | None
     best: bool
+    tied: bool = False
 
 
 @dataclass(frozen=True)
 class Compare:
-    """Table II over several jobs; ``best_job_id`` has the lowest test RMSE."""
+    """Table II over several jobs.
+
+    ``leader_job_id`` has the lowest test RMSE (the lowest train RMSE when no job has test
+    points). ``verdict`` is ``"best"`` when the runner-up is worse beyond the 95 % bootstrap
+    interval of their difference, ``"tied"`` when not (``tied_job_ids``: the leader and every
+    job within noise of it), None when nothing could be ranked (jobs on different sessions or
+    test points; ``note`` says why). ``best_job_id`` is the leader only when the verdict is best.
+    """
 
     rows: list[CompareRow]
     best_job_id: int | None
+    leader_job_id: int | None
+    verdict: str | None
+    tied_job_ids: list[int]
+    note: str | None
     raw: dict = field(repr=False)
 
 
@@ -273,8 +287,9 @@ class ArmCal:
         ids = ",".join(str(j.id if isinstance(j, Job) else int(j)) for j in jobs)
         d = self._call("GET", "/compare", params={"job_ids": ids}).json()
         rows = [CompareRow(r["job_id"], r["algorithm"], r["status"], (r.get("test") or {}).get("rmse"),
-                           (r.get("train") or {}).get("rmse"), r["best"]) for r in d["rows"]]
-        return Compare(rows, d["best_job_id"], d)
+                           (r.get("train") or {}).get("rmse"), r["best"], bool(r.get("tied"))) for r in d["rows"]]
+        return Compare(rows, d.get("best_job_id"), d.get("leader_job_id"), d.get("verdict"),
+                       list(d.get("tied_job_ids") or []), d.get("note"), d)
 
     def download_model(self, job: Job | int, path: str | Path | None = None) -> dict:
         """The job's calibrated model file (also written to ``path`` when given)."""

@@ -1,4 +1,10 @@
 """The Python client end to end against a real server: the whole lab loop from a script."""
+import ast
+import re
+import sys
+import tomllib
+from importlib.metadata import packages_distributions
+
 import numpy as np
 import pytest
 
@@ -7,7 +13,7 @@ from calib_core.data import write_csv
 from calib_core.model_file import CalibratedModel
 from calib_core.simulate import simulate
 
-from .conftest import Service
+from .conftest import REPO, Service
 
 
 @pytest.fixture(scope="module")
@@ -38,6 +44,8 @@ def test_the_lab_loop_from_a_script(secured, tmp_path):
         assert isinstance(result, Result) and result.test_rmse > 0 and result.parameters
         table = api.compare(done)
         assert table.best_job_id in {j.id for j in done} and sum(r.best for r in table.rows) == 1
+        assert table.verdict == "best" and table.leader_job_id == table.best_job_id and table.tied_job_ids == []
+        assert not any(r.tied for r in table.rows) and table.note is None
         doc = api.download_model(table.best_job_id, tmp_path / "model.json")
         model = CalibratedModel.load(tmp_path / "model.json")
         assert doc["job_id"] == table.best_job_id
@@ -61,3 +69,20 @@ def test_the_lab_loop_from_a_script(secured, tmp_path):
         with pytest.raises(JobFailed, match=f"job {slow.id} .ekf. cancelled"):
             api.wait([slow], poll=0.1)
         assert api.wait([slow], raise_on_failure=False)[0].status == "cancelled"
+
+
+def test_the_client_imports_only_runtime_dependencies():
+    """``import armcal_client`` works on a plain ``pip install armcal`` (no ``test`` extra)."""
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
+    runtime = {re.match(r"[A-Za-z0-9_.-]+", d).group(0).lower() for d in project["dependencies"]}
+    distributions = packages_distributions()
+    needed = set()
+    for path in (REPO / "armcal_client").glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0 else []
+            for name in names:
+                top = name.split(".")[0]
+                if top not in sys.stdlib_module_names and top != "armcal_client":
+                    needed.update(d.lower() for d in distributions.get(top, [top]))
+    assert needed and needed <= runtime, f"armcal_client imports {sorted(needed - runtime)}, not runtime dependencies"

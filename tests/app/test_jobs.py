@@ -137,6 +137,8 @@ def test_compare_export_residuals(service, lm_job, paper_session):
     tied = service.client.get("/compare", params={"job_ids": f"{lm_job['id']},{same['id']}"}).json()
     assert tied["verdict"] == "tied" and tied["best_job_id"] is None
     assert all(r["tied"] and not r["best"] for r in tied["rows"])
+    assert tied["leader_job_id"] in (lm_job["id"], same["id"])
+    assert tied["tied_job_ids"] == [lm_job["id"], same["id"]] and table["tied_job_ids"] == []
     assert set(table["rows"][0]["test"]) == {"rmse", "std", "max"}
     assert service.client.get("/compare", params={"job_ids": "1,x"}).status_code == 422
     assert service.client.get("/compare", params={"job_ids": "999999"}).status_code == 404

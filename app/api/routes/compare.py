@@ -97,6 +97,7 @@ def compare_table(jobs: list[CalibrationJob]) -> ComparePublic:
         ranking["leader"] = min((r for r in rows if r.train), key=lambda r: r.train.rmse).job_id
     return ComparePublic(rows=rows, best_job_id=ranking["leader"] if ranking["verdict"] == "best" else None,
                          leader_job_id=ranking["leader"], verdict=ranking["verdict"],
+                         tied_job_ids=[r.job_id for r in rows if r.tied],
                          paired=same and same_test_points and bool(tests),
                          same_session=same, session_ids=session_ids, note=note)
 
