@@ -151,6 +151,14 @@ def notify(progress: Progress | None, fraction: float, message: str) -> None:
         progress(float(min(max(fraction, 0.0), 1.0)), message)
 
 
+def share(progress: Progress | None, lo: float, hi: float, prefix: str) -> Callable | None:
+    """The ``progress`` of one part of the work: ``f`` in [0, 1] is reported as ``lo + (hi - lo) f``,
+    the message after ``prefix`` (``message`` optional); None without ``progress``."""
+    if progress is None:
+        return None
+    return lambda f, message="": notify(progress, lo + (hi - lo) * f, f"{prefix}{message}")
+
+
 class Calibrator:
     """Base of all methods; subclasses define ``key``, ``kind``, ``__init__``, ``_fit`` and
     ``_parameter_constraints`` (own public options; a hybrid's ``stage__option`` ones come

@@ -17,7 +17,7 @@ import numpy as np
 
 from .constraints import Interval, Choice, Boolean, Sequence
 from ..measurement import CalibrationModel
-from .base import Calibrator, notify
+from .base import Calibrator, notify, share
 from .compensator import (Network, Standardizer, geometric_basis, inner_split, joint_features,
                           train_network, weighted_mse)
 
@@ -134,15 +134,19 @@ class JointErrorNetwork(Calibrator):
         theta0 = np.concatenate([self.net_.init(rng, output_gain=0.1), np.zeros(m)])
         w_fit, w_val = inner_split(weight, self.validation_fraction, rng)
         notify(progress, 0.1, "bp: training the joint-error network")
+        training = share(progress, 0.1, 1.0, "bp: training the joint-error network")
         if w_val.any():
+            half = 0.5 if self.refit else 1.0
             theta, report = train_network(self.net_, theta0, X, self._loss(q, target, w_fit), penalty,
-                                          self.max_iter, self._loss(q, target, w_val), basis=basis)
+                                          self.max_iter, self._loss(q, target, w_val), basis=basis,
+                                          progress=training and (lambda f: training(half * f)))
             if self.refit:
                 theta, _ = train_network(self.net_, theta0, X, self._loss(q, target, weight), penalty,
-                                         max(report.best_iter, 1), basis=basis)
+                                         max(report.best_iter, 1), basis=basis,
+                                         progress=training and (lambda f: training(0.5 + f / 2, ", refit")))
         else:
             theta, report = train_network(self.net_, theta0, X, self._loss(q, target, weight), penalty,
-                                          self.max_iter, basis=basis)
+                                          self.max_iter, basis=basis, progress=training)
         self.theta_ = theta
         self.result_.n_iter = report.n_iter
         self.result_.extra = {"best_iter": report.best_iter,

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..measurement import CalibrationModel
-from .base import Calibrator, check_stop, notify
+from .base import Calibrator, check_stop, notify, share
 
 FEATURES = ("angles", "trig", "trig2", "kernel", "kernel_trig")
 
@@ -281,7 +281,7 @@ class TrainReport:
 
 
 def train_network(net: Network, theta0: np.ndarray, X: np.ndarray, loss, penalty: np.ndarray,
-                  max_iter: int, val_loss=None, basis: np.ndarray | None = None
+                  max_iter: int, val_loss=None, basis: np.ndarray | None = None, progress=None
                   ) -> tuple[np.ndarray, TrainReport]:
     """Full-batch L-BFGS (:func:`lbfgs`) on ``loss + 0.5 * sum(penalty * theta^2)``.
 
@@ -301,6 +301,8 @@ def train_network(net: Network, theta0: np.ndarray, X: np.ndarray, loss, penalty
         the lowest validation loss over the iterations are returned (early stopping).
     basis : ndarray, shape (N, dim, m), optional
         Linear features with coefficients beta (m,).
+    progress : callable, optional
+        ``progress(fraction)`` after every iteration, ``fraction`` = iterations / ``max_iter``.
     """
     best = {"theta": theta0.copy(), "val": np.inf, "iter": 0}
     state, evaluated = {"iter": 0}, {"theta": None}
@@ -324,6 +326,8 @@ def train_network(net: Network, theta0: np.ndarray, X: np.ndarray, loss, penalty
 
     def watch(theta):
         state["iter"] += 1
+        if progress is not None:
+            progress(state["iter"] / max_iter)
         if val_loss is not None:
             same = evaluated["theta"] is not None and np.array_equal(theta, evaluated["theta"])
             v = (val_loss(evaluated["out"], evaluated["lin"], grad=False) if same
@@ -334,7 +338,8 @@ def train_network(net: Network, theta0: np.ndarray, X: np.ndarray, loss, penalty
     if val_loss is not None:
         watch(theta0)
         state["iter"] = 0
-    last, n_iter = lbfgs(objective, theta0, int(max_iter), callback=watch)
+    max_iter = int(max_iter)
+    last, n_iter = lbfgs(objective, theta0, max_iter, callback=watch)
     theta = last if val_loss is None else best["theta"]
     return theta, TrainReport(n_iter=n_iter, best_iter=int(best["iter"] if val_loss else n_iter),
                               val_mse=float(best["val"]), fit_mse=float(value(theta, loss)))
@@ -368,12 +373,13 @@ def geometric_basis(model: CalibrationModel, joints: np.ndarray) -> np.ndarray:
 class ResidualModel:
     """A learned residual function of the joints.
 
-    ``fit(joints, residual, weight, rng, basis=None)`` and ``predict(joints,
+    ``fit(joints, residual, weight, rng, basis=None, progress=None)`` and ``predict(joints,
     basis=None)``; ``basis`` (N, dim, m) are optional linear features (see
-    :func:`geometric_basis`) whose coefficients are fitted with the model.
+    :func:`geometric_basis`) whose coefficients are fitted with the model; ``progress(fraction,
+    message)`` as a method's.
     """
 
-    def fit(self, joints, residual, weight, rng, basis=None) -> "ResidualModel":
+    def fit(self, joints, residual, weight, rng, basis=None, progress=None) -> "ResidualModel":
         raise NotImplementedError
 
     def predict(self, joints, basis=None) -> np.ndarray:
@@ -411,25 +417,32 @@ class NetworkResidual(ResidualModel):
         self.validation_fraction, self.refit, self.n_networks = validation_fraction, refit, n_networks
         self.output_gain, self.cv_folds = output_gain, cv_folds
 
-    def _choose_features(self, joints, residual, weight, rng, basis) -> str:
+    def _choose_features(self, joints, residual, weight, rng, basis, progress=None) -> str:
         """The map of ``AUTO_FEATURES`` with the lowest cross-validated RMSE (``cv_rmse_mm_``)."""
         folds = cv_folds(weight, self.cv_folds, rng)
         self.cv_rmse_mm_ = {}
-        for kind in self.AUTO_FEATURES:
+        runs = len(self.AUTO_FEATURES) * len(folds)
+        for i, kind in enumerate(self.AUTO_FEATURES):
             out_of_fold = np.zeros_like(residual)
-            for fold in folds:
+            for j, fold in enumerate(folds):
                 w_fit = weight.copy()
                 w_fit[fold] = 0.0
                 model = NetworkResidual(kind, self.hidden, self.activation, self.penalty, self.alpha, self.max_iter,
                                         self.validation_fraction, self.refit, 1, self.output_gain)
-                model.fit(joints, residual, w_fit, rng, basis)
+                run = i * len(folds) + j
+                model.fit(joints, residual, w_fit, rng, basis,
+                          share(progress, run / runs, (run + 1) / runs, f"features {kind}, fold {j + 1} of {len(folds)}: "))
                 out_of_fold[fold] = model.predict(joints[fold], None if basis is None else basis[fold])
             self.cv_rmse_mm_[kind] = float(np.sqrt(weighted_mse(residual - out_of_fold, weight)))
         return min(self.cv_rmse_mm_, key=self.cv_rmse_mm_.get)
 
-    def fit(self, joints, residual, weight, rng, basis=None):
+    def fit(self, joints, residual, weight, rng, basis=None, progress=None):
+        # progress: the feature choice and every network an equal share of the trainings
+        n_cv = len(self.AUTO_FEATURES) * self.cv_folds if self.features == "auto" else 0
+        total = n_cv + self.n_networks
         if self.features == "auto":
-            self.features_ = self._choose_features(joints, residual, weight, rng, basis)
+            self.features_ = self._choose_features(joints, residual, weight, rng, basis,
+                                                   share(progress, 0.0, n_cv / total, "choosing the features, "))
         elif self.features not in FEATURES:
             raise ValueError(f"features: expected 'auto' or one of {FEATURES}, got {self.features!r}")
         else:
@@ -445,18 +458,23 @@ class NetworkResidual(ResidualModel):
         m = 0 if B is None else B.shape[2]
         penalty = self.alpha * np.concatenate([mask, np.ones(m)])
         self.thetas_, self.reports_ = [], []
-        for _ in range(self.n_networks):
+        for i in range(self.n_networks):
+            part = share(progress, (n_cv + i) / total, (n_cv + i + 1) / total,
+                         f"network {i + 1} of {self.n_networks}" if self.n_networks > 1 else "network")
             theta0 = np.concatenate([self.net_.init(rng, self.output_gain), np.zeros(m)])
             w_fit, w_val = inner_split(weight, self.validation_fraction, rng)
             if w_val.any():
+                refit = self.refit
                 theta, report = train_network(self.net_, theta0, X, squared_loss(Y, w_fit), penalty,
-                                              self.max_iter, squared_loss(Y, w_val), basis=B)
-                if self.refit:
+                                              self.max_iter, squared_loss(Y, w_val), basis=B,
+                                              progress=part and (lambda f: part(f / (1 + refit))))
+                if refit:
                     theta, _ = train_network(self.net_, theta0, X, squared_loss(Y, weight), penalty,
-                                             max(report.best_iter, 1), basis=B)
+                                             max(report.best_iter, 1), basis=B,
+                                             progress=part and (lambda f: part(0.5 + f / 2, ", refit")))
             else:
                 theta, report = train_network(self.net_, theta0, X, squared_loss(Y, weight), penalty,
-                                              self.max_iter, basis=B)
+                                              self.max_iter, basis=B, progress=part)
             self.thetas_.append(theta)
             self.reports_.append(report)
         return self
@@ -520,8 +538,9 @@ class ResidualCompensator(Calibrator):
         self._base_predict = _base_predictor(base)
         residual = train.measurements - self._base_predict(train.joints)
         notify(progress, 0.1, f"{self.key}: training the residual model")
-        self.residual_model_ = self._residual_model().fit(train.joints, residual, weight, rng,
-                                                          self._basis(train.joints))
+        self.residual_model_ = self._residual_model().fit(
+            train.joints, residual, weight, rng, self._basis(train.joints),
+            share(progress, 0.1, 1.0, f"{self.key}: training the residual model, "))
         fitted = residual - self.residual_model_.predict(train.joints, self._basis(train.joints))
         self.result_.extra = {"base_train_rmse": float(np.sqrt(weighted_mse(residual, weight))),
                               "compensated_train_rmse": float(np.sqrt(weighted_mse(fitted, weight)))}

@@ -65,7 +65,7 @@ from scipy.optimize import nnls
 from .constraints import Choice, Interval, Members, MethodOptions, Methods
 from .. import metrics
 from . import BASE_METHODS, make_calibrator
-from .base import Calibrator, CalibrationResult, notify
+from .base import Calibrator, CalibrationResult, notify, share
 from .compensator import compensate, cv_folds, inner_split, weighted_mse
 
 LOSSES = {
@@ -251,14 +251,21 @@ class BoostingEnsemble(Calibrator):
         key, options = self._options(name, defaults)
         return make_calibrator(key, **options, random_state=seed)
 
-    def _fit_members(self, train, model, weight, seeds, cache=None):
-        """Fitted member per name on ``weight``; members sharing a base reuse its fit."""
+    def _fit_members(self, train, model, weight, seeds, cache=None, progress=None):
+        """Fitted member per name on ``weight``; members sharing a base reuse its fit.
+
+        ``progress(fraction, message)`` over the members, each an equal share, within it the
+        member's own fraction."""
         fitted, cache = {}, {} if cache is None else cache
-        for name in self.members:
+        for i, name in enumerate(self.members):
+            member_progress = share(progress, i / len(self.members), (i + 1) / len(self.members),
+                                    f"member {i + 1} of {len(self.members)} ({name}): ")
+            notify(member_progress, 0.0, "start")
             base_key, _, comp_key = name.partition("+")
             if base_key not in cache:
                 start = time.perf_counter()
-                cache[base_key] = self._make(base_key, seeds[base_key]).fit(train, model, sample_weight=weight)
+                cache[base_key] = self._make(base_key, seeds[base_key]).fit(train, model, sample_weight=weight,
+                                                                            progress=member_progress)
                 cache[base_key].seconds_ = time.perf_counter() - start
             base = cache[base_key]
             start = time.perf_counter()
@@ -270,11 +277,12 @@ class BoostingEnsemble(Calibrator):
                 shift = getattr(base, "joint_errors", None)
                 shifted = train if shift is None else replace(train, joints=train.joints + shift(train.joints))
                 net = self._make("bp", seed, COMPENSATOR_OPTIONS)
-                net.fit(shifted, base.model_, sample_weight=weight)
+                net.fit(shifted, base.model_, sample_weight=weight, progress=member_progress)
                 member = net if shift is None else _ShiftedJoints(base, net)
             else:
                 key, options = self._options(comp_key, COMPENSATOR_OPTIONS)
-                member = compensate(base, train, key, sample_weight=weight, random_state=seed, **options)
+                member = compensate(base, train, key, sample_weight=weight, random_state=seed,
+                                    progress=member_progress, **options)
             member.seconds_ = time.perf_counter() - start + base.seconds_
             fitted[name] = member
         return fitted
@@ -290,10 +298,10 @@ class BoostingEnsemble(Calibrator):
         oof = np.zeros((len(names),) + train.measurements.shape)
         seconds = np.zeros(len(names))
         for k, fold in enumerate(folds):
-            notify(progress, k / (len(folds) + 1), f"em: fold {k + 1} of {len(folds)}")
             w_fold = weight.copy()
             w_fold[fold] = 0.0
-            fitted = self._fit_members(train, model, w_fold, seeds)
+            fitted = self._fit_members(train, model, w_fold, seeds, progress=share(
+                progress, k / (len(folds) + 1), (k + 1) / (len(folds) + 1), f"em: fold {k + 1} of {len(folds)}, "))
             for m, name in enumerate(names):
                 oof[m, fold] = fitted[name].predict(train.joints[fold])
                 seconds[m] += fitted[name].seconds_
@@ -309,8 +317,8 @@ class BoostingEnsemble(Calibrator):
         self.weights_, self.shrinkage_ = combine(len(names))
         self.staged_weights_ = [np.pad(self.weights_ if t == len(names) else combine(t)[0],
                                        (0, len(names) - t)) for t in range(1, len(names) + 1)]
-        notify(progress, len(folds) / (len(folds) + 1), "em: refitting the members on the training set")
-        self.fitted_ = self._fit_members(train, model, weight, seeds)
+        self.fitted_ = self._fit_members(train, model, weight, seeds, progress=share(
+            progress, len(folds) / (len(folds) + 1), 1.0, "em: refitting on the training set, "))
         for m, name in enumerate(names):
             seconds[m] += self.fitted_[name].seconds_
         self.members_ = [self.fitted_[n] for n in names]

@@ -65,7 +65,7 @@ class RBFResidual(ResidualModel):
         pen[np.arange(self.dim_) * units + units - 1] = 0.0  # biases are not penalised
         return np.linalg.solve(M.T @ M + np.diag(pen) * weight.sum(), M.T @ b)
 
-    def fit(self, joints, residual, weight, rng, basis=None):
+    def fit(self, joints, residual, weight, rng, basis=None, progress=None):
         X = joint_features(joints, self.features)
         self.scaler_ = Standardizer.fit(X, weight)
         self.dim_ = residual.shape[1]
@@ -77,7 +77,9 @@ class RBFResidual(ResidualModel):
         spacing = float(np.mean(gap.min(axis=1))) if k > 1 else 1.0
         w_fit, w_val = inner_split(weight, self.validation_fraction, rng)
         scores = {}
-        for factor in self.width_factors:
+        for i, factor in enumerate(self.width_factors):
+            if progress is not None:
+                progress(i / len(self.width_factors), f"width factor {factor:g}")
             A = self._design(joints, basis, factor * spacing)
             for lam in self.lambdas:
                 coef = self._solve(A, residual, w_fit, lam)

@@ -24,6 +24,7 @@ function progressCard(job) {
     h("h2", { id: "prog-h" }, "Progress"),
     h("label", { for: "progress", class: "small", id: "progress-label" }, `${job.message || job.status} (${Math.round(job.progress)} %)`),
     h("progress", { id: "progress", max: "100", value: String(job.progress) }),
+    h("p", { class: "small muted", id: "progress-eta", "aria-live": "off" }, ""),
     h("div", { class: "toolbar", style: "margin-top:.6rem" },
       h("button", { type: "button", class: "secondary", id: "cancel", onclick: cancel }, "Cancel run")),
     h("div", { class: "log", id: "log", role: "log", "aria-label": "messages of the method" }));
@@ -43,6 +44,39 @@ function logLine(text) {
   log.scrollTop = log.scrollHeight;
 }
 
+/** 75 -> "1:15", 3700 -> "1:01:40". */
+function clock(seconds) {
+  const s = Math.max(0, Math.round(seconds));
+  const [hh, mm, ss] = [Math.floor(s / 3600), Math.floor(s / 60) % 60, s % 60];
+  const two = (v) => String(v).padStart(2, "0");
+  return hh ? `${hh}:${two(mm)}:${two(ss)}` : `${mm}:${two(ss)}`;
+}
+
+/**
+ * Elapsed time and ETA of the run, from the last progress event's fraction and the run's own
+ * clock (elapsed_seconds, the server's), advanced by the page's clock between events:
+ * time left = elapsed * (1 - fraction) / fraction. Redrawn every second, so it never freezes.
+ */
+const eta = { fraction: 0, elapsed: null, seen: 0, timer: null };
+
+function drawEta() {
+  const box = document.getElementById("progress-eta");
+  if (!box || eta.elapsed === null) return;
+  const elapsed = eta.elapsed + (performance.now() - eta.seen) / 1000;
+  const f = eta.fraction;
+  const known = f >= 0.01 && f < 1 && elapsed >= 1;
+  const left = known ? elapsed * (1 - f) / f : null;
+  box.textContent = `elapsed ${clock(elapsed)}` + (known ? ` · about ${clock(left)} left` : "");
+  Object.assign(box.dataset, { elapsed: elapsed.toFixed(3), fraction: String(f), remaining: known ? left.toFixed(3) : "" });
+}
+
+function noteProgress(d) {
+  if (typeof d.elapsed_seconds !== "number") return;
+  Object.assign(eta, { fraction: d.progress / 100, elapsed: d.elapsed_seconds, seen: performance.now() });
+  if (!eta.timer) eta.timer = setInterval(drawEta, 1000);
+  drawEta();
+}
+
 function follow(job, onFinal) {
   const source = new EventSource(`/api/v1/jobs/${jobId}/events`);
   const update = (ev) => {
@@ -53,7 +87,8 @@ function follow(job, onFinal) {
     if (label) label.textContent = `${d.message || d.status} (${Math.round(d.progress)} %)`;
     document.getElementById("job-status").replaceChildren(badge(d.status));
     logLine(`${ev.type === "state" ? "[" + d.status + "] " : ""}${d.message}`);
-    if (ev.type === "state" && FINAL.has(d.status)) { source.close(); onFinal(); }
+    noteProgress(d);
+    if (ev.type === "state" && FINAL.has(d.status)) { clearInterval(eta.timer); source.close(); onFinal(); }
   };
   source.addEventListener("state", update);
   source.addEventListener("progress", update);
@@ -197,6 +232,7 @@ function showFailure(job) {
 }
 
 async function finished(algos) {
+  clearInterval(eta.timer);
   const job = await api(`/jobs/${jobId}`);
   document.getElementById("job-status").replaceChildren(badge(job.status));
   document.getElementById("progress-card")?.remove();

@@ -34,6 +34,10 @@ def test_events_stream_progress_then_final_state(service, lm_job):
     assert ("state", "running") in kinds and any(k == "progress" for k, _ in kinds)
     progress = [e["data"]["progress"] for e in events if e["event"] == "progress"]
     assert progress == sorted(progress) and progress[-1] == 100
+    # the run's own clock for the page's ETA: none while queued, then seconds since it started
+    assert events[0]["data"]["elapsed_seconds"] is None
+    elapsed = [e["data"]["elapsed_seconds"] for e in events if e["event"] == "progress"]
+    assert all(isinstance(t, float) for t in elapsed) and elapsed == sorted(elapsed) and 0 <= elapsed[0] < 60
 
     # resume after the third event: only the later ones come again
     with service.client.stream("GET", f"/jobs/{lm_job['id']}/events",

@@ -1,12 +1,17 @@
 """The command line's progress bar: on a terminal only, never mixed into --json output."""
+import io
 import os
 import pty
+import re
 import select
 import subprocess
 import sys
 import threading
+import time
 
 import pytest
+
+from calib_core.progress import ProgressBar
 
 ANCHOR = ["--anchor", "247,-457.5,7.65", "--tool", "5,-5,100"]
 
@@ -75,3 +80,26 @@ def test_benchmark_bar_counts_fits(session):
     assert done.stdout.startswith("{") and done.stdout.count("\n") == 1
     assert "benchmark" in terminal and "/4 fits" in terminal, terminal
     assert "seed 1: ekf" in terminal, terminal
+
+
+class FakeTerminal(io.StringIO):
+    """A stream that says it is a terminal, to watch what the bar draws."""
+
+    def isatty(self) -> bool:
+        return True
+
+
+def test_elapsed_and_eta_keep_moving_between_reports():
+    """One report at half way, then silence: the ticker still redraws, with the elapsed time
+    going up and an ETA from elapsed and fraction (no report in between)."""
+    stream = FakeTerminal()
+    bar = ProgressBar(1, "em", stream=stream)
+    bar.move(0.5, "fold 2 of 3")
+    time.sleep(2.3)
+    drawn = stream.getvalue()
+    bar.close()
+    stamps = re.findall(r"\[(\d\d:\d\d)<(\d\d:\d\d|\?)\]", drawn)
+    elapsed = sorted({e for e, _ in stamps})
+    assert elapsed[:3] == ["00:00", "00:01", "00:02"], drawn       # a silent stretch does not freeze it
+    assert all(r != "?" for e, r in stamps if e != "00:00")        # remaining = elapsed * (1 - f) / f
+    assert ("00:02", "00:02") in stamps

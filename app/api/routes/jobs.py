@@ -153,12 +153,21 @@ def cancel_job(db: SessionDep, job_id: IdPath) -> CalibrationJob:
     return job
 
 
+def _elapsed(at, started) -> float | None:
+    """Seconds of the run when an event was written (both on the server's clock), None before it started."""
+    if at is None or started is None or at < started:
+        return None
+    return round((at - started).total_seconds(), 3)
+
+
 def _new_events(job_id: int, after: int):
     with session_factory()() as db:
-        status = db.scalar(select(CalibrationJob.status).where(CalibrationJob.id == job_id))
+        status, started = db.execute(select(CalibrationJob.status, CalibrationJob.started_at)
+                                     .where(CalibrationJob.id == job_id)).first() or (None, None)
         events = db.scalars(select(JobEvent).where(JobEvent.job_id == job_id, JobEvent.id > after)
                             .order_by(JobEvent.id)).all()
-        return status, [(e.id, e.kind, e.status, e.progress, e.message) for e in events]
+        return status, [(e.id, e.kind, e.status, e.progress, e.message, _elapsed(e.created_at, started))
+                        for e in events]
 
 
 def _sse(event_id: int, kind: str, data: dict) -> str:
@@ -170,9 +179,9 @@ async def _stream(request: Request, job_id: int, after: int, settings: Settings)
     yield "retry: 1000\n\n"
     while not await request.is_disconnected():
         status, events = await run_in_threadpool(_new_events, job_id, after)
-        for event_id, kind, state, progress, message in events:
+        for event_id, kind, state, progress, message, elapsed in events:
             yield _sse(event_id, kind, {"job_id": job_id, "status": state, "progress": progress,
-                                        "message": message})
+                                        "message": message, "elapsed_seconds": elapsed})
             after, last_write = event_id, time.monotonic()
             if kind == "state" and state in FINAL_STATES:
                 return
