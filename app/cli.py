@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from calib_core.cli import build_parser, run
+from calib_core.cli_help import example
 
 log = logging.getLogger("armcal")
 
@@ -109,12 +110,16 @@ def cmd_serve(args) -> int:
     os._exit(code)
 
 
+DATA_DIR_HELP = "database and queue folder (default: ARMCAL_DATA_DIR, else ./armcal-data)"
+
+
 def build_service_parser():
     parser, sub = build_parser()
-    serve = sub.add_parser("serve", help="start the API and a worker (SQLite under the data directory)")
+    serve = sub.add_parser("serve", help="start the API and a worker (SQLite under the data directory)",
+                           epilog=example("armcal serve --demo --port 8000"))
     serve.add_argument("--host", default="127.0.0.1")
     serve.add_argument("--port", type=int, default=8000)
-    serve.add_argument("--data-dir", default=None, help="database and queue folder (ARMCAL_DATA_DIR)")
+    serve.add_argument("--data-dir", default=None, help=DATA_DIR_HELP)
     serve.add_argument("--workers", type=int, default=None,
                        help="worker processes (ARMCAL_WORKERS, default 2); 0: API only")
     serve.add_argument("--insecure", action="store_true",
@@ -123,17 +128,20 @@ def build_service_parser():
                        help="load the simulated 'paper' session and queue every method")
     serve.set_defaults(func=cmd_serve)
 
-    worker = sub.add_parser("worker", help="run a job worker alone (several hosts, docker-compose)")
-    worker.add_argument("--data-dir", default=None)
-    worker.add_argument("--workers", type=int, default=None, help="worker processes (ARMCAL_WORKERS)")
+    worker = sub.add_parser("worker", help="run a job worker alone (several hosts, docker-compose)",
+                            epilog=example("armcal worker --data-dir ./armcal-data --workers 2"))
+    worker.add_argument("--data-dir", default=None, help=DATA_DIR_HELP)
+    worker.add_argument("--workers", type=int, default=None,
+                        help="worker processes (default: ARMCAL_WORKERS, else 2)")
     worker.set_defaults(func=cmd_worker)
 
-    db = sub.add_parser("db", help="database schema migrations (Alembic)")
+    db = sub.add_parser("db", help="database schema migrations (Alembic)", epilog=example("armcal db upgrade"))
     db_sub = db.add_subparsers(dest="db_command", required=True)
     for name, default in (("upgrade", "head"), ("downgrade", "-1")):
-        p = db_sub.add_parser(name, help=f"{name} the schema (default {default})")
+        p = db_sub.add_parser(name, help=f"{name} the schema (default {default})",
+                              epilog=example(f"armcal db {name} --data-dir ./armcal-data"))
         p.add_argument("revision", nargs="?", default=default)
-        p.add_argument("--data-dir", default=None)
+        p.add_argument("--data-dir", default=None, help=DATA_DIR_HELP)
         p.set_defaults(func=cmd_db)
     return parser, sub
 

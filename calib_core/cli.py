@@ -15,6 +15,7 @@ import numpy as np
 
 from .algorithms import algorithm_keys
 from .calibrate import RunOptions, run_calibration
+from .cli_help import ROBOT_HELP, CommandParser
 from .data import DatasetError, read_dataset
 from .lasertracker import read_lasertracker
 from .progress import ProgressBar, line_printer
@@ -189,7 +190,7 @@ def _add_session_arguments(cal) -> None:
     """Flags that describe a session and its setup, shared by calibrate and benchmark."""
     cal.add_argument("--measurement", choices=["cable", "position"], default=None,
                      help="default: inferred from the columns")
-    cal.add_argument("--robot", default="irb120", help=f"shipped model ({', '.join(list_robots())}) or a model file")
+    cal.add_argument("--robot", default="irb120", help=ROBOT_HELP.format(", ".join(list_robots())))
     cal.add_argument("--anchor", default=None,
                      help="cable exit point X,Y,Z in the robot base frame, mm (a guess unless --fix-anchor)")
     cal.add_argument("--fix-anchor", action="store_true", help="take --anchor as exact")
@@ -210,8 +211,9 @@ def _add_session_arguments(cal) -> None:
 
 def build_parser():
     """The ``armcal`` parser and its subparsers (for extension by the service)."""
-    parser = argparse.ArgumentParser(prog="armcal", description="Robot arm kinematic calibration.")
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = argparse.ArgumentParser(prog="armcal", description="Robot arm kinematic calibration.",
+                                     epilog="armcal COMMAND --help gives each command's options, defaults and an example.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=CommandParser)
 
     cal = sub.add_parser("calibrate", help="identify the kinematic parameters from a data file")
     cal.add_argument("data", help="CSV (q1..q6, then L or x,y,z, optional split), JSON, or a "

@@ -9,6 +9,7 @@ import numpy as np
 
 from .data import read_dataset
 from .planning import CRITERIA, DEFAULT_CABLE_RANGE, MODELS, PlanSetup, format_plan, plan_poses
+from .cli_help import ROBOT_HELP
 from .robots import list_robots, load_robot
 
 
@@ -27,6 +28,9 @@ def poses_csv(joints_deg: np.ndarray) -> str:
 
 
 def cmd_plan(args) -> int:
+    if not args.out and not args.json:
+        raise ValueError("plan: give --out FILE for the poses' CSV, or --json to print everything "
+                         "(the poses in joints_deg) on standard output")
     robot = load_robot(args.robot)
     existing = None
     if args.existing:
@@ -38,9 +42,10 @@ def cmd_plan(args) -> int:
                       fit_offset=not args.no_cable_offset, model=args.model)
     plan = plan_poses(robot, setup, args.n, existing=existing, seed=args.seed,
                       n_candidates=args.candidates, criterion=args.criterion, refine=not args.no_refine)
-    Path(args.out).write_text(poses_csv(np.degrees(plan.joints)))
+    if args.out:
+        Path(args.out).write_text(poses_csv(np.degrees(plan.joints)))
     if args.json:
-        print(json.dumps({**plan.to_dict(), "out": str(args.out)}))
+        print(json.dumps({**plan.to_dict(), "out": args.out}))
     else:
         print(format_plan(plan))
         print(f"wrote {args.out} ({len(plan.joints)} poses, degrees)")
@@ -50,7 +55,7 @@ def cmd_plan(args) -> int:
 def add_plan_parser(sub, triple) -> None:
     """Register ``plan`` on the ``armcal`` subparsers; ``triple`` parses X,Y,Z."""
     pl = sub.add_parser("plan", help="propose poses that determine the parameters well (D-optimal)")
-    pl.add_argument("--robot", default="irb120", help=f"shipped model ({', '.join(list_robots())}) or a model file")
+    pl.add_argument("--robot", default="irb120", help=ROBOT_HELP.format(", ".join(list_robots())))
     pl.add_argument("--measurement", choices=["cable", "position"], required=True)
     pl.add_argument("--anchor", type=triple, default=None,
                     help="cable exit point X,Y,Z in the base frame, mm (cable; default: from --existing)")
@@ -74,6 +79,8 @@ def add_plan_parser(sub, triple) -> None:
     pl.add_argument("--fix-anchor", action="store_true", help="the anchor will be taken as exact")
     pl.add_argument("--fix-tool", action="store_true", help="the tool point will be taken as exact")
     pl.add_argument("--no-cable-offset", action="store_true", help="the cable's zero offset is 0")
-    pl.add_argument("--out", required=True, help="CSV of the proposed poses (q1..q6, degrees)")
-    pl.add_argument("--json", action="store_true", help="print the indices as one JSON object")
+    pl.add_argument("--out", default=None, help="CSV of the proposed poses (q1..q6, degrees); "
+                                                "needed unless --json")
+    pl.add_argument("--json", action="store_true",
+                    help="print the poses (joints_deg) and the indices as one JSON object")
     pl.set_defaults(func=cmd_plan)

@@ -23,7 +23,8 @@ function uploadForm(robots) {
     h("label", { for: "file" }, h("strong", {}, "Measurement file"), " — drop a CSV or JSON here, or choose one: "),
     fileInput, fileName, fileError,
     h("div", { class: "hint small muted", id: "file-hint" },
-      "CSV header q1..q6 (deg), then L (cable, mm) or x,y,z (position, mm), optional split (train/test)."),
+      "CSV header q1..q6 (deg), then L (cable, mm) or x,y,z (position, mm), optional split (train/test); " +
+      "cells separated by commas, semicolons, tabs or spaces."),
     h("div", { class: "small", id: "templates" }, "Templates: ",
       [["cable", "csv"], ["cable", "json"], ["position", "csv"], ["position", "json"]].flatMap(([m, f], i) => [i ? " · " : "",
         h("a", { href: `/api/v1/templates/session.${f}?measurement=${m}`, download: "", dataset: { template: `${m}-${f}` } },
@@ -56,7 +57,9 @@ function uploadForm(robots) {
     h("div", { class: "row", style: "margin-top:.8rem" },
       field("Name", h("input", { type: "text", id: "name", name: "name", class: "wide", maxlength: 200 }),
         "default: the file name"),
-      field("Robot", select("robot", "robot", robotOptions, robots.some((r) => r.key === "irb120") ? "irb120" : robotOptions[0]?.[0])),
+      field("Robot", select("robot", "robot", robotOptions, robots.some((r) => r.key === "irb120") ? "irb120" : robotOptions[0]?.[0]),
+        robots.some((r) => r.key === "irb120_mdh")
+          ? "irb120_mdh (modified DH) for laser-tracker data of an IRB120" : null),
       field("Measurement", select("measurement", "measurement",
         [["", "from the columns"], ["cable", "cable length (L)"], ["position", "3-D position (x, y, z)"]], "")),
       field("Angle unit", select("angle_unit", "angle_unit", [["", "deg (default)"], ["deg", "deg"], ["rad", "rad"]], "")),

@@ -4,6 +4,7 @@ model's columns are the joint errors' effect, plans add to existing poses and be
 the armcal plan command."""
 import csv
 import itertools
+import json
 import subprocess
 import sys
 
@@ -124,6 +125,18 @@ def test_plan_command(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "calib_core", "plan", "--measurement", "cable", "--n", "5",
                           "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--anchor" in bad.stderr
+
+
+def test_plan_json_goes_to_standard_output_without_out(tmp_path):
+    args = [sys.executable, "-m", "calib_core", "plan", "--measurement", "position", "--tool", "0,0,118",
+            "--n", "6", "--candidates", "400"]
+    done = subprocess.run([*args, "--json"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    plan = json.loads(done.stdout)
+    assert plan["out"] is None and np.array(plan["joints_deg"]).shape == (6, 6) and "O1" in plan["plan"]
+    assert list(tmp_path.iterdir()) == []                      # nothing written
+    neither = subprocess.run(args, capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert neither.returncode == 2 and "give --out FILE for the poses' CSV, or --json" in neither.stderr
 
 
 def _feasible(q, setup):
