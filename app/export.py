@@ -30,7 +30,8 @@ def calibrated_model(job: CalibrationJob, result: CalibrationResult) -> dict:
     spec["tool"] = tool
     kind = calibrator_class(job.algorithm).kind
     note = ("The calibrated geometry only. " + (
-        f"{job.algorithm} is a {kind} method: its non-geometric correction is NOT in this file; "
+        f"{job.algorithm} is {'an' if kind[:1] in 'aeiou' else 'a'} {kind} method: its non-geometric "
+        "correction is NOT in this file; "
         if kind != "geometric" else "") + f"the whole model is GET /api/v1/jobs/{job.id}/model.")
     return {"job_id": job.id, "algorithm": job.algorithm, "session_id": job.session_id,
             "robot": spec, "parameters": result.model_table, "note": note}

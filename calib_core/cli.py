@@ -49,11 +49,25 @@ def _fmt(value, digits: int = 4) -> str:
         else f"{value:.{digits}f}"
 
 
+def format_duration(seconds: float) -> str:
+    """A duration as people read it: 0.0412 -> '41 ms', 66.4165 -> '66.4 s', 4000 -> '1 h 07 min'."""
+    if seconds < 1:
+        ms = seconds * 1000
+        return f"{ms:.0f} ms" if ms >= 10 else f"{ms:.1f} ms"
+    if seconds < 120:
+        return f"{seconds:.1f} s"
+    if seconds < 3570:
+        minutes, rest = divmod(round(seconds), 60)
+        return f"{minutes} min {rest:02d} s"
+    hours, minutes = divmod(round(seconds / 60), 60)
+    return f"{hours} h {minutes:02d} min"
+
+
 def format_report(report: dict) -> str:
     """Readable table of a ``calibrate --json`` object."""
     lines = [f"{report['algorithm']} on {report['robot']} ({report['measurement']}): "
              f"{report['n_train']} train / {report['n_test']} test points, "
-             f"fit {report['fit_seconds'] * 1000:.1f} ms, {report['iterations']} iterations, "
+             f"fit {format_duration(report['fit_seconds'])}, {report['iterations']} iterations, "
              f"{report['message']}", "",
              f"{'stage':<8}{'split':<7}{'RMSE':>9}{'Std*':>9}{'Max':>9}{'sd':>9}   (mm)"]
     for stage in ("before", "after"):
@@ -68,7 +82,11 @@ def format_report(report: dict) -> str:
         note = "" if p.get("nominal") is not None else "   (start, fitted)"
         lines.append(f"{p['name']:<14}{p['unit']:<6}{base:>12.4f}{p['estimate']:>12.4f}"
                      f"{p['estimate'] - base:>11.4f}{_fmt(p['std']):>10}{note}")
-    lines.append(f"\ncondition number (column-scaled): {report['condition_number']:.3g}")
+    lines.append(f"\ncondition number before the fit (unit columns, at the start; decides what is dropped): "
+                 f"{report['condition_number']:.3g}")
+    after = report.get("diagnostics", {}).get("indices", {}).get("condition_number_unit_columns")
+    if after is not None:
+        lines.append(f"condition number at the estimate (unit columns; the warnings'): {after:.3g}")
     for d in report["dropped"]:
         lines.append(f"dropped {d['name']}: {d['reason']}")
     for warning in report.get("diagnostics", {}).get("warnings", []):

@@ -85,14 +85,20 @@ def read_table(text: str, n_joints: int, *, targets: bool, angle_unit: str = "de
     return joints, points
 
 
+def _rounded(value: float, decimals: int) -> str:
+    """The shortest text of ``value`` rounded to ``decimals`` places (no 29.999999999999996 for a
+    30 typed in; -0.0 shown as 0.0)."""
+    return repr(round(float(value), decimals) + 0.0)
+
+
 def predict_table(model: CalibratedModel, joints: np.ndarray) -> str:
-    """CSV ``q1..qn`` (deg), ``x, y, z`` (mm, base frame) of the calibrated tool points."""
+    """CSV ``q1..qn`` (deg, to 1e-9), ``x, y, z`` (mm, base frame, to 1e-6) of the calibrated tool points."""
     p = model.tool_positions(joints)
     out = io.StringIO()
     w = csv.writer(out, lineterminator="\n")
     w.writerow([f"q{j + 1}" for j in range(joints.shape[1])] + ["x", "y", "z"])
     for q, xyz in zip(np.degrees(joints), p):
-        w.writerow([repr(float(v)) for v in q] + [repr(float(v)) for v in xyz])
+        w.writerow([_rounded(v, 9) for v in q] + [_rounded(v, 6) for v in xyz])
     return out.getvalue()
 
 

@@ -16,7 +16,11 @@ O5     1 / sum(1 / s_i)              (Sun & Hollerbach)
 =====  ===========================  ===============================================
 
 The condition number warned about (rule of thumb: above 100) is that of the
-unit-norm column scaling, the one :mod:`identifiability` reports. The
+unit-norm column scaling at the estimate (``condition_number_unit_columns``);
+:mod:`identifiability` reports the same quantity at the start point, before the
+fit, where it decides what to drop: the two differ as the linearisation points
+do, so every output names which one it shows ("before the fit" / "at the
+estimate"). ``condition_number`` here is that of the typical-error scaling. The
 correlation matrix of the estimates and the variance inflation factors do not
 depend on any column scaling.
 """
@@ -167,7 +171,7 @@ def diagnose(model: CalibrationModel, joints: np.ndarray, values: np.ndarray | N
     if cond > condition_limit:
         members = ", ".join(d["name"] for d in out["weakest_direction"])
         out["warnings"].append(
-            f"scaled condition number {cond:,.0f} exceeds {condition_limit:g}: the combination of "
+            f"condition number at the estimate (unit columns) {cond:,.0f} exceeds {condition_limit:g}: the combination of "
             f"{members} is weakly determined; its estimates follow the noise and the non-geometric "
             "error (see the correlated pairs; --drop-near-degenerate drops such parameters)")
     for pair in out["correlated_pairs"][:5]:

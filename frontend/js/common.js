@@ -192,6 +192,45 @@ function notDrawn(target, data) {
   return null;
 }
 
+/** `text` broken at spaces into lines of at most `chars` characters, joined by <br>. */
+function wrapWords(text, chars) {
+  const lines = [];
+  for (const word of String(text).split(" ")) {
+    const last = lines.length - 1;
+    if (last >= 0 && (lines[last] + " " + word).length <= chars) lines[last] += " " + word;
+    else lines.push(word);
+  }
+  return lines.join("<br>");
+}
+
+/**
+ * A figure's layout for a narrow window: the legend goes under the figure in two columns instead
+ * of above it, where its rows would run over the plot (the figure grows by the legend's height
+ * from the container's min-height `height`, so the plot keeps its size); subplot titles are
+ * wrapped to the width of their subplot, with room above for their lines.
+ */
+function narrowLayout(layout, data, width, height) {
+  const plotWidth = width - (layout.margin?.l ?? 80) - (layout.margin?.r ?? 80);
+  let titleLines = 1;
+  const annotations = (layout.annotations || []).map((a) => {
+    const axis = Object.entries(layout).find(([k, v]) => /^xaxis\d*$/.test(k) && v?.domain
+      && v.domain[0] <= a.x && a.x <= v.domain[1]);
+    if (a.xref !== "paper" || a.showarrow !== false || !axis || String(a.text).includes("<br>")) return a;
+    const px = (axis[1].domain[1] - axis[1].domain[0]) * plotWidth;
+    const size = Math.min(a.font?.size || 16, 12);
+    const text = wrapWords(a.text, Math.max(10, Math.floor(px / (0.6 * size))));
+    titleLines = Math.max(titleLines, text.split("<br>").length);
+    return { ...a, text, font: { ...(a.font || {}), size } };
+  });
+  const top = Math.max(layout.margin?.t ?? 40, 16 * titleLines + 16);
+  const entries = data.filter((t) => t.showlegend !== false && t.name).length;
+  if (layout.showlegend === false || entries < 2) return { ...layout, annotations, margin: { ...layout.margin, t: top } };
+  const legendHeight = 20 * Math.ceil(entries / 2) + 16;
+  return { ...layout, annotations, height: height + legendHeight, margin: { ...layout.margin, t: top },
+    legend: { ...(layout.legend || {}), orientation: "h", entrywidthmode: "fraction", entrywidth: 0.5, font: { size: 10 },
+      x: 0, xanchor: "left", y: 0, yanchor: "bottom", yref: "container" } };
+}
+
 /**
  * Fetch a figure from the API and draw it with Plotly.react into `container`
  * (a .plot element). After Plotly has drawn (its WebGL canvas or SVG traces are there, no
@@ -230,9 +269,10 @@ export async function renderPlot(container, path, { emptyText, figure } = {}) {
   if (!target) { target = h("div", { class: "plot-target" }); container.prepend(target); }
   // the card's heading names the plot: drop the figure's own title (kept in the API for downloads)
   const narrow = container.clientWidth < 600;
-  const layout = { ...fig.layout, autosize: true, title: { text: "" },
+  let layout = { ...fig.layout, autosize: true, title: { text: "" },
     margin: { ...(fig.layout.margin || {}), t: fig.layout.margin?.t > 80 ? 70 : 40, ...(narrow ? { l: 52, r: 12 } : {}) } };
   delete layout.width;
+  if (narrow) layout = narrowLayout(layout, fig.data, container.clientWidth, parseFloat(getComputedStyle(container).minHeight) || 320);
   await window.Plotly.react(target, fig.data, layout,
     { responsive: true, displaylogo: false, modeBarButtonsToRemove: ["lasso2d", "select2d"] });
   await afterPaint();

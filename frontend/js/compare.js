@@ -55,38 +55,47 @@ function picker(jobs, sessions, chosen, algos, onChange) {
       h("thead", {}, h("tr", {}, ["", "job", "method", "session", "settings", "finished"].map((t) => h("th", { scope: "col" }, t)))), body)));
 }
 
+// a phone-width window shows the train RMSE and the three test columns beside the run (the
+// train Std and Max are on a wider screen); the rest of the table scrolls under the run column
+const NARROW = 640;
+
 function table(rows, algos, note = null) {
+  const columns = window.innerWidth <= NARROW
+    ? COLUMNS.filter(([split, key]) => split === "test" || key === "rmse") : COLUMNS;
+  const span = (split) => columns.filter(([s]) => s === split).length;
   // rows on different sessions (or test points) are not comparable: no stars, the note says why
-  const best = COLUMNS.map(([split, key]) => {
+  const best = columns.map(([split, key]) => {
     if (note) return null;
     const vals = rows.map((r) => r[split]?.[key]).filter((v) => v !== null && v !== undefined);
     return vals.length ? Math.min(...vals) : null;
   });
   const fitBest = Math.min(...rows.map((r) => r.fit_seconds ?? Infinity));
-  return h("div", { class: "table-wrap" }, note ? h("p", { class: "notice", id: "compare-note", role: "note" }, note) : null, h("table", { id: "compare-table" },
-    h("caption", { class: "small muted", style: "text-align:left" }, "After calibration, mm. ★ lowest value per column. " +
+  // the explanation above the scrolling table (a caption would be as wide as the table)
+  return h("div", {}, note ? h("p", { class: "notice", id: "compare-note", role: "note" }, note) : null,
+    h("p", { class: "small muted", id: "compare-caption" }, "After calibration, mm. ★ lowest value per column. " +
       "\"best\" only when the lowest test RMSE beats the runner-up beyond the 95 % bootstrap interval of their difference; " +
       "\"tied\" marks runs within that noise of the lowest."),
+    h("div", { class: "table-wrap" }, h("table", { id: "compare-table", "aria-describedby": "compare-caption" },
     h("thead", {},
-      h("tr", {}, h("th", { colspan: 2 }), h("th", { colspan: 2, class: "wide-only" }), h("th", { colspan: 3, class: "num", scope: "colgroup" }, "train"),
-        h("th", { colspan: 3, class: "num", scope: "colgroup" }, "test"), h("th", { colspan: 2 })),
+      h("tr", {}, h("th", { colspan: 2 }), h("th", { colspan: 2, class: "wide-only" }), h("th", { colspan: span("train"), class: "num", scope: "colgroup" }, "train"),
+        h("th", { colspan: span("test"), class: "num", scope: "colgroup" }, "test"), h("th", { colspan: 2 })),
       h("tr", {}, ["job", "method", "session", "state"].map((t, i) => h("th", { scope: "col", class: i >= 2 ? "wide-only" : null }, t)),
-        COLUMNS.map(([, , t]) => h("th", { class: "num", scope: "col" }, `${t} [mm]`)),
-        h("th", { class: "num", scope: "col" }, "test RMSE 95 % interval [mm]"), h("th", { class: "num", scope: "col" }, "fit [s]"))),
+        columns.map(([, , t]) => h("th", { class: "num", scope: "col" }, `${t} [mm]`)),
+        h("th", { class: "num", scope: "col" }, "test RMSE, 95 % interval [mm]"), h("th", { class: "num", scope: "col" }, "fit [s]"))),
     h("tbody", {}, rows.map((r) => h("tr", { dataset: { jobId: r.job_id, best: r.best }, class: r.best ? "best-row" : null },
       h("td", { class: "num" }, h("a", { href: `/jobs/${r.job_id}` }, r.job_id)),
       h("td", {}, methodLabel(r.algorithm, algos), r.best ? h("span", { class: "badge succeeded", style: "margin-left:.4rem" }, "best") : null,
         r.tied ? h("span", { class: "badge", style: "margin-left:.4rem", dataset: { tied: "true" } }, "tied") : null),
       h("td", { class: "num wide-only", title: r.session_name || "" }, h("a", { href: `/sessions/${r.session_id}` }, r.session_id)),
       h("td", { class: "wide-only" }, badge(r.status)),
-      COLUMNS.map(([split, key], i) => {
+      columns.map(([split, key], i) => {
         const v = r[split]?.[key];
         return numCell(v, 3, { class: `num${v !== null && v !== undefined && v === best[i] && rows.length > 1 ? " best" : ""}`,
           dataset: { split, metric: key, value: v ?? "" } });
       }),
-      h("td", { class: "num", dataset: { interval: r.test_rmse_low ?? "" } },
+      h("td", { class: "num nowrap", dataset: { interval: r.test_rmse_low ?? "" } },
         r.test_rmse_low === null || r.test_rmse_low === undefined ? "—" : `${fmt(r.test_rmse_low, 3)} – ${fmt(r.test_rmse_high, 3)}`),
-      numCell(r.fit_seconds, 3, { class: `num${r.fit_seconds === fitBest && rows.length > 1 ? " best" : ""}` }))))));
+      numCell(r.fit_seconds, 3, { class: `num${r.fit_seconds === fitBest && rows.length > 1 ? " best" : ""}` })))))));
 }
 
 function verdictLine(data, algos) {

@@ -4,7 +4,7 @@ import { api, fmt, h, numCell, plotBox, renderPlot } from "./common.js";
 
 const INDICES = [["O1", "O1 (D-optimality, per reading)"], ["O2", "O2 (inverse condition)"],
   ["O3", "O3 (smallest singular value)"], ["O4", "O4 (noise amplification)"], ["O5", "O5"],
-  ["condition_number_unit_columns", "condition number (unit columns)"]];
+  ["condition_number_unit_columns", "condition number at the estimate (unit columns)"]];
 
 function indicesTable(ix) {
   return h("table", { id: "indices-table" },
@@ -33,7 +33,7 @@ export function diagnosticsCard(result) {
   return h("section", { class: "card", id: "diagnostics", "aria-labelledby": "diag-h" },
     h("h2", { id: "diag-h" }, "Identifiability diagnostics"),
     d.warnings.length ? h("ul", { class: "error", id: "diagnostic-warnings", role: "alert" }, d.warnings.map((w) => h("li", {}, w)))
-      : h("p", { class: "muted", id: "diagnostic-warnings" }, `Well conditioned (scaled condition number ${fmt(d.indices.condition_number_unit_columns, 1)} ≤ ${d.condition_limit}).`),
+      : h("p", { class: "muted", id: "diagnostic-warnings" }, `Well conditioned (condition number at the estimate ${fmt(d.indices.condition_number_unit_columns, 1)} ≤ ${d.condition_limit}).`),
     h("div", { class: "grid" },
       h("div", {}, h("h3", {}, "Observability indices"), indicesTable(d.indices)),
       h("div", {}, h("h3", {}, "Variance inflation"), vifTable(d))),

@@ -150,7 +150,7 @@ function infoList(result) {
     h("dt", {}, "iterations"), h("dd", {}, result.iterations ?? "—"),
     h("dt", {}, "converged"), h("dd", {}, result.success ? "yes" : "no", result.message ? ` — ${result.message}` : ""),
     h("dt", {}, "points"), h("dd", {}, `${result.n_train} train, ${result.n_test} test`),
-    h("dt", {}, "condition number"), h("dd", { id: "condition-number" }, fmt(result.condition_number, 1)),
+    h("dt", {}, "condition number before the fit"), h("dd", { id: "condition-number", title: "unit-norm columns at the start point, where the identifiability check decides what to drop; the diagnostics give it at the estimate" }, fmt(result.condition_number, 1)),
     idf.rank !== undefined ? [h("dt", {}, "regressor rank"), h("dd", {}, idf.rank)] : null);
 }
 
@@ -200,7 +200,7 @@ async function showResult(job, algos) {
           download(`/api/v1/jobs/${jobId}/export?format=csv`, "Parameters (CSV)"),
           download(`/api/v1/jobs/${jobId}/residuals.csv`, "Residuals (CSV)")),
         algos[job.algorithm]?.kind && algos[job.algorithm].kind !== "geometric"
-          ? h("p", { class: "small result-note", id: "export-note" }, `${job.algorithm} is a ${algos[job.algorithm].kind} method: `,
+          ? h("p", { class: "small result-note", id: "export-note" }, `${job.algorithm} is ${/^[aeiou]/.test(algos[job.algorithm].kind) ? "an" : "a"} ${algos[job.algorithm].kind} method: `,
             "the URDF and the DH table hold its calibrated geometry only and say what they leave out; the model file keeps everything.")
           : null,
         h("p", {}, h("a", { class: "button", href: `/jobs/${jobId}/compensate`, id: "compensate-link" }, "Compensate target points…"))),
@@ -208,7 +208,7 @@ async function showResult(job, algos) {
         h("h2", { id: "drop-h" }, "Dropped parameters"),
         h("p", { class: "muted small" }, "Not identifiable from this data; kept at their nominal values."), droppedList(result))),
     ...plots.map(([kind, title, tall]) => plotCard(`plot-${kind}`, title, { tall })),
-    membersTable(result),
+    membersTable(result) || "",     // replaceChildren would show a null as the text "null"
     h("section", { class: "card", "aria-labelledby": "par-h" }, h("h2", { id: "par-h" }, "Parameters"), parameterTable(result)),
     diagnosticsCard(result) || "",
     validationCard(job));

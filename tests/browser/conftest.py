@@ -71,6 +71,12 @@ def web(tmp_path_factory, browser):
 REPORT_CSP_VIOLATIONS = """document.addEventListener('securitypolicyviolation', (e) => console.error(
     `CSP violation: ${e.violatedDirective} blocked ${e.blockedURI || '(inline)'} in ${e.sourceFile}:${e.lineNumber}`));"""
 
+# text nodes that are only "null" or "undefined": a missing value appended to the page as text
+STRAY_TEXT = """(() => { const w = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT); const out = [];
+    while (w.nextNode()) { const t = w.currentNode.nodeValue.trim(); if (t === 'null' || t === 'undefined')
+        out.push(`${t} in <${w.currentNode.parentElement.tagName.toLowerCase()} id=${w.currentNode.parentElement.id}>`); }
+    return out; })()"""
+
 # the number of non-white pixels in a PNG (base64), counted by the page's own canvas
 COUNT_INK = """async (b64) => {
     const img = new Image(); img.src = 'data:image/png;base64,' + b64; await img.decode();
@@ -117,6 +123,8 @@ class Page:
             " return p.length > 0 && p.every(e => e.dataset.rendered !== 'false'); }", timeout=timeout)
         boxes = self.page.evaluate("[...document.querySelectorAll('.no-webgl')].map(e => e.closest('.plot')?.id)")
         assert not boxes, f"Plotly's 'WebGL is not supported' box in {boxes}"
+        stray = self.page.evaluate(STRAY_TEXT)
+        assert not stray, f"a stray {stray} in the page (a null or undefined appended as text)"
         rendered = self.page.evaluate("Object.fromEntries([...document.querySelectorAll('.plot')]"
                                       ".map(e => [e.id, e.dataset.rendered]))")
         for plot_id, state in rendered.items():
@@ -124,6 +132,29 @@ class Page:
                 ink = self.webgl_ink(plot_id)
                 assert ink is None or ink > 0, f"{plot_id}: the page says drawn, its WebGL layer is blank"
         return rendered
+
+    def overlapping_labels(self, plot_id: str) -> list[str]:
+        """Pairs of a figure's annotations (subplot titles) and its legend whose boxes overlap."""
+        return self.page.evaluate("""(id) => {
+            const plot = document.getElementById(id);
+            const boxes = [...plot.querySelectorAll('g.annotation'), ...plot.querySelectorAll('g.legend')]
+                .map(e => [e.textContent.slice(0, 40), e.getBoundingClientRect()]).filter(([, b]) => b.width && b.height);
+            const out = [];
+            for (let i = 0; i < boxes.length; i++) for (let j = i + 1; j < boxes.length; j++) {
+                const [a, p] = boxes[i], [b, q] = boxes[j];
+                if (Math.min(p.right, q.right) - Math.max(p.left, q.left) > 1 && Math.min(p.bottom, q.bottom) - Math.max(p.top, q.top) > 1)
+                    out.push(`${a} / ${b}`);
+            }
+            return out; }""", plot_id)
+
+    def table_fit(self, table_id: str) -> dict:
+        """A table's scrollWidth against the clientWidth of its scrolling box, and each column
+        heading's right edge against the box's right edge (px)."""
+        return self.page.evaluate("""(id) => { const t = document.getElementById(id), box = t.closest('.table-wrap');
+            const right = box.getBoundingClientRect().right;
+            return {scroll: box.scrollWidth, client: box.clientWidth,
+                    visible: [...t.querySelectorAll('thead tr:last-child th')].filter(th => th.getBoundingClientRect().width > 0)
+                        .map(th => [th.textContent, th.getBoundingClientRect().right <= right + 1])}; }""", table_id)
 
     def webgl_ink(self, plot_id: str) -> int | None:
         """Non-white pixels of a plot's WebGL layer on screen (None: the plot has no WebGL canvas)."""

@@ -164,6 +164,11 @@ def test_start_all_methods_from_the_page_then_compare(all_jobs, web):
     assert page.page.get_attribute("#verdict", "data-verdict") == table["verdict"]
     tied = page.page.locator("#compare-table [data-tied='true']").count()
     assert tied == sum(r["tied"] for r in table["rows"])
+    # Table II fits the 1280 px window: every column, the interval and the fit time included
+    fit = page.table_fit("compare-table")
+    assert fit["scroll"] <= fit["client"] and all(shown for _, shown in fit["visible"]), fit
+    assert len(fit["visible"]) == 4 + 6 + 2
+    assert not page.overlapping_labels("plot-rounds")
     page.screenshot("compare-1280")
 
 
@@ -224,6 +229,8 @@ def test_ensemble_job_page_shows_rounds(page, web, all_jobs):
     assert kept in page.page.inner_text("#members-note")
     low = float(page.page.get_attribute("#test-interval", "data-low"))
     assert low == result["test_rmse_interval"]["low"]
+    assert page.page.text_content("#export-note").startswith("em is an ensemble method: ")
+    assert "em is an ensemble method: " in web.client.get(f"/jobs/{em['id']}/export", params={"format": "json"}).json()["note"]
     page.screenshot("job-em-1280")
 
 
@@ -267,7 +274,7 @@ def test_narrow_window(browser, web, session_id, all_jobs):
     context = browser.new_context(viewport=NARROW)
     page = Page(context.new_page(), web.url)
     em = next(j for j in all_jobs[1] if j["algorithm"] == "em")
-    ids = ",".join(str(j["id"]) for j in all_jobs[1][:4])
+    ids = ",".join(str(j["id"]) for j in all_jobs[1])
     for name, path in (("sessions", "/"), ("session", f"/sessions/{session_id}"), ("job", f"/jobs/{em['id']}"),
                        ("compare", f"/compare?job_ids={ids}")):
         page.goto(path)
@@ -275,6 +282,13 @@ def test_narrow_window(browser, web, session_id, all_jobs):
             page.wait_plots()
         overflow = page.page.evaluate("document.documentElement.scrollWidth - window.innerWidth")
         assert overflow <= 1, f"{name}: the page is {overflow} px wider than the 420 px window"
+        if name in ("job", "compare"):      # Fig. 2: subplot titles and legend apart
+            assert not page.overlapping_labels("plot-rounds"), (name, page.overlapping_labels("plot-rounds"))
+        if name == "compare":               # Table II reads without scrolling: run, train and test RMSE
+            columns = page.table_fit("compare-table")["visible"]     # job, method, train RMSE, test RMSE, ...
+            assert [c for c, _ in columns[:4]] == ["job", "method", "RMSE [mm]", "RMSE [mm]"], columns
+            assert all(shown for _, shown in columns[:4]), columns
+            assert page.page.is_visible("#compare-caption")
         page.screenshot(f"{name}-420")
     context.close()
     assert not page.errors, page.errors

@@ -1,9 +1,12 @@
 """The armcal command line as a lab script calls it: a real subprocess."""
 import json
+import re
 import subprocess
 import sys
 
 import pytest
+
+from calib_core.cli import format_duration
 
 M_KEYS = {"rmse", "mean_abs", "max", "sd"}
 
@@ -45,6 +48,15 @@ def test_calibrate_table_and_fixed_anchor(session):
     done = armcal("calibrate", str(session), "--anchor", "245,-456,6.65", "--fix-anchor")
     assert done.returncode == 0, done.stderr
     assert "RMSE" in done.stdout and "theta1" in done.stdout and "anchor_x" not in done.stdout
+    assert re.search(r"points, fit \d+(\.\d)? (ms|s), ", done.stdout.splitlines()[0]), done.stdout
+
+
+@pytest.mark.parametrize("seconds, text", [(0.0004, "0.4 ms"), (0.0412, "41 ms"), (0.9996, "1000 ms"), (1.0, "1.0 s"),
+                                           (66.4165, "66.4 s"), (119.96, "120.0 s"), (125.4, "2 min 05 s"),
+                                           (3569.4, "59 min 29 s"), (3599.6, "1 h 00 min"), (4000, "1 h 07 min"),
+                                           (7170, "2 h 00 min")])
+def test_durations_read_as_people_say_them(seconds, text):
+    assert format_duration(seconds) == text
 
 
 def test_bad_file_names_row_and_column(tmp_path):
@@ -104,3 +116,16 @@ def test_too_few_rows_for_the_parameters(tmp_path, session):
     done = armcal("calibrate", str(short), "--anchor", "247,-457.5,7.65")
     assert done.returncode == 2
     assert "training rows but" in done.stderr and "parameters to identify" in done.stderr
+
+
+def test_predict_prints_the_angles_typed_in_and_rounded_points(session, tmp_path):
+    model = tmp_path / "model.json"
+    done = armcal("calibrate", str(session), "--anchor", "245,-456,6.65", "--save-model", str(model), "--quiet")
+    assert done.returncode == 0, done.stderr
+    (tmp_path / "q.csv").write_text("q1,q2,q3,q4,q5,q6\n0,30,-10.1,0,60.7,0\n")
+    done = armcal("predict", str(model), str(tmp_path / "q.csv"))
+    assert done.returncode == 0, done.stderr
+    header, row = done.stdout.splitlines()[:2]
+    cells = row.split(",")
+    assert cells[:6] == ["0.0", "30.0", "-10.1", "0.0", "60.7", "0.0"], row            # not 29.999999999999996
+    assert all(len(c.split(".")[1]) <= 6 for c in cells[6:]), row                         # mm to 1e-6

@@ -1,5 +1,7 @@
 """Observability indices, correlations and variance inflation against independent computations;
 the diagnostics a run reports, on simulated and on real cable data."""
+import re
+
 import numpy as np
 import pytest
 
@@ -151,7 +153,16 @@ def test_calibrate_command_drops_near_degenerate_parameters_and_labels_fitted_st
     fixed = subprocess.run(args + ["--drop-near-degenerate", "0.05", "--json"], capture_output=True, text=True,
                            timeout=120)
     assert plain.returncode == dropped.returncode == fixed.returncode == 0, plain.stderr + dropped.stderr
-    assert "warning: scaled condition number" in plain.stdout and ": near-degenerate" not in plain.stdout
+    assert "warning: condition number at the estimate (unit columns)" in plain.stdout
+    assert ": near-degenerate" not in plain.stdout
+    # one output, two condition numbers, each named; the warning's is the one "at the estimate"
+    before = re.search(r"^condition number before the fit \(unit columns, at the start; decides what is dropped\): (\S+)$",
+                       plain.stdout, re.M)
+    at = re.search(r"^condition number at the estimate \(unit columns; the warnings'\): (\S+)$", plain.stdout, re.M)
+    warned = re.search(r"^warning: condition number at the estimate \(unit columns\) ([\d,]+) exceeds", plain.stdout, re.M)
+    assert before and at and warned, plain.stdout
+    assert float(at.group(1)) == pytest.approx(float(warned.group(1).replace(",", "")), rel=5e-3)
+    assert not re.search(r"^(?!warning).*scaled condition number", plain.stdout, re.M)
     assert "dropped theta5: near-degenerate" in dropped.stdout or "dropped alpha5: near-degenerate" in dropped.stdout
     offset_line = next(line for line in plain.stdout.splitlines() if line.startswith("cable_offset"))
     assert "(start, fitted)" in offset_line
