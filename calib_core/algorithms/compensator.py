@@ -464,11 +464,11 @@ class NetworkResidual(ResidualModel):
             theta0 = np.concatenate([self.net_.init(rng, self.output_gain), np.zeros(m)])
             w_fit, w_val = inner_split(weight, self.validation_fraction, rng)
             if w_val.any():
-                refit = self.refit
+                half = 0.5 if self.refit else 1.0        # the early-stopped training, then the refit
                 theta, report = train_network(self.net_, theta0, X, squared_loss(Y, w_fit), penalty,
                                               self.max_iter, squared_loss(Y, w_val), basis=B,
-                                              progress=part and (lambda f: part(f / (1 + refit))))
-                if refit:
+                                              progress=part and (lambda f: part(half * f)))
+                if self.refit:
                     theta, _ = train_network(self.net_, theta0, X, squared_loss(Y, weight), penalty,
                                              max(report.best_iter, 1), basis=B,
                                              progress=part and (lambda f: part(0.5 + f / 2, ", refit")))
