@@ -715,7 +715,8 @@ def read_dataset(source, *, filename=None, **kw) -> Dataset:
 
     The format follows the suffix (``.csv``, ``.json``) of ``filename`` or else of the source
     path; otherwise the content decides: JSON if its first non-space character is ``{`` or
-    ``[``, CSV if its first line holds a ``,``, ``;``, tab or several words.
+    ``[``, CSV if its first line holds a ``,``, ``;`` or tab, or is a space-separated header
+    (with ``q1``) or row of numbers.
 
     Parameters
     ----------
@@ -747,13 +748,19 @@ def _sniff_reader(text):
     if text.lstrip()[:1] in ("{", "["):
         return read_json
     lines = _content_lines(text)
-    if not lines or any(delimiter in lines[0][1] for delimiter in _DELIMITERS) or len(lines[0][1].split()) > 1:
+    if not lines or any(delimiter in lines[0][1] for delimiter in _DELIMITERS) or _spaced_table(lines[0][1]):
         return read_csv
     raise DatasetError(
-        f"{_NOT_CSV_OR_JSON}: the first line has no ',', ';', tab or space between words and the content "
-        "does not start with '{' or '['",
+        f"{_NOT_CSV_OR_JSON}: the first line has no ',', ';' or tab, is no space-separated header "
+        "(q1 q2 ...) or row of numbers, and the content does not start with '{' or '['",
         line=lines[0][0],
     )
+
+
+def _spaced_table(line):
+    """True for a first line that is a space-separated header holding ``q1`` or a row of numbers."""
+    words = line.split()
+    return len(words) > 1 and ("q1" in (w.lower() for w in words) or all(_is_number(w) for w in words))
 
 
 # --- splits and checks -----------------------------------------------------------------------

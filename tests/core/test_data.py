@@ -245,6 +245,7 @@ def test_read_dataset_filename_wins_and_forwards_keywords():
         (b"q1,q2\x00\x01\x02\n", None, "not a CSV or JSON file"),
         ("-1.0\n", 1, "not a CSV or JSON file"),
         ("-1.0 2.0 3.0 4.0 5.0 6.0 7.0\n", 1, "no header: the first line holds numbers"),   # space-separated CSV
+        ("hello world\nthis is prose\n", 1, "not a CSV or JSON file"),
     ],
 )
 def test_read_dataset_rejects_other_content(tmp_path, content, line, message):
