@@ -34,6 +34,10 @@ def test_events_stream_progress_then_final_state(service, lm_job):
     assert ("state", "running") in kinds and any(k == "progress" for k, _ in kinds)
     progress = [e["data"]["progress"] for e in events if e["event"] == "progress"]
     assert progress == sorted(progress) and progress[-1] == 100
+    # the run's own clock for the page's ETA: none while queued, then seconds since it started
+    assert events[0]["data"]["elapsed_seconds"] is None
+    elapsed = [e["data"]["elapsed_seconds"] for e in events if e["event"] == "progress"]
+    assert all(isinstance(t, float) for t in elapsed) and elapsed == sorted(elapsed) and 0 <= elapsed[0] < 60
 
     # resume after the third event: only the later ones come again
     with service.client.stream("GET", f"/jobs/{lm_job['id']}/events",
@@ -137,6 +141,8 @@ def test_compare_export_residuals(service, lm_job, paper_session):
     tied = service.client.get("/compare", params={"job_ids": f"{lm_job['id']},{same['id']}"}).json()
     assert tied["verdict"] == "tied" and tied["best_job_id"] is None
     assert all(r["tied"] and not r["best"] for r in tied["rows"])
+    assert tied["leader_job_id"] in (lm_job["id"], same["id"])
+    assert tied["tied_job_ids"] == [lm_job["id"], same["id"]] and table["tied_job_ids"] == []
     assert set(table["rows"][0]["test"]) == {"rmse", "std", "max"}
     assert service.client.get("/compare", params={"job_ids": "1,x"}).status_code == 422
     assert service.client.get("/compare", params={"job_ids": "999999"}).status_code == 404
