@@ -154,4 +154,54 @@ def forward_jacobian(chain: Chain, kin: np.ndarray, joints: np.ndarray, tool: np
     return p, J, np.stack(cols, axis=-1)
 
 
-__all__ = ["Chain", "forward", "forward_frames", "forward_jacobian", "JOINT_FIELDS"]
+def forward_pose_jacobian(chain: Chain, kin: np.ndarray, joints: np.ndarray, tool: np.ndarray):
+    """Tool frames and their geometric joint Jacobian, for one parameter set.
+
+    The tool frame has the flange's orientation and its origin at ``tool``.
+
+    Parameters
+    ----------
+    kin : ndarray, shape (n_kin,)
+    joints : ndarray, shape (N, n_joints), rad
+    tool : ndarray, shape (3,), flange frame [mm]
+
+    Returns
+    -------
+    R : ndarray, shape (N, 3, 3)
+        Flange (= tool) orientation in the base frame.
+    p : ndarray, shape (N, 3), mm
+        Tool point in the base frame.
+    J : ndarray, shape (N, 6, n_joints)
+        Rows 0-2 d p / d q (mm/rad), rows 3-5 the angular velocity per joint rate (rad/rad),
+        both in the base frame.
+    """
+    cols, origin, axes, origins = _run(chain, kin, joints, record=True)
+    p = _tool_point(cols, origin, tool)
+    n_joints = 1 + max(joint for _, joint, _, _ in chain.steps)
+    J = np.zeros((len(joints), 6, n_joints))
+    for (_, joint, kind, _), w, o in zip(chain.steps, axes, origins):
+        if joint < 0:
+            continue
+        J[:, :3, joint] += np.cross(w, p - o)
+        J[:, 3:, joint] += w
+    return np.stack(cols, axis=-1), p, J
+
+
+def joint_axes(chain: Chain, kin: np.ndarray, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A point on each joint's axis and the axis direction, for one parameter set.
+
+    Returns
+    -------
+    points : ndarray, shape (N, n_joints, 3), mm
+        The frame origin where the joint turns (DH: frame i-1's origin; MDH: frame i's).
+    axes : ndarray, shape (N, n_joints, 3)
+        Unit axis of each joint in the base frame.
+    """
+    _, _, axes, origins = _run(chain, kin, joints, record=True)
+    index = [k for k, (_, joint, _, _) in enumerate(chain.steps) if joint >= 0]
+    order = np.argsort([chain.steps[k][1] for k in index])
+    picked = [index[i] for i in order]
+    return (np.stack([origins[k] for k in picked], axis=1), np.stack([axes[k] for k in picked], axis=1))
+
+
+__all__ = ["Chain", "forward", "forward_frames", "forward_jacobian", "forward_pose_jacobian", "joint_axes", "JOINT_FIELDS"]
