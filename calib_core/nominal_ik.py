@@ -26,9 +26,10 @@ from .robots import RobotModel
 
 TWO_PI = 2.0 * np.pi
 _TURNS = np.arange(-2, 3)          # whole revolutions tried per joint
-# a solution is one within 0.1 um and 0.1 urad: near a singularity damped least squares converges
-# only linearly, and a controller's own solution is no closer than that
-TOL_MM, TOL_RAD = 1e-4, 1e-7
+# a solution is one within 1 um and 1 urad: near a singularity damped least squares converges only
+# linearly, and a controller's own solution is no closer than that
+TOL_MM, TOL_RAD = 1e-3, 1e-6
+MAX_CONTINUATIONS = 25
 
 
 def chain_pose_function(chain: Chain, kin: np.ndarray, tcp: np.ndarray) -> PoseFunction:
@@ -200,9 +201,18 @@ def solve_nominal(robot: RobotModel, tcp: np.ndarray, targets: np.ndarray, *,
     if len(missing):
         add(missing, _seeds(request, missing, lo, hi, 4 * n_seeds, rng))
         joints, found, code = choose()
-    if sequential and n > 1:        # continuation: start each target from the one before it
-        add(np.arange(1, n), np.where(found[:-1, None], joints[:-1], ref[1:])[:, None])
-        joints, found, code = choose()
+    if sequential and n > 1:
+        # continuation: start each target from the solution chosen for the one before it, again
+        # where that choice changed, until the chain is stable (a pass fixes it one step at least)
+        tried = np.full((n, nj), np.nan)
+        for _ in range(MAX_CONTINUATIONS):
+            starts = np.vstack([ref[:1], np.where(found[:-1, None], joints[:-1], ref[1:])])
+            rows = np.flatnonzero(~np.all(np.isclose(starts, tried), axis=1))
+            if not len(rows):
+                break
+            tried[rows] = starts[rows]
+            add(rows, starts[rows][:, None])
+            joints, found, code = choose()
     texts = {0: "", 2: "no solution with the wanted shoulder/elbow configuration",
              3: "no solution with the wanted joint quadrants or signs inside the joint limits"}
     reasons = [texts[int(c)] if c != 1 else

@@ -2,12 +2,14 @@
 
 :func:`compensate_poses` is one batched damped-least-squares solve
 (:func:`pose_solver.solve_poses`) on the calibrated model: the tool frame is the calibrated
-geometry's flange frame times the tool (``tcp``, 4x4 in the flange frame), and a method's
-non-geometric correction of the tool point enters the position (as in
-:mod:`calib_core.compensate`): ``p(q) = flange(q) tcp_t + [tool_positions(q) - tool_positions_geometric(q)]``,
-the correction the model predicts at its calibrated tool point, carried to the TCP. Orientation
-comes from the calibrated geometry (a model file has no non-geometric orientation part). The
-Jacobian is the geometry's (analytic); the error is the whole model's.
+flange frame at the corrected joints ``q + dq(q)`` (a method's joint correction: ``phys``'s
+gravity compliance and harmonics, ``bp``'s network; zero for the others) times the tool
+(``tcp``, 4x4 in the flange frame). What else a method predicts for its calibrated tool point
+(a residual network) enters the position, carried to the TCP, as in :mod:`calib_core.compensate`:
+``p(q) = flange(q + dq) tcp_t + [tool_positions(q) - flange(q + dq) tool]``, so that at the
+model's own tool point the position is exactly ``tool_positions``. Orientation has no other
+correction (a model file has no non-geometric orientation part). The Jacobian is the
+geometry's at the corrected joints (analytic); the error is the whole model's.
 
 This is the 6-DoF counterpart of ``compensate.compensate`` for robot programs, and the place a
 multi-target or pose-measurement model plugs in: a model that predicts orientation too only has
@@ -20,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .frames import make_frames
-from .kinematics import forward_pose_jacobian
+from .kinematics import forward, forward_pose_jacobian
 from .model_file import CalibratedModel
 from .pose_solver import PoseFunction, solve_poses
 
@@ -31,15 +33,22 @@ def default_tcp(model: CalibratedModel) -> np.ndarray:
 
 
 def model_pose_function(model: CalibratedModel, tcp: np.ndarray) -> PoseFunction:
-    """``pose(q) -> (R, p, J)`` of the calibrated tool frame ``flange(q) @ tcp`` (see module doc)."""
+    """``pose(q) -> (R, p, J)`` of the calibrated tool frame ``flange(q + dq(q)) @ tcp`` (see the
+    module docstring); ``dq`` is the predictor's joint correction where it has one (``phys``'s
+    compliance and harmonics, ``bp``'s network), zero otherwise."""
     R_tcp, t_tcp = tcp[:3, :3], tcp[:3, 3]
-    chain, kin = model.geometry.chain, model.kinematics
+    predictor = model.predictor
+    shift = getattr(predictor, "joint_errors", None)
+    own = getattr(predictor, "model", None) if shift is not None else None
+    chain = model.geometry.chain
+    kin = own.values[:own.n_kin] if own is not None else model.kinematics
     corrected = not model.is_geometric and model.tool_prediction == "full"
 
     def pose(q):
-        R, p, J = forward_pose_jacobian(chain, kin, q, t_tcp)
-        if corrected:
-            p = p + model.tool_positions(q) - model.tool_positions_geometric(q)
+        qc = q + shift(q) if shift is not None else q
+        R, p, J = forward_pose_jacobian(chain, kin, qc, t_tcp)
+        if corrected:       # what the joint correction does not explain, carried to the TCP
+            p = p + model.tool_positions(q) - forward(chain, kin, qc, model.tool)
         return R @ R_tcp, p, J
     return pose
 

@@ -36,6 +36,7 @@ from .pose_compensate import compensate_poses, default_tcp
 from .robot_programs import ProgramError
 
 ORIENTATION_SCALE = 200.0           # mm per rad in the Jacobian whose condition is checked
+SAME_JOINTS = 1e-4                  # rad: a controller's solution this close is the compensated one
 
 
 @dataclass
@@ -143,6 +144,29 @@ def _angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
     return np.degrees(np.linalg.norm(Rotation.from_matrix(Ra @ np.swapaxes(Rb, 1, 2)).as_rotvec(), axis=1))
 
 
+def resolve_targets(robot, parsed, language, *, tcp: np.ndarray, frame: np.ndarray | None = None,
+                    branch: str = "program", start: np.ndarray | None = None):
+    """What a controller with nominal kinematics does with a parsed program's targets.
+
+    Returns
+    -------
+    wanted : ndarray (N, 4, 4) mm
+        The targets' tool frames in the robot base frame (``frame @ T_program``).
+    request : BranchRequest
+        The branch each target's configuration data names (any for none, or with ``branch =
+        'nearest'``).
+    nominal : NominalSolution
+        The controller's joints: on that branch, nearest the previous target's (the first's
+        reference is ``start``, default the zero pose).
+    """
+    nj = robot.n_joints
+    frame = np.eye(4) if frame is None else np.asarray(frame, dtype=float)
+    wanted = frame @ np.stack([t.frame for t in parsed.targets])
+    request = _branches(language, parsed, nj, branch)
+    start = np.zeros(nj) if start is None else np.asarray(start, dtype=float)
+    return wanted, request, solve_nominal(robot, tcp, wanted, request=request, reference=start, sequential=True)
+
+
 def filter_program(model: CalibratedModel, text: str, language, options: FilterOptions | None = None) -> FilterResult:
     """Filter a program's text (see the module docstring).
 
@@ -166,11 +190,10 @@ def filter_program(model: CalibratedModel, text: str, language, options: FilterO
     robot, nj = model.robot, model.robot.n_joints
     tcp = default_tcp(model) if options.tcp is None else np.asarray(options.tcp, dtype=float)
     frame = np.eye(4) if options.frame is None else np.asarray(options.frame, dtype=float)
-    programmed = np.stack([t.frame for t in parsed.targets])
-    wanted = frame @ programmed
-    request = _branches(language, parsed, nj, options.branch)
     start = np.zeros(nj) if options.start_joints is None else np.asarray(options.start_joints, dtype=float)
-    nominal = solve_nominal(robot, tcp, wanted, request=request, reference=start, sequential=True)
+    programmed = np.stack([t.frame for t in parsed.targets])
+    wanted, request, nominal = resolve_targets(robot, parsed, language, tcp=tcp, frame=frame,
+                                               branch=options.branch, start=start)
     for t, ok, why in zip(parsed.targets, nominal.found, nominal.reasons):
         if not ok:
             label = t.name or f"the {t.kind} target"
@@ -210,11 +233,16 @@ def filter_program(model: CalibratedModel, text: str, language, options: FilterO
         if len(close):
             ft.flags.append("near a joint limit: " + ", ".join(f"q{j + 1} {np.degrees(joints[i, j]):.2f} deg"
                                                               for j in close))
-        if t.config is not None:
+        if t.config is not None and options.branch == "program":
             after = language.configuration(joints[i], flags_after[i])
-            if after is not None and tuple(after) != tuple(t.config):
+            same = np.all((request.flags[i] < 0) | (request.flags[i] == flags_after[i])) and \
+                np.all((joints[i] >= request.lower[i]) & (joints[i] < request.upper[i]))
+            if not same:
                 ft.flags.append(f"configuration changed: written {list(t.config)}, the filtered joints give {list(after)}")
-        if not again.found[i] or np.max(np.abs(again.joints[i] - joints[i])) > 1e-6:
+            elif tuple(after) != tuple(t.config):
+                ft.flags.append(f"at a quadrant or sign boundary: written {list(t.config)}, strictly the filtered "
+                                f"joints give {list(after)} (the same branch)")
+        if not again.found[i] or np.max(np.abs(again.joints[i] - joints[i])) > SAME_JOINTS:
             ft.flags.append("a controller would resolve the filtered target to other joints than the compensated ones")
         out.append(ft)
     frames = np.where(comp.converged[:, None, None], filtered, programmed)
@@ -245,4 +273,5 @@ def decode(content: bytes) -> tuple[str, str]:
         return content.decode("latin-1"), "latin-1"
 
 
-__all__ = ["FilterOptions", "FilterResult", "FilteredTarget", "filter_program", "format_summary", "decode"]
+__all__ = ["FilterOptions", "FilterResult", "FilteredTarget", "filter_program", "resolve_targets", "format_summary",
+           "decode"]

@@ -28,6 +28,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 NUMBER = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[Ee][+-]?\d+)?"
+# A joint this close to a quadrant or sign boundary still counts as on the written side: the
+# boundaries are cuts through one branch, and a compensation moves joints by tenths of a degree
+# (the turns and flips that configuration data tells apart are 90 deg or more away).
+BOUNDARY_TOLERANCE = np.radians(5.0)
 NUMBER_RE = re.compile(rf"^\s*({NUMBER})\s*$")
 
 
@@ -228,4 +232,5 @@ def replace_spans(text: str, replacements: list[tuple[int, int, str]]) -> str:
 
 
 __all__ = ["ProgramError", "ProgramTarget", "ParsedProgram", "CampaignMove", "CampaignOptions", "Lines",
-           "mask", "number", "fmt", "matching", "split_top", "replace_spans", "check_identifier", "NUMBER"]
+           "mask", "number", "fmt", "matching", "split_top", "replace_spans", "check_identifier", "NUMBER",
+           "BOUNDARY_TOLERANCE"]

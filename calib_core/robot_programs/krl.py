@@ -32,7 +32,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..frames import make_frames
-from .base import (CampaignMove, CampaignOptions, Lines, ParsedProgram, ProgramError, ProgramTarget,
+from .base import (BOUNDARY_TOLERANCE, CampaignMove, CampaignOptions, Lines, ParsedProgram, ProgramError, ProgramTarget,
                    check_identifier, fmt, mask, matching, number, replace_spans, split_top)
 
 KEY = "krl"
@@ -202,7 +202,8 @@ def configuration(joints: np.ndarray, flags: np.ndarray) -> tuple:
 
 
 def branch(target: ProgramTarget, n_joints: int):
-    """Wanted flags (2,) and joint intervals (nj,), (nj,) rad of a target's S and T (None without)."""
+    """Wanted flags (2,) and joint intervals (nj,), (nj,) rad of a target's S and T (None without;
+    each sign widened by :data:`base.BOUNDARY_TOLERANCE`)."""
     if target.config is None:
         return None
     s, t = target.config
@@ -210,15 +211,16 @@ def branch(target: ProgramTarget, n_joints: int):
         raise ProgramError(f"{target.name or 'inline point'}: S must be 0-31 and T 0-63, got S {s}, T {t}",
                            target.line)
     lower, upper = np.full(n_joints, -np.inf), np.full(n_joints, np.inf)
+    tol = BOUNDARY_TOLERANCE
     for j in range(n_joints):
         if (t >> j) & 1:
-            upper[j] = 0.0
+            upper[j] = tol
         else:
-            lower[j] = 0.0
+            lower[j] = -tol
     if (s >> 2) & 1:
-        upper[4] = min(upper[4], 1e-12)     # A5 <= 0
+        upper[4] = min(upper[4], tol)       # A5 <= 0
     else:
-        lower[4] = max(lower[4], 1e-12)     # A5 > 0
+        lower[4] = max(lower[4], -tol)      # A5 > 0
     return np.array([s & 1, 1 - ((s >> 1) & 1)]), lower, upper
 
 

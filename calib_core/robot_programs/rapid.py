@@ -26,7 +26,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..frames import make_frames
-from .base import (CampaignMove, CampaignOptions, Lines, ParsedProgram, ProgramError, ProgramTarget,
+from .base import (BOUNDARY_TOLERANCE, CampaignMove, CampaignOptions, Lines, ParsedProgram, ProgramError, ProgramTarget,
                    check_identifier, fmt, mask, matching, number, replace_spans, split_top)
 
 KEY = "rapid"
@@ -180,17 +180,19 @@ def configuration(joints: np.ndarray, flags: np.ndarray) -> tuple:
 
 
 def branch(target: ProgramTarget, n_joints: int):
-    """Wanted flags (2,) and joint intervals (nj,), (nj,) rad of a target's robconf."""
+    """Wanted flags (2,) and joint intervals (nj,), (nj,) rad of a target's robconf (each quadrant
+    and joint 5's sign widened by :data:`base.BOUNDARY_TOLERANCE`)."""
     cf1, cf4, cf6, cfx = target.config
     if not 0 <= cfx <= 7:
         raise ProgramError(f"robtarget {target.name or '(inline)'}: cfx must be 0-7, got {cfx}", target.line)
     lower, upper = np.full(n_joints, -np.inf), np.full(n_joints, np.inf)
+    tol = BOUNDARY_TOLERANCE
     for j, cf in ((0, cf1), (3, cf4), (5, cf6)):
-        lower[j], upper[j] = cf * QUADRANT, (cf + 1) * QUADRANT
+        lower[j], upper[j] = cf * QUADRANT - tol, (cf + 1) * QUADRANT + tol
     if cfx & 1:
-        upper[4] = 0.0
+        upper[4] = tol
     else:
-        lower[4] = 0.0
+        lower[4] = -tol
     return np.array([(cfx >> 2) & 1, (cfx >> 1) & 1]), lower, upper
 
 
