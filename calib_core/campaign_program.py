@@ -18,6 +18,7 @@ import numpy as np
 
 from .data import DatasetError
 from .robot_programs import CampaignMove, CampaignOptions
+from .robot_programs.base import fmt
 from .robots import RobotModel
 
 
@@ -129,7 +130,7 @@ def table_csv(joints_deg: np.ndarray, **columns) -> str:
     names = list(columns)
     w.writerow(names + [f"q{j + 1}" for j in range(joints_deg.shape[1])])
     for i, q in enumerate(joints_deg):
-        w.writerow([columns[n][i] for n in names] + [f"{v:.6f}" for v in q])
+        w.writerow([columns[n][i] for n in names] + [fmt(v, 6) for v in q])
     return out.getvalue()
 
 

@@ -18,6 +18,7 @@ from .calibrate import RunOptions, run_calibration
 from .data import DatasetError, read_dataset
 from .lasertracker import read_lasertracker
 from .progress import ProgressBar, line_printer
+from .robot_cli import add_robot_commands
 from .robots import RobotModelError, list_robots, load_robot
 from .runspec import RunSpec, SpecError, parse_triple
 from .usage_cli import add_commands as add_usage_commands
@@ -260,6 +261,7 @@ def build_parser():
     rob = sub.add_parser("robots", help="list the shipped robot models")
     rob.set_defaults(func=cmd_robots)
     add_usage_commands(sub)
+    add_robot_commands(sub)
     return parser, sub
 
 

@@ -32,6 +32,7 @@ from .frames import make_frames, matrix_to_abc
 from .kinematics import Chain
 from .nominal_ik import chain_pose_function, nominal_tool_frames, solve_nominal
 from .pose_solver import solve_poses
+from .robot_programs.base import fmt
 from .robots import RobotModel
 
 CORNERS = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
@@ -116,8 +117,8 @@ class IsoPlan:
                           [f"q{j + 1}" for j in range(nj)])]
         for cycle, pose in self.rows():
             p, q = self.points[pose - 1], np.degrees(self.joints[pose - 1])
-            lines.append(",".join([str(cycle), str(pose)] + [f"{v:.4f}" for v in p] + [f"{v:.6f}" for v in from_abc]
-                                  + [f"{v:.6f}" for v in q]))
+            lines.append(",".join([str(cycle), str(pose)] + [fmt(v, 4) for v in p] + [fmt(v, 6) for v in from_abc]
+                                  + [fmt(v, 6) for v in q]))
         return "\n".join(lines) + "\n"
 
     def to_dict(self) -> dict:

@@ -55,7 +55,7 @@ class FilterOptions:
         A correction larger than this (position, orientation) is flagged.
     singular : float
         Flag a target whose compensated joints give the nominal Jacobian (orientation rows times
-        200 mm) an inverse condition number below this (about 0.005 at 3 deg of joint 5 on an
+        200 mm) an inverse condition number below this (0.005 at 2.5 deg of joint 5 on an
         IRB120).
     limit_margin_deg : float
         Flag a target whose compensated joints come this close to a joint limit.
@@ -234,14 +234,11 @@ def filter_program(model: CalibratedModel, text: str, language, options: FilterO
             ft.flags.append("near a joint limit: " + ", ".join(f"q{j + 1} {np.degrees(joints[i, j]):.2f} deg"
                                                               for j in close))
         if t.config is not None and options.branch == "program":
-            after = language.configuration(joints[i], flags_after[i])
             same = np.all((request.flags[i] < 0) | (request.flags[i] == flags_after[i])) and \
                 np.all((joints[i] >= request.lower[i]) & (joints[i] < request.upper[i]))
             if not same:
+                after = language.configuration(joints[i], flags_after[i])
                 ft.flags.append(f"configuration changed: written {list(t.config)}, the filtered joints give {list(after)}")
-            elif tuple(after) != tuple(t.config):
-                ft.flags.append(f"at a quadrant or sign boundary: written {list(t.config)}, strictly the filtered "
-                                f"joints give {list(after)} (the same branch)")
         if not again.found[i] or np.max(np.abs(again.joints[i] - joints[i])) > SAME_JOINTS:
             ft.flags.append("a controller would resolve the filtered target to other joints than the compensated ones")
         out.append(ft)

@@ -275,8 +275,8 @@ def write_campaign(moves: list[CampaignMove], options: CampaignOptions) -> str:
     n = sum(mv.measure for mv in moves)
     out = ["&ACCESS RVP", "&REL 1", f"DEF {options.name}( )",
            f"  ; ArmCal measurement campaign (armcal program --format krl){': ' + options.source if options.source else ''}",
-           f"  ; {n} measurement poses; joints in degrees. Each '; pose' comment names the pose the tracker",
-           f"  ; reading that follows belongs to. Dwell {options.dwell:g} s, {speed:g} % axis speed."]
+           f"  ; {n} measurement poses; joints in degrees. The comment before each move names the",
+           f"  ; pose the tracker reading after it belongs to. Dwell {options.dwell:g} s, {speed:g} % axis speed."]
     for name, q in declared.items():
         axes = ",".join(f"A{j + 1} {fmt(v, 6)}" for j, v in enumerate(q))
         out.append(f"  DECL E6AXIS {name}={{{axes},E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}}")

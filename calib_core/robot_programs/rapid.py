@@ -88,23 +88,30 @@ def _flatten(tree):
     """Robtarget trees of a (possibly nested array) value, with their 1-based index paths."""
     if _is_robtarget(tree):
         return [((), tree)]
-    if isinstance(tree, list) and all(isinstance(t, list) for t in tree):
-        return [((i + 1, *path), t) for i, sub in enumerate(tree) for path, t in _flatten(sub)]
+    if isinstance(tree, list) and tree and all(isinstance(t, list) for t in tree):
+        parts = [_flatten(sub) for sub in tree]
+        if any(p is None for p in parts):
+            return None
+        return [((i + 1, *path), t) for i, part in enumerate(parts) for path, t in part]
     return None
 
 
 def _statement_end(masked: str, start: int, lines: Lines) -> int:
-    depth = 0
+    depth, opened = 0, []
     for k in range(start, len(masked)):
         c = masked[k]
         if c in "[({":
             depth += 1
+            opened.append(k)
         elif c in "])}":
             depth -= 1
             if depth < 0:           # a parameter of a routine: PROC p(VAR robtarget t)
                 return k
-        elif c == ";" and depth == 0:
-            return k
+            opened.pop()
+        elif c == ";":
+            if depth == 0:
+                return k
+            raise ProgramError(f"'{masked[opened[-1]]}' is never closed before the ';'", lines(opened[-1]))
     raise ProgramError("the declaration has no ';' at its end", lines(start))
 
 
@@ -241,8 +248,8 @@ def write_campaign(moves: list[CampaignMove], options: CampaignOptions) -> str:
     n = sum(mv.measure for mv in moves)
     out = [f"MODULE {options.name}",
            f"    ! ArmCal measurement campaign (armcal program --format rapid){': ' + options.source if options.source else ''}",
-           f"    ! {n} measurement poses; joint targets in degrees. Each '! pose' comment names the pose",
-           f"    ! the tracker reading that follows belongs to. Dwell {options.dwell:g} s, speed {speed}, tool {tool},",
+           f"    ! {n} measurement poses; joint targets in degrees. The comment before each move names",
+           f"    ! the pose the tracker reading after it belongs to. Dwell {options.dwell:g} s, speed {speed}, tool {tool},",
            f"    ! work object {wobj}."]
     for name, q in declared.items():
         out.append(f"    CONST jointtarget {name}:=[[{','.join(fmt(v, 6) for v in q)}],"

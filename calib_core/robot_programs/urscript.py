@@ -162,8 +162,8 @@ def write_campaign(moves: list[CampaignMove], options: CampaignOptions) -> str:
     n = sum(mv.measure for mv in moves)
     out = [f"def {options.name}():",
            f"  # ArmCal measurement campaign (armcal program --format urscript){': ' + options.source if options.source else ''}",
-           f"  # {n} measurement poses; joints in rad. Each '# pose' comment names the pose the tracker",
-           f"  # reading that follows belongs to. Dwell {options.dwell:g} s, joint speed {speed:g} deg/s.",
+           f"  # {n} measurement poses; joints in rad. The comment before each move names the",
+           f"  # pose the tracker reading after it belongs to. Dwell {options.dwell:g} s, joint speed {speed:g} deg/s.",
            f"  # tool {options.tool or '(the active TCP)'}, base {options.wobj or 'base'}: joint moves do not depend on them."]
     for mv in moves:
         out.append(f"  # {mv.comment}")
