@@ -60,7 +60,9 @@ def test_configuration_flags_of_known_irb120_poses():
     assert rapid.configuration(q[0], [0, 0]) == (0, 0, 0, 0)
     assert rapid.configuration(q[4], [0, 0]) == (0, 0, 0, 1)          # q5 < 0: cfx 1
     assert rapid.configuration(np.radians([-100, 0, 0, 95, 30, -200]), [1, 1]) == (-2, 1, -3, 6)
+    assert rapid.configuration(q[0], [1, 0])[3] == 4 and rapid.configuration(q[0], [0, 1])[3] == 2   # ABB's table
     assert krl.configuration(q[0], [0, 0]) == (2, 0)
+    assert krl.configuration(q[0], [1, 0]) == (3, 0) and krl.configuration(q[0], [0, 1]) == (0, 0)
     assert krl.configuration(q[4], [0, 0]) == (6, 20)                 # S: A5 <= 0 bit 2; T: A3, A5 negative (4 + 16)
 
 

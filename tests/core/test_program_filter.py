@@ -51,7 +51,8 @@ def test_filtered_programs_land_on_the_programmed_points_on_the_true_robot(world
     assert unfiltered > 1.0                                       # the nominal robot is mm off
     # the controller lands on the compensated joints: the round trip through the program text holds
     np.testing.assert_allclose(r["joints_filtered"], r["joints_compensated"], atol=1e-4)
-    assert rms(r["orientation_filtered_deg"]) < rms(r["orientation_unfiltered_deg"])
+    # orientation: the model's flange at its corrected joints (0.222 -> 0.132 deg RMS when measured)
+    assert rms(r["orientation_filtered_deg"]) < 0.8 * rms(r["orientation_unfiltered_deg"])
     assert not any("configuration changed" in f or "other joints" in f
                    for t in r["result"].targets for f in t.flags)
 
