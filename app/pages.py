@@ -1,7 +1,7 @@
 """The dashboard's pages (``frontend/``, no build step) and its static files, plotly.js included.
 
 Page addresses are shared as links, keep them: ``/`` sessions, ``/sessions/{id}``, ``/jobs/{id}``,
-``/jobs/{id}/compensate``, ``/compare?job_ids=1,2,3``. Each page is one HTML file whose ES module reads the id from the URL and
+``/jobs/{id}/compensate``, ``/compare?job_ids=1,2,3``, ``/iso9283?job_id=1``. Each page is one HTML file whose ES module reads the id from the URL and
 talks to ``/api/v1``. plotly.js is served from the installed ``plotly`` package (no CDN: the
 dashboard works on a lab network without internet).
 """
@@ -44,6 +44,11 @@ def job_page(job_id: IdPath) -> FileResponse:
 @router.get("/jobs/{job_id}/compensate")
 def compensate_page(job_id: IdPath) -> FileResponse:
     return _page("compensate.html")
+
+
+@router.get("/iso9283")
+def iso9283_page() -> FileResponse:
+    return _page("iso9283.html")
 
 
 @router.get("/compare")

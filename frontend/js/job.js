@@ -2,6 +2,7 @@
 import { api, fmt, fmtDate, h, badge, stateBox, algorithms, methodLabel, renderPlot, plotCard, idFromPath,
   FINAL, numCell, download } from "./common.js";
 import { validationCard } from "./validations.js";
+import { programFilterCard } from "./program_filter.js";
 import { diagnosticsCard, renderDiagnostics, renderTruth, truthCard } from "./diagnostics.js";
 
 const app = document.getElementById("app");
@@ -176,7 +177,8 @@ async function showResult(job, algos) {
     membersTable(result),
     h("section", { class: "card", "aria-labelledby": "par-h" }, h("h2", { id: "par-h" }, "Parameters"), parameterTable(result)),
     diagnosticsCard(result) || "",
-    validationCard(job));
+    validationCard(job),
+    programFilterCard(job));
   box.dataset.ready = "true";
   const truth = truthCard(jobId, job.session_id).then((card) => { if (card) box.append(card); return card; }).catch(() => null);
   // the per-point plot first, the others after it so they do not delay it
