@@ -14,14 +14,14 @@ SERIES = (("before", "measured", BEFORE_COLOR), ("after_predicted", "after, pred
 
 def _layout(fig: go.Figure, title: str, **extra) -> go.Figure:
     fig.update_layout(template="plotly_white", font=FONT, title={"text": title, "x": 0.01, "xanchor": "left"},
-                      legend={"orientation": "h", "yanchor": "bottom", "y": 1.04, "x": 0},
-                      margin={"l": 60, "r": 20, "t": 90, "b": 50}, **extra)
+                      legend={"orientation": "h", "yanchor": "bottom", "y": 1.1, "x": 0},
+                      margin={"l": 60, "r": 20, "t": 110, "b": 50}, **extra)
     return fig
 
 
 def bars_figure(report: dict) -> dict:
     """AP_p and RP_l per pose, one bar group per campaign (mm)."""
-    fig = make_subplots(rows=1, cols=2, subplot_titles=("pose accuracy AP_p [mm]", "pose repeatability RP_l [mm]"))
+    fig = make_subplots(rows=1, cols=2, subplot_titles=("AP_p [mm]", "RP_l [mm]"))
     for key, label, colour in SERIES:
         part = report.get(key)
         if not part:

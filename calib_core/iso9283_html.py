@@ -26,6 +26,7 @@ table { border-collapse: collapse; width: 100%; margin: .4rem 0 1rem; }
 th, td { border: 1px solid #d9dee3; padding: .25rem .45rem; text-align: right; font-variant-numeric: tabular-nums; }
 th:first-child, td:first-child { text-align: left; } thead th { background: #f0f3f6; }
 .muted { color: #616e7c; } .figs { display: flex; flex-wrap: wrap; gap: .8rem; }
+.pose { display: inline-flex; gap: .3rem; border: 1px solid #e4e7eb; border-radius: 4px; padding: .2rem; }
 .legend span { display: inline-block; margin-right: 1rem; } .swatch { display: inline-block; width: .8rem; height: .8rem;
        margin-right: .3rem; vertical-align: -1px; }
 svg text { font: 11px system-ui, sans-serif; fill: #3e4c59; }
@@ -121,7 +122,7 @@ def report_html(report: dict, title: str = "") -> str:
         f"<td>{_fmt(report[k]['summary'].get(c))}</td>" for c in ("AP_p", "RP_l")) + "</tr>"
         for k, label, _ in series)
     model = report.get("model")
-    clouds = "".join(f'<div class="pose figs">{_cloud(report, i, (0, 1))}{_cloud(report, i, (0, 2))}</div>'
+    clouds = "".join(f'<div class="pose">{_cloud(report, i, (0, 1))}{_cloud(report, i, (0, 2))}</div>'
                      for i in range(len(report["before"]["poses"])))
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>ISO 9283 report {escape(title)}</title>
@@ -138,7 +139,7 @@ positions in mm in the robot base frame, angles in degrees{' · model: ' + escap
 {_table(report)}
 <h2>Attained positions around the commanded pose</h2>
 <p class="muted">Deviations from the commanded position (cross), the barycentre and the RP_l circle (dashed) of each campaign.</p>
-{clouds}
+<div class="figs">{clouds}</div>
 <h2>Definitions</h2>
 <p>Clause 7.2.1: AP_x = x̄ − x_c (y, z alike), AP_p = |AP|, barycentre x̄ = mean of the n attained positions;
 AP_a = ā − a_c (b, c alike). Clause 7.2.2: l_j = |x_j − x̄|, RP_l = l̄ + 3 S_l with S_l = √(Σ(l_j − l̄)² / (n − 1));

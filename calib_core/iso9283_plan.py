@@ -122,11 +122,14 @@ class IsoPlan:
         return "\n".join(lines) + "\n"
 
     def to_dict(self) -> dict:
-        return {"standard": "ISO 9283:1998", "robot": self.robot.key, "centre_mm": self.centre.tolist(),
+        """JSON types (mm, deg; values within 1e-9 of zero written as 0)."""
+        def clean(a):
+            return np.where(np.abs(a) < 1e-9, 0.0, a).tolist()
+        return {"standard": "ISO 9283:1998", "robot": self.robot.key, "centre_mm": clean(self.centre),
                 "size_mm": self.size, "largest_mm": self.largest, "plane": self.plane, "cycles": self.cycles,
                 "cycle_order": [f"P{p}" for p in CYCLE_ORDER], "tcp": self.tcp.tolist(),
                 "orientation_abc_deg": _abc(self.orientation).tolist(),
-                "points": [{"pose": f"P{i + 1}", "xyz_mm": p.tolist(), "joints_deg": np.degrees(q).tolist()}
+                "points": [{"pose": f"P{i + 1}", "xyz_mm": clean(p), "joints_deg": clean(np.degrees(q))}
                            for i, (p, q) in enumerate(zip(self.points, self.joints))],
                 "checked_points": int(len(self.grid_points))}
 
