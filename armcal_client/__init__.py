@@ -11,8 +11,8 @@
 
 Lengths are mm and angles degrees, as everywhere at ArmCal's edges.
 """
-from .client import (ArmCal, ArmCalError, Compare, CompareRow, Compensation, Job, JobFailed, Result, Session,
-                     Validation)
+from .client import (ArmCal, ArmCalError, Compare, CompareRow, Compensation, Job, JobFailed, ProgramFilter, Result,
+                     Session, Validation)
 
 __all__ = ["ArmCal", "ArmCalError", "JobFailed", "Session", "Job", "Result", "Compare", "CompareRow",
-           "Compensation", "Validation"]
+           "Compensation", "Validation", "ProgramFilter"]

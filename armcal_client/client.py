@@ -134,6 +134,15 @@ class Validation:
     raw: dict = field(repr=False)
 
 
+@dataclass
+class ProgramFilter:
+    """A filtered robot program: its file name, text and the summary (corrections, flags, notes)."""
+
+    filename: str
+    program: str
+    summary: dict
+
+
 class ArmCal:
     """A connection to an ArmCal service.
 
@@ -315,3 +324,47 @@ class ArmCal:
         session_id = session.id if isinstance(session, Session) else int(session)
         d = self._call("POST", f"/jobs/{job_id}/validate", json={"session_id": session_id}).json()
         return Validation(d["id"], d["job_id"], d["session_id"], d["rmse"], d["data"]["metrics"], d)
+
+    # --- the robot side --------------------------------------------------------------------
+
+    def campaign_program(self, table: str | Path, format: str, *, robot: str = "irb120", **options) -> str:
+        """A campaign table (CSV text or a path: q1..q6 in degrees) as a ``rapid``, ``urscript`` or
+        ``krl`` program; ``options``: approach, dwell, speed, tool, wobj, name, angle_unit."""
+        text = Path(table).read_text() if isinstance(table, Path) else table
+        return self._call("POST", "/programs", json={"csv": text, "format": format, "robot": robot, **options}).text
+
+    def filter_program(self, job: Job | int, program: str | Path | bytes, *, filename: str | None = None,
+                       path: str | Path | None = None, **options) -> ProgramFilter:
+        """A robot program filtered through the job's model (``POST /jobs/{id}/filter``); the
+        filtered file is also written to ``path`` when given. ``options``: format, tcp, frame (as
+        'X,Y,Z[,A,B,C]'), threshold_mm, threshold_deg, limit_margin_deg, branch."""
+        job_id = job.id if isinstance(job, Job) else int(job)
+        if isinstance(program, (str, Path)):
+            content, filename = Path(program).read_bytes(), filename or Path(program).name
+        else:
+            content = program
+        d = self._call("POST", f"/jobs/{job_id}/filter", files={"file": (filename or "program.mod", content)},
+                       data={k: str(v) for k, v in options.items() if v is not None}).json()
+        if path is not None:
+            Path(path).write_bytes(d["program"].encode(d["encoding"]))
+        return ProgramFilter(d["filename"], d["program"], d["summary"])
+
+    def iso9283_plan(self, robot: str = "irb120", **options) -> dict:
+        """The ISO 9283 plan (cube, P1-P5 with joints, ``csv`` the table); ``options`` as the body of
+        ``POST /iso9283/plan`` (tcp, cube_size, plane, cycles, orientation, limit_share, floor)."""
+        return self._call("POST", "/iso9283/plan", json={"robot": robot, **options}).json()
+
+    def iso9283_report(self, measurements: str | Path, *, after: str | Path | None = None,
+                       job: Job | int | None = None, html_path: str | Path | None = None) -> dict:
+        """AP and RP per pose of a measured campaign (before, after as predicted by the job's model,
+        after as measured); the printable report is written to ``html_path`` when given."""
+        files = {"measurements": (Path(measurements).name, Path(measurements).read_bytes())}
+        if after is not None:
+            files["after"] = (Path(after).name, Path(after).read_bytes())
+        data = {} if job is None else {"job_id": str(job.id if isinstance(job, Job) else int(job))}
+        out = self._call("POST", "/iso9283/report", files=files, data=data).json()["report"]
+        if html_path is not None:
+            html = self._call("POST", "/iso9283/report", files=files, data={**data, "format": "html"}).text
+            Path(html_path).write_text(html)
+        return out
+

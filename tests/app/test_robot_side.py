@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from armcal_client import ArmCal
 from calib_core.data import write_csv
 from calib_core.model_file import CalibratedModel
 from calib_core.program_filter import FilterOptions, filter_program
@@ -97,3 +98,22 @@ def test_iso_plan_and_report(service, job):
     no_q = service.client.post("/iso9283/report", files={"measurements": ("m.csv", b"\n".join(
         l.encode() for l in [",".join(x.split(",")[:8]) for x in lines]) + b"\n")}, data={"job_id": str(job_id)})
     assert no_q.status_code == 422 and "commanded joints" in no_q.json()["detail"]
+
+
+def test_the_python_client_on_the_robot_side(service, job, tmp_path):
+    job_id, _ = job
+    with ArmCal(service.url) as api:
+        program = api.campaign_program("q1,q2,q3,q4,q5,q6\n0,10,20,0,45,0\n", "urscript", dwell=0.5)
+        assert "sleep(0.5)" in program and "movej([" in program
+        out = api.filter_program(job_id, PROGRAMS / "cell3.src", path=tmp_path / "f.src", branch="nearest")
+        assert out.filename == "cell3-filtered.src" and out.summary["n_targets"] == 5
+        assert (tmp_path / "f.src").read_text() == out.program
+        plan = api.iso9283_plan(tcp=[0, 0, 118], cycles=3)
+        rows = list(csv.DictReader(io.StringIO(plan["csv"])))
+        lines = ["pose,cycle,x_c,y_c,z_c,x,y,z"] + [",".join([r["pose"], r["cycle"], r["x_c"], r["y_c"], r["z_c"],
+                                                                 r["x_c"], r["y_c"], str(float(r["z_c"]) + 0.3)])
+                                                        for r in rows]
+        (tmp_path / "m.csv").write_text("\n".join(lines) + "\n")
+        report = api.iso9283_report(tmp_path / "m.csv", html_path=tmp_path / "r.html")
+        assert [s["AP_z"] for s in report["before"]["poses"]] == pytest.approx([0.3] * 5, abs=1e-9)
+        assert "<svg" in (tmp_path / "r.html").read_text()
