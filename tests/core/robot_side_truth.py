@@ -11,6 +11,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from calib_core.arm_configuration import ConfigurationGeometry
+from calib_core.frames import matrix_to_abc
 from calib_core.model_file import CalibratedModel
 from calib_core.kinematics import Chain
 from calib_core.nominal_ik import chain_pose_function, nominal_tool_frames
@@ -125,6 +126,22 @@ def taught_path(robot, tcp, n: int, seed: int, step_deg: float = 12.0, share: fl
     return np.array(path)
 
 
+def iso_campaign(robot, model, plan, joints, rng, noise_deg=0.003, sensor=0.01):
+    """Readings (base frame as the model names it) of 30 cycles at the plan's poses, commanded ``joints``."""
+    M, t = model.base2tracker()
+    rows = []
+    abc_c = matrix_to_abc(np.broadcast_to(plan.orientation, (1, 3, 3)))[0]
+    for cycle, pose in plan.rows():
+        q = joints[pose - 1] + np.radians(rng.normal(0, noise_deg, 6))
+        T = robot.tool_frames(q[None])[0]
+        x = M.T @ (T[:3, 3] + rng.normal(0, sensor, 3) - t)
+        abc = matrix_to_abc((M.T @ T[:3, :3])[None])[0]
+        rows.append([pose, cycle, *plan.points[pose - 1], *x, *abc_c, *abc, *np.degrees(plan.joints[pose - 1])])
+    head = "pose,cycle,x_c,y_c,z_c,x,y,z,a_c,b_c,c_c,a,b,c" + "," + ",".join(f"q{j + 1}" for j in range(6))
+    return head + "\n" + "\n".join(",".join(repr(float(v)) if i > 1 else str(int(v)) for i, v in enumerate(r))
+                                   for r in rows) + "\n"
+
+
 def rms(e) -> float:
     return float(np.sqrt(np.mean(np.square(e))))
 
@@ -164,4 +181,4 @@ def filter_on_truth(language: str, model: CalibratedModel, robot: SimulatedRobot
             "joints_filtered": after.joints, "joints_compensated": np.stack([t.joints for t in result.targets])}
 
 
-__all__ = ["program_text", "filter_on_truth", "regular_poses", "taught_path", "rms", "BUILDERS"]
+__all__ = ["program_text", "filter_on_truth", "regular_poses", "taught_path", "iso_campaign", "rms", "BUILDERS"]

@@ -12,7 +12,7 @@ import pytest
 
 from calib_core.calibrate import run_calibration
 from calib_core.data import DatasetError
-from calib_core.frames import frame_from_xyzabc, make_frames, matrix_to_abc
+from calib_core.frames import frame_from_xyzabc, make_frames
 from calib_core.iso9283 import iso_report, pose_statistics, read_measurements
 from calib_core.iso9283_html import report_html
 from calib_core.iso9283_plan import CYCLE_ORDER, CubeFinder, measuring_points, plan_iso
@@ -23,6 +23,8 @@ from calib_core.pose_compensate import compensate_poses, default_tcp
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate
 from calib_core.simulated_robot import SimulatedRobot
+
+from .robot_side_truth import iso_campaign
 
 HEADER = "pose,cycle,x_c,y_c,z_c,x,y,z,a_c,b_c,c_c,a,b,c\n"
 # pose 1 at (100, 0, 0): four readings; pose 2 at (0, 200, 300): three readings, a 3-4-5 offset
@@ -130,22 +132,6 @@ def test_the_plan_table_has_thirty_cycles_in_the_iso_order(plan):
     np.testing.assert_allclose([float(v) for v in body[1][2:5]], plan.points[4], atol=1e-4)
 
 
-def _campaign(robot, model, plan, joints, rng, noise_deg=0.003, sensor=0.01):
-    """Readings (base frame as the model names it) of 30 cycles at the plan's poses, commanded ``joints``."""
-    M, t = model.base2tracker()
-    rows = []
-    abc_c = matrix_to_abc(np.broadcast_to(plan.orientation, (1, 3, 3)))[0]
-    for cycle, pose in plan.rows():
-        q = joints[pose - 1] + np.radians(rng.normal(0, noise_deg, 6))
-        T = robot.tool_frames(q[None])[0]
-        x = M.T @ (T[:3, 3] + rng.normal(0, sensor, 3) - t)
-        abc = matrix_to_abc((M.T @ T[:3, :3])[None])[0]
-        rows.append([pose, cycle, *plan.points[pose - 1], *x, *abc_c, *abc, *np.degrees(plan.joints[pose - 1])])
-    head = HEADER.strip() + "," + ",".join(f"q{j + 1}" for j in range(6))
-    return head + "\n" + "\n".join(",".join(repr(float(v)) if i > 1 else str(int(v)) for i, v in enumerate(r))
-                                   for r in rows) + "\n"
-
-
 def test_ap_before_and_after_compensation_on_simulated_truth():
     data, truth = simulate("laser-tracker", seed=3)
     run = run_calibration(data, truth.robot, "phys", replace(truth.run_options, drop_near_degenerate="auto"),
@@ -155,11 +141,11 @@ def test_ap_before_and_after_compensation_on_simulated_truth():
     tcp = default_tcp(model)
     plan = plan_iso(model.robot, tcp=tcp, cycles=30)
     rng = np.random.default_rng(9)
-    before = read_measurements(_campaign(robot, model, plan, plan.joints, rng))
+    before = read_measurements(iso_campaign(robot, model, plan, plan.joints, rng))
     targets = make_frames(np.broadcast_to(plan.orientation, (5, 3, 3)), plan.points)
     comp = compensate_poses(model, targets, plan.joints, tcp=tcp)
     assert comp.converged.all()
-    after = read_measurements(_campaign(robot, model, plan, comp.joints, rng))
+    after = read_measurements(iso_campaign(robot, model, plan, comp.joints, rng))
     report = iso_report(before, model=model, after=after)
     b, p, a = (report[k]["poses"] for k in ("before", "after_predicted", "after_measured"))
     ap = [[s["AP_p"] for s in part] for part in (b, p, a)]
