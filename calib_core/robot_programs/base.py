@@ -145,6 +145,18 @@ class CampaignOptions:
 IDENTIFIER = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,23}$")
 
 
+def campaign_speed(value: str | None, default: float, top: float, what: str) -> float:
+    """A campaign's speed option as a number in (0, top], ``default`` when not given; ValueError
+    saying what the language takes."""
+    try:
+        speed = float(value) if value is not None else default
+    except ValueError:
+        speed = float("nan")
+    if not (np.isfinite(speed) and 0 < speed <= top):
+        raise ValueError(f"speed: {what} in (0, {top:g}], got {value!r}")
+    return speed
+
+
 def check_identifier(value: str, what: str) -> str:
     """A name usable in all three languages (letter, then letters, digits, '_'; 24 at most)."""
     if not IDENTIFIER.match(value or ""):
@@ -232,5 +244,5 @@ def replace_spans(text: str, replacements: list[tuple[int, int, str]]) -> str:
 
 
 __all__ = ["ProgramError", "ProgramTarget", "ParsedProgram", "CampaignMove", "CampaignOptions", "Lines",
-           "mask", "number", "fmt", "matching", "split_top", "replace_spans", "check_identifier", "NUMBER",
+           "mask", "number", "fmt", "matching", "split_top", "replace_spans", "check_identifier", "campaign_speed", "NUMBER",
            "BOUNDARY_TOLERANCE"]

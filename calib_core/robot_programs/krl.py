@@ -32,8 +32,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..frames import make_frames
-from .base import (BOUNDARY_TOLERANCE, CampaignMove, CampaignOptions, Lines, ParsedProgram, ProgramError, ProgramTarget,
-                   check_identifier, fmt, mask, matching, number, replace_spans, split_top)
+from .base import (BOUNDARY_TOLERANCE, CampaignMove, CampaignOptions, Lines, ParsedProgram, ProgramError,
+                   ProgramTarget, campaign_speed, check_identifier, fmt, mask, matching, number, replace_spans, split_top)
 
 KEY = "krl"
 TITLE = "KUKA KRL (.src / .dat)"
@@ -259,12 +259,7 @@ def _axes(text, masked, k, lines, what) -> np.ndarray:
 def write_campaign(moves: list[CampaignMove], options: CampaignOptions) -> str:
     """A KRL .src of PTP E6AXIS moves (see the module docstring)."""
     check_identifier(options.name, "name")
-    try:
-        speed = float(options.speed) if options.speed is not None else _DEFAULT_SPEED
-    except ValueError:
-        speed = float("nan")
-    if not (np.isfinite(speed) and 0 < speed <= 100):
-        raise ValueError(f"speed: KRL takes a percentage of the axes' maximum speed in (0, 100], got {options.speed!r}")
+    speed = campaign_speed(options.speed, _DEFAULT_SPEED, 100.0, "KRL takes a percentage of the axes' maximum speed")
     tool, base = options.tool or "$NULLFRAME", options.wobj or "$NULLFRAME"
     for value, what in ((tool, "tool"), (base, "wobj")):
         if not re.match(r"^\$?[A-Za-z_]\w*(\[\d+\])?$", value):

@@ -23,7 +23,7 @@ from scipy.spatial.transform import Rotation
 
 from ..frames import make_frames
 from .base import (CampaignMove, CampaignOptions, Lines, ParsedProgram, ProgramError, ProgramTarget,
-                   check_identifier, fmt, mask, matching, number, replace_spans, split_top)
+                   campaign_speed, check_identifier, fmt, mask, matching, number, replace_spans, split_top)
 
 KEY = "urscript"
 TITLE = "Universal Robots URScript"
@@ -152,12 +152,7 @@ def read_joint_moves(text: str) -> np.ndarray:
 def write_campaign(moves: list[CampaignMove], options: CampaignOptions) -> str:
     """A URScript function of movej moves (see the module docstring)."""
     check_identifier(options.name, "name")
-    try:
-        speed = float(options.speed) if options.speed is not None else _DEFAULT_SPEED
-    except ValueError:
-        speed = float("nan")
-    if not (np.isfinite(speed) and 0 < speed <= 360):
-        raise ValueError(f"speed: URScript takes a joint speed in deg/s in (0, 360], got {options.speed!r}")
+    speed = campaign_speed(options.speed, _DEFAULT_SPEED, 360.0, "URScript takes a joint speed in deg/s")
     v = np.radians(speed)
     n = sum(mv.measure for mv in moves)
     out = [f"def {options.name}():",

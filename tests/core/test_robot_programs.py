@@ -189,3 +189,30 @@ def test_campaign_tables_name_the_bad_cell():
         read_campaign("q1,q2,q3,q4,q5\n0,0,0,0,0\n", robot)
     iso = read_campaign("cycle,pose,x_c,q1,q2,q3,q4,q5,q6\n1,5,0,0,0,0,0,45,0\n", robot)
     assert write_program(rapid, iso, robot, CampaignOptions()).count("ISO 9283 cycle 1, P5 (row 1)") == 1
+
+
+def test_a_system_module_with_a_two_dimensional_array():
+    p = rapid.parse(text("cell3_data.sys"))
+    assert [(t.name, t.line) for t in p.targets] == [("pService", 8), ("pGrid{1,1}", 9), ("pGrid{1,2}", 10),
+                                                     ("pGrid{2,1}", 11), ("pGrid{2,2}", 12)]
+    np.testing.assert_allclose([t.frame[:3, 3] for t in p.targets],
+                               [[250, 0, 500], [400, -50, 300], [400, 50, 300], [450, -50, 300], [450, 50, 300]])
+
+
+def test_rewritten_targets_read_as_written_by_hand():
+    """The first target of each fixture moved by (1, 2, 3) mm, its orientation kept: the expected lines
+    are written here by hand (RAPID mm with 3 decimals and a quaternion with 7, URScript m and a rotation
+    vector with 7 in the form written: 3.141593 rad about +y stays so, KRL mm with 4 and A, B, C in deg
+    with 5)."""
+    cases = [(rapid, "cell3.mod", 10, "    CONST robtarget pSeamA10:=[[401.000,2.000,403.000],[0.0000000,0.0000000,"
+              "1.0000000,0.0000000],[0,0,0,0],[9E+09,9E+09,9E+09,9E+09,9E+09,9E+09]];"),
+             (urscript, "cell3.script", 3, "  global seam_a_start = p[0.4010000, 0.0020000, 0.4030000, 0.0000000, "
+              "3.1415930, 0.0000000]"),
+             (krl, "cell3.src", 13, "  pSeamA10={X 401.0000,Y 2.0000,Z 403.0000,A 180.00000,B 0.00000,C 180.00000,"
+              "S 2,T 13,E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}")]
+    for language, name, line, expected in cases:
+        p = language.parse(text(name))
+        frames = np.stack([t.frame for t in p.targets])
+        frames[0, :3, 3] += [1.0, 2.0, 3.0]
+        out = language.rewrite(p, frames).splitlines()
+        assert out[line] == expected, name
