@@ -19,11 +19,14 @@ solution, inside ``limit_share`` of every joint range, above ``floor``, and away
 singularities (inverse condition of the Jacobian, orientation rows times 200 mm, at least
 ``singular``). The largest cube is searched over centres in the vertical half-plane through the
 robot's front (the azimuth of its zero pose's tool point): a grid of radii and heights, a
-bisection of the edge at each, then a finer grid around the best.
+bisection of the edge at each (on a 3 x 3 x 3 grid), then two finer grids around the best, then
+a bisection of the best cube's edge on the full grid.
 """
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -33,7 +36,7 @@ from .kinematics import Chain
 from .nominal_ik import chain_pose_function, nominal_tool_frames, solve_nominal
 from .pose_solver import solve_poses
 from .robot_programs.base import fmt
-from .robots import RobotModel
+from .robots import RobotModel, parse_robot
 
 CORNERS = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
                     [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], dtype=float) / 2.0
@@ -41,6 +44,8 @@ PLANES = {"C1-C2-C7-C8": (1, 2, 7, 8), "C2-C3-C8-C5": (2, 3, 8, 5),
           "C3-C4-C5-C6": (3, 4, 5, 6), "C4-C1-C6-C7": (4, 1, 6, 7)}
 CYCLE_ORDER = (1, 5, 4, 3, 2)
 ORIENTATION_SCALE = 200.0
+SEARCH_GRID = 3             # points per edge while searching (the cube found is checked on ``grid``)
+CHECK_ITERATIONS = 30       # a point of a cube is solved from the centre's joints: near, so few iterations
 
 
 def measuring_points(centre: np.ndarray, size: float, plane: str = "C1-C2-C7-C8") -> np.ndarray:
@@ -159,19 +164,22 @@ class CubeFinder:
     def centre_solutions(self, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Joints (M, nj) of cube centres (M, 3) nearest the zero pose, and which were found."""
         T = make_frames(np.broadcast_to(self.R, (len(centres), 3, 3)), centres)
-        sol = solve_nominal(self.robot, self.tcp, T, limits=self.limits)
+        sol = solve_nominal(self.robot, self.tcp, T, limits=self.limits, n_seeds=6, retry=False)
         return sol.joints, sol.found
 
-    def check(self, centres: np.ndarray, sizes: np.ndarray, start: np.ndarray, plane: str) -> list[CubeCheck]:
-        """Feasibility (see the module docstring) of cubes (M) from their centres' joints (M, nj)."""
+    def check(self, centres: np.ndarray, sizes: np.ndarray, start: np.ndarray, plane: str,
+              grid: int | None = None) -> list[CubeCheck]:
+        """Feasibility (see the module docstring) of cubes (M) from their centres' joints (M, nj),
+        on a ``grid`` (default the finder's) per edge."""
         m = len(centres)
-        pts = np.stack([np.vstack([cube_grid(c, s, self.grid), measuring_points(c, s, plane)])
+        grid = self.grid if grid is None else grid
+        pts = np.stack([np.vstack([cube_grid(c, s, grid), measuring_points(c, s, plane)])
                         for c, s in zip(centres, sizes)])                         # (M, K, 3)
         k = pts.shape[1]
         flat = pts.reshape(-1, 3)
         starts = np.repeat(start, k, axis=0)
         R = np.broadcast_to(self.R, (len(flat), 3, 3))
-        sol = solve_poses(self.pose, R, flat, starts, self.limits)
+        sol = solve_poses(self.pose, R, flat, starts, self.limits, max_iter=CHECK_ITERATIONS)
         joints = sol.joints.reshape(m, k, -1)
         ok = sol.converged.reshape(m, k)
         same = np.all(self.geometry.flags(sol.joints).reshape(m, k, 2) ==
@@ -196,11 +204,15 @@ class CubeFinder:
                                  f"point {np.round(pts[i, j], 1).tolist()} mm: {why}"))
         return out
 
-    def largest(self, centres: np.ndarray, plane: str, upper: float, steps: int = 9) -> tuple[np.ndarray, np.ndarray]:
-        """Largest feasible edge (M,) mm at each centre (0 where the centre fails) by bisection, and
-        the centres' joints (M, nj)."""
-        start, found = self.centre_solutions(centres)
-        lo = np.zeros(len(centres))
+    def largest(self, centres: np.ndarray, plane: str, upper: float, steps: int = 9, lower: float = 0.0,
+                grid: int | None = None, start: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Largest feasible edge (M,) mm in [lower, upper] at each centre (0 where the centre fails)
+        by bisection on a ``grid`` per edge, and the centres' joints (M, nj)."""
+        if start is None:
+            start, found = self.centre_solutions(centres)
+        else:
+            found = np.ones(len(centres), bool)
+        lo = np.full(len(centres), float(lower))
         hi = np.full(len(centres), float(upper))
         alive = found.copy()
         for _ in range(steps):
@@ -208,7 +220,7 @@ class CubeFinder:
             if not len(idx):
                 break
             mid = (lo[idx] + hi[idx]) / 2
-            checks = self.check(centres[idx], mid, start[idx], plane)
+            checks = self.check(centres[idx], mid, start[idx], plane, grid)
             fits = np.array([c.feasible for c in checks])
             lo[idx[fits]] = mid[fits]
             hi[idx[~fits]] = mid[~fits]
@@ -220,6 +232,53 @@ def reach(robot: RobotModel, tcp: np.ndarray) -> float:
     rng = np.random.default_rng(0)
     q = rng.uniform(*robot.joint_limits.T, size=(4000, robot.n_joints))
     return float(np.linalg.norm(nominal_tool_frames(robot, tcp, q)[:, :3, 3], axis=1).max())
+
+
+def _search(finder: CubeFinder, robot: RobotModel, plane: str, floor: float, limit_share: float):
+    """Centre (3,), the centre's joints (nj,) and the edge (mm) of the largest cube found."""
+    tcp = finder.tcp
+    scale = reach(robot, tcp)
+    front = nominal_tool_frames(robot, tcp, np.zeros((1, robot.n_joints)))[0, :3, 3]
+    azimuth = np.arctan2(front[1], front[0])
+    direction = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
+
+    def centres(r, z):
+        rr, zz = np.meshgrid(r, z, indexing="ij")
+        return rr.reshape(-1, 1) * direction + np.column_stack([0 * rr.ravel(), 0 * rr.ravel(), zz.ravel()])
+
+    # the search checks a 3 x 3 x 3 grid per cube, the cube found the full grid
+    r_grid = np.linspace(0.15, 0.85, 6) * scale
+    z_grid = np.linspace(max(floor, -0.5 * scale), 0.9 * scale, 6)
+    coarse = centres(r_grid, z_grid)
+    edges, _ = finder.largest(coarse, plane, upper=scale, steps=7, grid=SEARCH_GRID)
+    best = int(np.argmax(edges))
+    if edges[best] <= 0:
+        raise ValueError(f"no cube fits: no centre in front of {robot.key} is reachable with the held orientation "
+                         f"inside {limit_share:g} of the joint ranges (check --orientation and --tcp)")
+    dr, dz = r_grid[1] - r_grid[0], z_grid[1] - z_grid[0]
+    centre, found = coarse[best], float(edges[best])
+    for _ in range(2):          # finer grids around the best: +-1 step, then +-1/2 step
+        fine = centres(centre @ direction + np.linspace(-dr, dr, 5), centre[2] + np.linspace(-dz, dz, 5))
+        edges_f, starts_f = finder.largest(fine, plane, upper=min(scale, 1.3 * found + 1.0), steps=8,
+                                           grid=SEARCH_GRID)
+        best_f = int(np.argmax(edges_f))
+        centre, start, found = fine[best_f], starts_f[best_f], float(edges_f[best_f])
+        dr, dz = dr / 2, dz / 2
+    edge, _ = finder.largest(centre[None], plane, upper=found, lower=0.6 * found, steps=6, start=start[None])
+    if not finder.check(centre[None], edge, start[None], plane)[0].feasible:     # below 0.6 of the search's
+        edge, _ = finder.largest(centre[None], plane, upper=0.6 * found, steps=8, start=start[None])
+    return centre, start, float(edge[0])
+
+
+@lru_cache(maxsize=32)
+def _cached_search(robot_json: str, tcp: bytes, R: bytes, plane: str, limit_share: float, floor: float,
+                   singular: float, grid: int):
+    """:func:`_search` once per robot, tool, orientation and limits (a page asks for the plan, then
+    for its program: the same cube)."""
+    robot = parse_robot(json.loads(robot_json))
+    finder = CubeFinder(robot, np.frombuffer(tcp).reshape(4, 4), np.frombuffer(R).reshape(3, 3),
+                        limit_share=limit_share, floor=floor, singular=singular, grid=grid)
+    return _search(finder, robot, plane, floor, limit_share)
 
 
 def plan_iso(robot: RobotModel, *, tcp: np.ndarray | None = None, orientation: np.ndarray | None = None,
@@ -241,43 +300,21 @@ def plan_iso(robot: RobotModel, *, tcp: np.ndarray | None = None, orientation: n
         raise ValueError(f"plane: expected one of {', '.join(PLANES)}, got {plane!r}")
     if not (isinstance(cycles, int) and 2 <= cycles <= 1000):
         raise ValueError(f"cycles: expected 2 to 1000, got {cycles!r}")
+    if size is not None and not (np.isfinite(size) and size > 0):
+        raise ValueError(f"cube_size: expected a positive edge in mm, got {size!r}")
     tcp = make_frames(np.eye(3), robot.tool) if tcp is None else np.asarray(tcp, dtype=float)
     R = np.diag([-1.0, 1.0, -1.0]) if orientation is None else np.asarray(orientation, dtype=float)
     finder = CubeFinder(robot, tcp, R, limit_share=limit_share, floor=floor, singular=singular, grid=grid)
-    scale = reach(robot, tcp)
-    front = nominal_tool_frames(robot, tcp, np.zeros((1, robot.n_joints)))[0, :3, 3]
-    azimuth = np.arctan2(front[1], front[0])
-    direction = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
-
-    def centres(r, z):
-        rr, zz = np.meshgrid(r, z, indexing="ij")
-        return rr.reshape(-1, 1) * direction + np.column_stack([0 * rr.ravel(), 0 * rr.ravel(), zz.ravel()])
-
-    r_grid = np.linspace(0.15, 0.85, 8) * scale
-    z_grid = np.linspace(max(floor, -0.5 * scale), 0.9 * scale, 8)
-    coarse = centres(r_grid, z_grid)
-    edges, _ = finder.largest(coarse, plane, upper=scale)
-    best = int(np.argmax(edges))
-    if edges[best] <= 0:
-        raise ValueError(f"no cube fits: no centre in front of {robot.key} is reachable with the held orientation "
-                         f"inside {limit_share:g} of the joint ranges (check --orientation and --tcp)")
-    dr, dz = r_grid[1] - r_grid[0], z_grid[1] - z_grid[0]
-    r0, z0 = coarse[best] @ direction, coarse[best][2]
-    fine = centres(r0 + np.linspace(-dr, dr, 5), z0 + np.linspace(-dz, dz, 5))
-    edges_f, starts_f = finder.largest(fine, plane, upper=min(scale, 1.5 * edges[best] + 1.0), steps=11)
-    best_f = int(np.argmax(edges_f))
-    centre, largest, start = fine[best_f], float(edges_f[best_f]), starts_f[best_f]
-    if size is None:
-        size = largest
-    elif not (np.isfinite(size) and size > 0):
-        raise ValueError(f"cube_size: expected a positive edge in mm, got {size!r}")
+    centre, start, largest = _cached_search(json.dumps(robot.to_dict(), sort_keys=True), tcp.tobytes(), R.tobytes(),
+                                            plane, float(limit_share), float(floor), float(singular), int(grid))
+    size = largest if size is None else size
     check = finder.check(centre[None], np.array([size]), start[None], plane)[0]
     if not check.feasible:
         raise ValueError(f"cube_size: a cube of {size:g} mm does not fit ({check.reason}); the largest found is "
                          f"{largest:.1f} mm around {np.round(centre, 1).tolist()} mm")
     points = measuring_points(centre, size, plane)
     joints = check.joints[-5:]
-    return IsoPlan(robot, tcp, centre, float(size), plane, points, R, joints, cycles, max(largest, float(size)),
+    return IsoPlan(robot, tcp, centre.copy(), float(size), plane, points, R, joints, cycles, max(largest, float(size)),
                    check.points, check.joints)
 
 

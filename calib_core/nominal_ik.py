@@ -130,7 +130,7 @@ def _seeds(request: BranchRequest, rows, lo, hi, n_seeds: int, rng) -> np.ndarra
 def solve_nominal(robot: RobotModel, tcp: np.ndarray, targets: np.ndarray, *,
                   request: BranchRequest | None = None, reference: np.ndarray | None = None,
                   sequential: bool = False, n_seeds: int = 16, seed: int = 0,
-                  limits: np.ndarray | None = None) -> NominalSolution:
+                  limits: np.ndarray | None = None, retry: bool = True) -> NominalSolution:
     """Nominal joint solutions (N, nj) rad of tool frames ``targets`` (N, 4, 4) mm, base frame.
 
     Parameters
@@ -148,7 +148,8 @@ def solve_nominal(robot: RobotModel, tcp: np.ndarray, targets: np.ndarray, *,
         previous solution is then tried as a start too.
     n_seeds : int
         Random starts per target in the first pass (inside the wanted joint intervals, from
-        ``seed``); a target without a solution gets four times as many in a second pass.
+        ``seed``); with ``retry``, a target without a solution gets four times as many in a second
+        pass.
     limits : ndarray (nj, 2) rad, optional
         Default the robot's joint limits.
     """
@@ -198,7 +199,7 @@ def solve_nominal(robot: RobotModel, tcp: np.ndarray, targets: np.ndarray, *,
                                                                            n_seeds, rng)], axis=1))
     joints, found, code = choose()
     missing = np.flatnonzero(~found)
-    if len(missing):
+    if len(missing) and retry:
         add(missing, _seeds(request, missing, lo, hi, 4 * n_seeds, rng))
         joints, found, code = choose()
     if sequential and n > 1:
