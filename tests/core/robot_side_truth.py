@@ -12,12 +12,14 @@ from scipy.spatial.transform import Rotation
 
 from calib_core.arm_configuration import ConfigurationGeometry
 from calib_core.frames import matrix_to_abc
-from calib_core.model_file import CalibratedModel
+from calib_core.measurement import build_model
+from calib_core.model_file import CalibratedModel, geometric_document
 from calib_core.kinematics import Chain
 from calib_core.nominal_ik import chain_pose_function, nominal_tool_frames
 from calib_core.pose_compensate import default_tcp
 from calib_core.program_filter import FilterOptions, filter_program, resolve_targets
 from calib_core.robot_programs import LANGUAGES
+from calib_core.robots import load_robot
 from calib_core.simulated_robot import SimulatedRobot
 
 
@@ -142,6 +144,18 @@ def iso_campaign(robot, model, plan, joints, rng, noise_deg=0.003, sensor=0.01):
                                    for r in rows) + "\n"
 
 
+def perturbed_model(tool=(0.5, -0.3, 118.0)) -> CalibratedModel:
+    """A geometric model file of the IRB120 with 1 mm and 0.1 deg kinematic errors (tracker layout):
+    a calibrated model without a calibration, for fast checks."""
+    robot = load_robot("irb120")
+    rng = np.random.default_rng(2)
+    m = build_model(robot, "position", rng.uniform(-1, 1, (20, 6)), np.zeros((20, 3)), tool=tool)
+    v = m.values.copy()
+    units = np.array(m.params.units[:m.n_kin])
+    v[:m.n_kin] += np.where(units == "mm", rng.normal(0, 1.0, m.n_kin), rng.normal(0, np.radians(0.1), m.n_kin))
+    return CalibratedModel(geometric_document(m.with_values(v)))
+
+
 def rms(e) -> float:
     return float(np.sqrt(np.mean(np.square(e))))
 
@@ -181,4 +195,5 @@ def filter_on_truth(language: str, model: CalibratedModel, robot: SimulatedRobot
             "joints_filtered": after.joints, "joints_compensated": np.stack([t.joints for t in result.targets])}
 
 
-__all__ = ["program_text", "filter_on_truth", "regular_poses", "taught_path", "iso_campaign", "rms", "BUILDERS"]
+__all__ = ["program_text", "filter_on_truth", "regular_poses", "taught_path", "iso_campaign", "perturbed_model", "rms",
+           "BUILDERS"]

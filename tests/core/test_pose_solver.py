@@ -9,12 +9,12 @@ from scipy.spatial.transform import Rotation
 from calib_core.arm_configuration import ConfigurationGeometry
 from calib_core.frames import frame_from_xyzabc, invert, make_frames, parse_frame
 from calib_core.kinematics import Chain, forward, forward_frames, forward_pose_jacobian, joint_axes
-from calib_core.measurement import build_model
-from calib_core.model_file import CalibratedModel, geometric_document
 from calib_core.nominal_ik import BranchRequest, nominal_tool_frames, solve_nominal
 from calib_core.pose_compensate import compensate_poses, default_tcp, model_pose_function
 from calib_core.robot_programs import krl, rapid
 from calib_core.robots import load_robot
+
+from .robot_side_truth import perturbed_model
 
 TCP = frame_from_xyzabc([0.0, 0.0, 118.0])
 
@@ -106,21 +106,8 @@ def test_nominal_ik_takes_the_nearest_solution_and_the_wanted_turn():
     assert not far.found[0] and "out of reach" in far.reasons[0]
 
 
-def _perturbed_model():
-    """A geometric model file: the IRB120 with 1 mm and 0.1 deg errors, tracker data layout."""
-    robot = load_robot("irb120")
-    rng = np.random.default_rng(2)
-    q = rng.uniform(-1, 1, size=(20, 6))
-    model = build_model(robot, "position", q, np.zeros((20, 3)), tool=(0.5, -0.3, 118.0))
-    values = model.values.copy()
-    units = np.array(model.params.units[:model.n_kin])
-    values[:model.n_kin] += np.where(units == "mm", rng.normal(0, 1.0, model.n_kin),
-                                     rng.normal(0, np.radians(0.1), model.n_kin))
-    return CalibratedModel(geometric_document(model.with_values(values)))
-
-
 def test_full_pose_compensation_puts_the_calibrated_tool_frame_on_target():
-    model = _perturbed_model()
+    model = perturbed_model()
     robot = model.robot
     q = np.random.default_rng(4).uniform(*(robot.joint_limits.T * 0.7), size=(30, 6))
     q = q[np.abs(q[:, 4]) > np.radians(10)]

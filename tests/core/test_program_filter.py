@@ -14,17 +14,15 @@ import numpy as np
 import pytest
 
 from calib_core.calibrate import run_calibration
-from calib_core.measurement import build_model
-from calib_core.model_file import CalibratedModel, geometric_document, model_document
+from calib_core.model_file import CalibratedModel, model_document
 from calib_core.nominal_ik import nominal_tool_frames
 from calib_core.pose_compensate import default_tcp
 from calib_core.program_filter import FilterOptions, decode, filter_program, format_summary
 from calib_core.robot_programs import LANGUAGES, ProgramError, krl, rapid, urscript
-from calib_core.robots import load_robot
 from calib_core.simulate import simulate
 from calib_core.simulated_robot import SimulatedRobot
 
-from .robot_side_truth import filter_on_truth, program_text, rms, taught_path
+from .robot_side_truth import filter_on_truth, perturbed_model, program_text, rms, taught_path
 from .test_robot_programs import text
 
 
@@ -57,20 +55,9 @@ def test_filtered_programs_land_on_the_programmed_points_on_the_true_robot(world
                    for t in r["result"].targets for f in t.flags)
 
 
-def _model(tool=(0.5, -0.3, 118.0)):
-    """A geometric model of the IRB120 with 1 mm / 0.1 deg errors (fast; tracker data layout)."""
-    robot = load_robot("irb120")
-    rng = np.random.default_rng(2)
-    m = build_model(robot, "position", rng.uniform(-1, 1, (20, 6)), np.zeros((20, 3)), tool=tool)
-    v = m.values.copy()
-    units = np.array(m.params.units[:m.n_kin])
-    v[:m.n_kin] += np.where(units == "mm", rng.normal(0, 1.0, m.n_kin), rng.normal(0, np.radians(0.1), m.n_kin))
-    return CalibratedModel(geometric_document(m.with_values(v)))
-
-
 @pytest.fixture(scope="module")
 def model():
-    return _model()
+    return perturbed_model()
 
 
 def _outside(program: str, parsed) -> list[str]:
@@ -98,7 +85,7 @@ def test_the_filter_rewrites_the_targets_and_nothing_else(model, language, name)
 
 
 def test_line_endings_and_a_latin1_file_are_kept():
-    model = _model()
+    model = perturbed_model()
     program = text("cell3.mod").replace("Taught 2024-03-12", "Geschweißt 2024-03-12").replace("\n", "\r\n")
     content = program.encode("latin-1")
     decoded, encoding = decode(content)
