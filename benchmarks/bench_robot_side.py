@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from calib_core.calibrate import run_calibration  # noqa: E402
 from calib_core.frames import make_frames  # noqa: E402
 from calib_core.iso9283 import iso_report, read_measurements  # noqa: E402
-from calib_core.iso9283_plan import plan_iso  # noqa: E402
+from calib_core.iso9283_plan import _cached_search, plan_iso  # noqa: E402
 from calib_core.model_file import CalibratedModel, model_document  # noqa: E402
 from calib_core.pose_compensate import compensate_poses, default_tcp  # noqa: E402
 from calib_core.program_filter import filter_program  # noqa: E402
@@ -105,10 +105,14 @@ def main(argv=None) -> int:
         t = time.perf_counter()
         filter_program(model, text, rapid)
         times.append(time.perf_counter() - t)
-    t = time.perf_counter()
-    plan_iso(model.robot, tcp=default_tcp(model))
+    plans = []
+    for _ in range(3):
+        _cached_search.cache_clear()            # the cube search itself, not its cached answer
+        t = time.perf_counter()
+        plan_iso(model.robot, tcp=default_tcp(model))
+        plans.append(time.perf_counter() - t)
     print(f"\nfilter of 40 RAPID targets: {np.median(times):.2f} s (median of 3); ISO plan: "
-          f"{time.perf_counter() - t:.2f} s")
+          f"{np.median(plans):.2f} s (median of 3, uncached)")
     return 0
 
 
