@@ -2,6 +2,7 @@
 import { api, fmt, fmtDate, h, badge, stateBox, algorithms, methodLabel, renderPlot, plotCard, idFromPath,
   FINAL, numCell, download } from "./common.js";
 import { validationCard } from "./validations.js";
+import { programFilterCard } from "./program_filter.js";
 import { diagnosticsCard, renderDiagnostics, renderTruth, truthCard } from "./diagnostics.js";
 
 const app = document.getElementById("app");
@@ -230,7 +231,8 @@ async function showResult(job, algos) {
     membersTable(result) || "",     // replaceChildren would show a null as the text "null"
     h("section", { class: "card", "aria-labelledby": "par-h" }, h("h2", { id: "par-h" }, "Parameters"), parameterTable(result)),
     diagnosticsCard(result) || "",
-    validationCard(job));
+    validationCard(job),
+    programFilterCard(job));
   box.dataset.ready = "true";
   showExportGeometry(document.getElementById("export-geometry"), job, algos);
   const truth = truthCard(jobId, job.session_id).then((card) => { if (card) box.append(card); return card; }).catch(() => null);
