@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -187,6 +188,12 @@ def _fidelity_note(model: CalibratedModel) -> str | None:
             f"model: {fmt(full)}). The ArmCal JSON model keeps everything.")
 
 
+def _comment_text(text: str) -> str:
+    """``text`` as the inside of an XML comment, which may not hold ``--``: ``evil---x`` (a robot
+    key) becomes ``evil- - -x``."""
+    return re.sub(r"-(?=-)", "- ", text)
+
+
 def to_urdf(model: CalibratedModel, template: str | None = None) -> str:
     """URDF text of the calibrated geometry (see the module docstring)."""
     origins, flange = joint_transforms(model)
@@ -232,7 +239,7 @@ def to_urdf(model: CalibratedModel, template: str | None = None) -> str:
     header = (f"Calibrated by ArmCal ({model.document.get('algorithm')}, robot {model.robot.key}, "
               f"{model.measurement} data). Lengths in metres. armcal_flange is the flange, "
               f"armcal_tool the calibrated tool point.")
-    comments = "".join(f"<!-- {c.replace('--', '-')} -->\n" for c in (header, note) if c)
+    comments = "".join(f"<!-- {_comment_text(c)} -->\n" for c in (header, note) if c)
     return '<?xml version="1.0"?>\n' + comments + ET.tostring(root, encoding="unicode") + "\n"
 
 
