@@ -1,8 +1,11 @@
 """Database operations; keyword-only arguments, the caller owns the transaction unless told."""
 from __future__ import annotations
 
+from datetime import timedelta
+
 import numpy as np
-from sqlalchemy import func, insert, select
+
+from sqlalchemy import delete, func, insert, select, update
 from sqlalchemy.orm import Session, joinedload
 
 from calib_core.calibrate import jsonable
@@ -10,7 +13,7 @@ from calib_core.data import Dataset
 from calib_core.robots import RobotModel, list_robots, load_robot, parse_robot
 from calib_core.runspec import RunSpec, Setup
 
-from .models import CalibrationJob, JobEvent, MeasurementSession, Robot, Sample, utcnow
+from .models import CalibrationJob, JobEvent, MeasurementSession, Robot, Sample, WorkerProcess, utcnow
 
 # --- robots ----------------------------------------------------------------------------------
 
@@ -77,10 +80,15 @@ def dataset_of(db: Session, *, session: MeasurementSession) -> Dataset:
                    np.array([r.values for r in rows], dtype=float), session.measurement, split)
 
 
+def session_order(query):
+    """Newest first: the order of the sessions list and its pages."""
+    return query.order_by(MeasurementSession.created_at.desc(), MeasurementSession.id.desc())
+
+
 def list_sessions(db: Session, *, skip: int, limit: int) -> tuple[list[MeasurementSession], int]:
+    """One page of the sessions (newest first) and the count of all."""
     count = db.scalar(select(func.count()).select_from(MeasurementSession))
-    rows = db.scalars(select(MeasurementSession).options(joinedload(MeasurementSession.robot)).order_by(MeasurementSession.created_at.desc(),
-                                                          MeasurementSession.id.desc())
+    rows = db.scalars(session_order(select(MeasurementSession).options(joinedload(MeasurementSession.robot)))
                       .offset(skip).limit(limit)).all()
     return list(rows), count
 
@@ -146,14 +154,25 @@ def list_jobs(db: Session, *, session_id: int | None, status: str | None, skip: 
     return list(rows), count
 
 
-def finish_job(db: Session, *, job: CalibrationJob, status: str, message: str,
-               error: str | None = None) -> None:
-    """Move a job to a final state with its state event (committed here)."""
-    job.status = status
-    job.error = error
-    job.message = message
-    job.finished_at = utcnow()
-    if status == "succeeded":
-        job.progress = 100.0
-    add_event(db, job=job, kind="state", message=message)
+# --- workers ---------------------------------------------------------------------------------
+
+
+def record_worker_beat(db: Session, *, worker: str, processes: int) -> None:
+    """This worker is alive now (committed); rows silent for an hour are dropped."""
+    now = utcnow()
+    if db.execute(update(WorkerProcess).where(WorkerProcess.id == worker).values(beat_at=now,
+                                                                              processes=processes)).rowcount == 0:
+        db.add(WorkerProcess(id=worker, processes=processes, started_at=now, beat_at=now))
+    db.execute(delete(WorkerProcess).where(WorkerProcess.beat_at < now - timedelta(hours=1)))
     db.commit()
+
+
+def remove_worker(db: Session, *, worker: str) -> None:
+    db.execute(delete(WorkerProcess).where(WorkerProcess.id == worker))
+    db.commit()
+
+
+def live_workers(db: Session, *, within: timedelta) -> list[WorkerProcess]:
+    """Workers whose heartbeat is younger than ``within``."""
+    return list(db.scalars(select(WorkerProcess).where(WorkerProcess.beat_at >= utcnow() - within)
+                           .order_by(WorkerProcess.id)))

@@ -1,6 +1,8 @@
 """``armcal serve --demo``: the simulated 'paper' session with every method queued."""
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from calib_core.algorithms import algorithm_keys
 from calib_core.runspec import Method, RunSpec, Setup, Split
 from calib_core.simulate import simulate
@@ -12,12 +14,9 @@ from .core.db import session_factory
 from .models import MeasurementSession
 
 
-def load_demo(seed: int = 0) -> list[int]:
-    """Store the simulated session and queue all methods on it; return the job ids.
-
-    A second start finds the demo session already there and adds nothing (returns [])."""
-    from .worker import enqueue
-
+def load_demo(enqueue: Callable[[str, int], None], seed: int = 0) -> list[int]:
+    """Store the simulated session and queue all methods on it (``enqueue(kind, id)``); return the
+    job ids. A second start finds the demo session already there and adds nothing (returns [])."""
     name = f"demo: simulated 'paper' preset (seed {seed})"
     with session_factory()() as db:
         if db.scalar(select(MeasurementSession.id).where(MeasurementSession.name == name)) is not None:
@@ -35,5 +34,5 @@ def load_demo(seed: int = 0) -> list[int]:
                                                        for key in algorithm_keys()])
         ids = [job.id for job in jobs]
     for job_id in ids:
-        enqueue(job_id)
+        enqueue("calibration", job_id)
     return ids

@@ -1,10 +1,13 @@
 """Running one job in a worker process, and finding jobs whose worker died.
 
-The job row is the truth: a worker only acts on a job that is 'queued' when it
-starts, writes progress (0-100 and a message) and state events as it goes, and
-always leaves the job in a final state, unless the process is killed, which
-:func:`recover` repairs (every second while a worker runs, by the dead worker's gone pid on
-this host or its heartbeat older than ``stale_seconds`` elsewhere).
+The job row is the truth and :mod:`app.lifecycle` its only writer. :func:`execute` claims a
+queued job; everything after the claim runs under ``try/finally``, so the job always reaches a
+final state with its reason: a stored specification this version refuses, a failed fork, a
+store error and a crashed run all end it ``failed`` naming the cause. The fit runs in a forked
+child that the worker supervises (heartbeat, cancel, time limit) and kills when it must stop.
+Only a killed worker leaves a job ``running``; :func:`recover` repairs that (every second while a
+worker runs: the dead worker's pid is gone on this host, or its heartbeat is older than
+``stale_seconds`` elsewhere).
 """
 from __future__ import annotations
 
@@ -18,39 +21,57 @@ import select
 import signal
 import socket
 import time
-from datetime import timedelta
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import datetime, timedelta
 
 from sqlalchemy import select as sql_select
-from sqlalchemy import update
 from sqlalchemy.exc import OperationalError
-from sqlalchemy.orm import Session
 
 from calib_core.algorithms.base import set_stop_check
-from calib_core.calibrate import RunOptions, run_calibration
-from calib_core.model_file import ModelFileError, model_document
-from calib_core.parameters import to_display
-from calib_core.runspec import Method, RunSpec, Split
 
-from . import crud
+from . import lifecycle
 from .core.config import get_settings
 from .core.db import get_engine, session_factory
-from .models import CalibratedModelFile, CalibrationJob, CalibrationResult, utcnow
+from .lifecycle import JobTable, Owner
+from .models import utcnow
+from .runs import KINDS, Work
 
 log = logging.getLogger("armcal.jobs")
 
 WORKER_ID = f"{socket.gethostname()}:{{pid}}"
+Requeue = Callable[[str, int], None]          # hands (kind, id) to the queue
 
 
 class JobStopped(Exception):
-    """Cancelled by the user, the job (its session) was deleted, or its time limit passed."""
+    """Cancelled by the user, the job (its session) was deleted or taken over, or its time limit passed."""
 
 
 class TimeLimit(JobStopped):
     """The job ran longer than its time limit."""
 
 
+class ForkFailed(Exception):
+    """The run's child process could not be started (``fork`` failed: no memory, too many processes)."""
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How a run ended: the final ``status``, its ``message`` and ``error``, the run's ``payload``."""
+
+    status: str
+    message: str
+    error: str | None = None
+    payload: dict | None = None
+
+
 def worker_id() -> str:
     return WORKER_ID.format(pid=os.getpid())
+
+
+def _is_busy(exc: OperationalError) -> bool:
+    text = str(exc.orig).lower()
+    return "locked" in text or "busy" in text
 
 
 def _retrying(write, attempts: int = 4, pause: float = 0.5):
@@ -59,23 +80,29 @@ def _retrying(write, attempts: int = 4, pause: float = 0.5):
         try:
             return write()
         except OperationalError as exc:
-            if attempt == attempts - 1 or "locked" not in str(exc.orig).lower() and "busy" not in str(exc.orig).lower():
+            if attempt == attempts - 1 or not _is_busy(exc):
                 raise
             log.warning("database busy, retrying a write (%d/%d): %s", attempt + 1, attempts, exc.orig)
             time.sleep(pause * (attempt + 1))
 
 
+def _stop_for(verdict: str) -> JobStopped | None:
+    return {"run": None, "cancel": JobStopped("cancelled"), "deleted": JobStopped("the job was deleted"),
+            "lost": JobStopped("the job was taken over by another worker")}[verdict]
+
+
 class ProgressWriter:
-    """The method's ``progress(fraction, message)``: throttled progress events, cancel checks.
+    """The run's ``progress(fraction, message)``: throttled progress events, cancel checks.
 
     Every method reports progress from its inner loops, so raising here stops it cooperatively:
-    on cancel, on delete and past ``deadline`` (monotonic). A write that finds the database busy
-    is retried, and a progress event that still cannot be written is skipped, never the job.
+    on cancel, on delete, when another worker owns the job now and past ``deadline``
+    (monotonic). A write that finds the database busy is retried, and a progress event that
+    still cannot be written is skipped, never the job.
     """
 
-    def __init__(self, job_id: int, min_interval: float = 0.25, deadline: float = float("inf"),
-                 limit_seconds: float | None = None):
-        self.job_id = job_id
+    def __init__(self, table: JobTable, job_id: int, owner: Owner, min_interval: float = 0.25,
+                 deadline: float = float("inf"), limit_seconds: float | None = None):
+        self.table, self.job_id, self.owner = table, job_id, owner
         self.min_interval = min_interval
         self.last_write = 0.0
         self.percent = 0.0
@@ -83,114 +110,51 @@ class ProgressWriter:
         self.limit_seconds = limit_seconds
         self.last_check = 0.0
 
-    def __call__(self, fraction: float, message: str) -> None:
-        now = time.monotonic()
+    def _past_deadline(self, now: float) -> None:
         if now > self.deadline:
             raise TimeLimit(f"stopped: the time limit of {self.limit_seconds:g} s was reached")
+
+    def __call__(self, fraction: float, message: str) -> None:
+        now = time.monotonic()
+        self._past_deadline(now)
         self.percent = max(self.percent, 100.0 * fraction)
         if now - self.last_write < self.min_interval and fraction < 1.0:
             return
         self.last_write = now
         try:
-            _retrying(lambda: self._write(message))
+            verdict = _retrying(lambda: self._write(message))
         except OperationalError as exc:
             log.warning("job %d: progress not written (database busy): %s", self.job_id, exc.orig)
+            return
+        stop = _stop_for(verdict)
+        if stop is not None:
+            raise stop
 
     def check(self) -> None:
         """The stop check of inner loops that report no progress: the deadline at once, the
-        cancel flag from the database at most every ``min_interval``."""
+        job's row at most every ``min_interval``."""
         now = time.monotonic()
-        if now > self.deadline:
-            raise TimeLimit(f"stopped: the time limit of {self.limit_seconds:g} s was reached")
+        self._past_deadline(now)
         if now - self.last_check < self.min_interval:
             return
         self.last_check = now
         try:
             with session_factory()() as db:
-                row = db.execute(sql_select(CalibrationJob.cancel_requested)
-                                 .where(CalibrationJob.id == self.job_id)).first()
+                verdict = lifecycle.verdict(db, self.table, self.job_id, self.owner)
         except OperationalError:
             return
-        if row is None:
-            raise JobStopped("the job was deleted")
-        if row[0]:
-            raise JobStopped("cancelled")
+        stop = _stop_for(verdict)
+        if stop is not None:
+            raise stop
 
-    def _write(self, message: str) -> None:
+    def _write(self, message: str) -> str:
         with session_factory()() as db:
-            job = db.get(CalibrationJob, self.job_id)
-            if job is None:
-                raise JobStopped("the job was deleted")
-            if job.cancel_requested:
-                raise JobStopped("cancelled")
-            job.progress = round(self.percent, 2)
-            job.message = message
-            job.heartbeat_at = utcnow()
-            crud.add_event(db, job=job, kind="progress", message=message)
-            db.commit()
+            return lifecycle.progress(db, self.table, self.job_id, self.owner, round(self.percent, 2), message)
 
 
-def _start(db: Session, job_id: int):
-    """Claim a queued job; return what the run needs, or None when there is nothing to do.
-
-    The claim is one conditional UPDATE (``... WHERE status = 'queued'``), so of two workers
-    handed the same id (a re-queue racing the original message, two queues on one database)
-    exactly one runs it, on SQLite and on PostgreSQL alike.
-    """
-    job = db.get(CalibrationJob, job_id)
-    if job is None or job.status != "queued":
-        return None
-    if job.cancel_requested:
-        cancelled = db.execute(update(CalibrationJob)
-                               .where(CalibrationJob.id == job_id, CalibrationJob.status == "queued")
-                               .values(status="cancelled", message="cancelled before it started",
-                                       finished_at=utcnow()))
-        if cancelled.rowcount == 1:
-            db.refresh(job)
-            crud.add_event(db, job=job, kind="state", message=job.message)
-        db.commit()
-        return None
-    now = utcnow()
-    claimed = db.execute(update(CalibrationJob)
-                         .where(CalibrationJob.id == job_id, CalibrationJob.status == "queued")
-                         .values(status="running", progress=0.0, message="running",
-                                 attempts=CalibrationJob.attempts + 1, worker=worker_id(),
-                                 started_at=now, heartbeat_at=now))
-    if claimed.rowcount != 1:
-        db.rollback()
-        return None
-    db.refresh(job)
-    crud.add_event(db, job=job, kind="state", message=f"running (attempt {job.attempts})")
-    db.commit()
-    ms = job.session
-    if job.spec is not None:
-        spec = RunSpec.parse(job.spec)
-    else:                       # a row from before run specifications were stored
-        spec = RunSpec(crud.session_setup(ms), Split(seed=job.seed, test_fraction=job.test_fraction),
-                       Method(job.algorithm, dict(job.options)))
-    options = RunOptions.from_spec(spec, ms.has_split and job.spec is not None)
-    limit = job.time_limit_seconds or get_settings().job_time_limit_seconds
-    return (crud.dataset_of(db, session=ms), crud.robot_model(ms.robot), spec.method.key, options,
-            dict(spec.method.options), job.attempts, limit)
-
-
-def parameter_table(run) -> list[dict]:
-    """Every parameter of the final model (identified or not): nominal, estimate, std; mm and deg."""
-    params, result = run.prepared.model.params, run.calibrator.result_
-    mask = run.prepared.model.mask
-    rows = []
-    for i, name in enumerate(params.names):
-        nominal, unit = to_display(params.nominal[i], params.units[i])
-        estimate, _ = to_display(result.values[i], params.units[i])
-        std = to_display(result.std[i], params.units[i])[0]
-        rows.append({"name": name, "group": params.groups[i], "unit": unit, "nominal": float(nominal),
-                     "estimate": float(estimate), "std": crud.jsonable(float(std)),
-                     "identified": bool(mask[i])})
-    return rows
-
-
-def _set_parent_death_signal(sig: int = signal.SIGKILL) -> None:
-    """Linux: this process gets ``sig`` when its parent dies, so no run outlives its worker."""
+def set_parent_death_signal(sig: int = signal.SIGKILL) -> None:
+    """Linux: this process gets ``sig`` when the thread that forked it ends (with its process),
+    so no run outlives its worker and no worker outlives ``armcal serve``."""
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
         libc.prctl(1, int(sig), 0, 0, 0)          # PR_SET_PDEATHSIG
@@ -198,82 +162,109 @@ def _set_parent_death_signal(sig: int = signal.SIGKILL) -> None:
         pass
 
 
-def stored_model(run) -> dict:
-    """The run's model file row's fields; a method whose prediction cannot be saved keeps the reason."""
-    try:
-        return {"data": model_document(run), "error": None}
-    except ModelFileError as exc:
-        return {"data": None, "error": str(exc)}
+def _reason(exc: BaseException) -> str:
+    """A failure's text for the job's ``error``: a ValueError's message, else ``Type: message``
+    (the driver's error for a database one, without the SQL)."""
+    exc = getattr(exc, "orig", None) or exc
+    return (str(exc) if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}") or type(exc).__name__
 
 
-def _run_in_child(job_id: int, claimed, write_fd: int) -> None:
-    """The child's whole life: run, then send ``(status, message, error, payload)`` and exit."""
-    dataset, robot, algorithm, options, algorithm_options, _attempt, limit = claimed
+def _run_in_child(table: JobTable, job_id: int, owner: Owner, work: Work, write_fd: int) -> None:
+    """The child's whole life: run, then send the :class:`Outcome` and exit."""
     try:
         get_engine().dispose(close=False)        # the parent's connections are not ours to use
-        progress = ProgressWriter(job_id, deadline=time.monotonic() + limit, limit_seconds=limit)
+        progress = ProgressWriter(table, job_id, owner, deadline=time.monotonic() + work.limit,
+                                  limit_seconds=work.limit)
         set_stop_check(progress.check)
-        run = run_calibration(dataset, robot, algorithm, options, algorithm_options=algorithm_options,
-                              progress=progress)
-        after = run.metrics["after"]
-        payload = {"result": {"data": crud.jsonable(run.to_dict(points=True)), "model_table": parameter_table(run),
-                              "test_rmse": crud.jsonable(after["test"]["rmse"]),
-                              "train_rmse": crud.jsonable(after["train"]["rmse"]),
-                              "fit_seconds": float(run.calibrator.result_.fit_seconds)},
-                   "model": stored_model(run)}
-        outcome = ("succeeded", "done", None, payload)
+        outcome = Outcome("succeeded", "done", None, work.run(progress))
     except TimeLimit as exc:
-        outcome = ("failed", "failed", str(exc), None)
+        outcome = Outcome("failed", "failed", str(exc))
     except JobStopped as exc:
-        outcome = ("cancelled", str(exc), None, None)
+        outcome = Outcome("cancelled", str(exc))
+    except ValueError as exc:        # the input cannot be run (a method's or the planner's refusal)
+        outcome = Outcome("failed", work.refused_message, _reason(exc))
     except Exception as exc:  # noqa: BLE001 - any failure of the method ends the job with its reason
-        reason = str(exc) if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}"
-        outcome = ("failed", "failed", reason or type(exc).__name__, None)
+        outcome = Outcome("failed", "failed", _reason(exc))
     with os.fdopen(write_fd, "wb") as out:
         pickle.dump(outcome, out)
 
 
-def _supervise(job_id: int, pid: int, read_fd: int, limit: float):
+def _fork_run(table: JobTable, job_id: int, owner: Owner, work: Work) -> tuple[int, int]:
+    """Start the run's child process; returns (pid, read end of its outcome pipe)."""
+    read_fd, write_fd = os.pipe()
+    try:
+        pid = os.fork()
+    except OSError as exc:
+        os.close(read_fd)
+        os.close(write_fd)
+        raise ForkFailed(f"the run's process could not be started: {exc}") from exc
+    if pid == 0:                                   # the child
+        os.close(read_fd)
+        code = 0
+        try:
+            set_parent_death_signal()
+            # the parent decides what a stop means (finish, or kill and re-queue); the child dies
+            # with it in any case (parent-death signal)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            _run_in_child(table, job_id, owner, work, write_fd)
+        except BaseException:  # noqa: BLE001 - the child must never return into the worker's code
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(write_fd)
+    return pid, read_fd
+
+
+def _supervise(table: JobTable, job_id: int, owner: Owner, pid: int, read_fd: int, limit: float) -> Outcome | None:
     """Wait for the child's outcome while beating the heartbeat and watching cancel and the limit.
 
     A child that does not stop within ``cancel_grace_seconds`` of a cancel (or of its time limit)
-    is killed: every method stops within about 2 s whether or not its loops check in.
+    is killed: every method stops within about 2 s whether or not its loops check in. When
+    another worker owns the job now (this one was declared dead and the job re-queued), the
+    child is killed at once and None returned: the new owner's run is the one that counts.
     """
     settings = get_settings()
     started = time.monotonic()
-    chunks, stop_reason, stop_at = [], None, None
+    chunks, stop, stop_at = [], None, None
     next_beat = next_poll = 0.0
-    while True:
-        ready, _, _ = select.select([read_fd], [], [], 0.1)
-        if ready:
-            chunk = os.read(read_fd, 1 << 20)
-            if not chunk:
-                break
-            chunks.append(chunk)
-            continue
-        now = time.monotonic()
-        if stop_reason is None and now >= next_poll:
-            next_poll = now + 0.2
-            with _interrupts_held():
-                state = _poll_job(job_id, beat=now >= next_beat)
-            if now >= next_beat:
-                next_beat = now + settings.heartbeat_seconds
-            if state in ("deleted", "cancelled"):
-                stop_reason = ("cancelled", "the job was deleted" if state == "deleted" else "cancelled", None)
-                stop_at = now + settings.cancel_grace_seconds
-        if stop_reason is None and now - started > limit + settings.cancel_grace_seconds:
-            stop_reason = ("failed", "failed", f"stopped: the time limit of {limit:g} s was reached")
-            stop_at = now
-        if stop_reason is not None and now >= stop_at:
-            _kill(pid)
-            os.close(read_fd)
-            return (*stop_reason, None)
-    os.close(read_fd)
+    try:
+        while True:
+            ready, _, _ = select.select([read_fd], [], [], 0.1)
+            if ready:
+                chunk = os.read(read_fd, 1 << 20)
+                if not chunk:
+                    break
+                chunks.append(chunk)
+                continue
+            now = time.monotonic()
+            if stop is None and now >= next_poll:
+                next_poll = now + 0.2
+                beating = now >= next_beat
+                with _interrupts_held():
+                    state = _poll(table, job_id, owner, beat=beating)
+                if beating:
+                    next_beat = now + settings.heartbeat_seconds
+                if state == "lost":
+                    log.warning("job %d: another worker owns it now; this run (attempt %d) is stopped",
+                                job_id, owner.attempt)
+                    _kill(pid)
+                    return None
+                if state in ("deleted", "cancel"):
+                    stop = Outcome("cancelled", "the job was deleted" if state == "deleted" else "cancelled")
+                    stop_at = now + settings.cancel_grace_seconds
+            if stop is None and now - started > limit + settings.cancel_grace_seconds:
+                stop, stop_at = Outcome("failed", "failed", f"stopped: the time limit of {limit:g} s was reached"), now
+            if stop is not None and now >= stop_at:
+                _kill(pid)
+                return stop
+    finally:
+        os.close(read_fd)
     _, status = os.waitpid(pid, 0)
     if chunks:
         return pickle.loads(b"".join(chunks))
     how = f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status) else f"exit code {os.WEXITSTATUS(status)}"
-    return ("failed", "failed", f"the run's process ended without a result ({how}; out of memory?)", None)
+    return Outcome("failed", "failed", f"the run's process ended without a result ({how}; out of memory?)")
 
 
 @contextlib.contextmanager
@@ -287,23 +278,16 @@ def _interrupts_held():
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
-def _poll_job(job_id: int, beat: bool) -> str:
-    """'deleted', 'cancelled' or 'running'; with ``beat`` also refreshes the heartbeat."""
+def _poll(table: JobTable, job_id: int, owner: Owner, beat: bool) -> str:
+    """:func:`lifecycle.verdict`, with ``beat`` also the heartbeat (owner only); a database
+    that stays busy reads as 'run' (the next poll tries again)."""
     def poll():
         with session_factory()() as db:
-            job = db.get(CalibrationJob, job_id)
-            if job is None:
-                return "deleted"
-            if job.cancel_requested:
-                return "cancelled"
-            if beat and job.status == "running":
-                job.heartbeat_at = utcnow()
-                db.commit()
-            return "running"
+            return (lifecycle.beat if beat else lifecycle.verdict)(db, table, job_id, owner)
     try:
         return _retrying(poll, attempts=2)
     except OperationalError:
-        return "running"
+        return "run"
 
 
 def _kill(pid: int) -> None:
@@ -314,68 +298,77 @@ def _kill(pid: int) -> None:
         pass
 
 
-def execute(job_id: int) -> None:
-    """Run a job to a final state (the Huey task body).
+def execute(kind: str, job_id: int, requeue: Requeue) -> None:
+    """Run a job of ``kind`` (``'calibration'`` or ``'plan'``) to a final state: the task body.
 
-    The fit runs in a forked child so that it can be stopped whatever it does: the worker
-    process supervises it (heartbeat, cancel, time limit) and stores the outcome.
+    ``requeue(kind, id)`` hands a job back to the queue (a run cut short by a worker stop).
     """
+    table, prepare = KINDS[kind].table, KINDS[kind].prepare
     with session_factory()() as db:
-        claimed = _start(db, job_id)
-    if claimed is None:
+        owner = lifecycle.claim(db, table, job_id, worker_id())
+    if owner is None:
         return
-    attempt, limit = claimed[5], claimed[6]
-    read_fd, write_fd = os.pipe()
-    pid = os.fork()
-    if pid == 0:                                   # the child
-        os.close(read_fd)
-        code = 0
-        try:
-            _set_parent_death_signal()
-            # the parent decides what a stop means (finish, or kill and re-queue); the child dies
-            # with it in any case (parent-death signal)
-            signal.signal(signal.SIGTERM, signal.SIG_IGN)
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-            _run_in_child(job_id, claimed, write_fd)
-        except BaseException:  # noqa: BLE001 - the child must never return into the worker's code
-            code = 1
-        finally:
-            os._exit(code)
-    os.close(write_fd)
+    outcome, store = Outcome("failed", "failed", "the worker stopped before the run ended"), None
     try:
-        status, message, error, payload = _supervise(job_id, pid, read_fd, limit)
-    except KeyboardInterrupt:       # the worker is stopping now (SIGINT, or a graceful stop timed out)
-        with _interrupts_held():
+        with session_factory()() as db:
+            work = prepare(db, job_id)
+        store = work.store
+        pid, read_fd = _fork_run(table, job_id, owner, work)
+        try:
+            outcome = _supervise(table, job_id, owner, pid, read_fd, work.limit)
+        except KeyboardInterrupt:   # the worker is stopping now (SIGINT, or a graceful stop timed out)
+            outcome = None
+            with _interrupts_held():
+                _kill(pid)
+                _requeue_interrupted(table, kind, job_id, owner, requeue)
+            raise
+        except BaseException:
             _kill(pid)
-            _requeue_interrupted(job_id, attempt)
-        raise
-    _retrying(lambda: _store(job_id, attempt, status, message, error, payload))
+            raise
+    except ForkFailed as exc:
+        log.error("job %s %d: %s", kind, job_id, exc)
+        outcome = Outcome("failed", "failed", str(exc))
+    except Exception as exc:  # noqa: BLE001 - e.g. a SpecError: the job ends failed with the text
+        log.warning("job %s %d: failed before its run: %s", kind, job_id, _reason(exc))
+        outcome = Outcome("failed", "failed", _reason(exc))
+    finally:
+        if outcome is not None:
+            _store(table, job_id, owner, outcome, store)
 
 
-def _store(job_id: int, attempt: int, status: str, message: str, error: str | None, payload: dict | None) -> None:
-    with session_factory()() as db:
-        job = db.get(CalibrationJob, job_id, with_for_update=True)
-        if job is None or (job.status, job.worker, job.attempts) != ("running", worker_id(), attempt):
-            db.rollback()           # deleted, or declared dead and re-queued meanwhile: not ours
+def _store(table: JobTable, job_id: int, owner: Owner, outcome: Outcome, store) -> None:
+    """End the job with ``outcome`` (its payload stored in the same transaction). When storing
+    fails for another reason than a busy database, the job fails naming that reason; when not
+    even that can be written, this worker process exits, so that recovery re-queues the job."""
+    def write(o: Outcome, keep: bool):
+        keep_payload = (lambda db: store(db, o.payload)) if keep and o.payload is not None else None
+        with session_factory()() as db:
+            return lifecycle.finish(db, table, job_id, owner, o.status, o.message, o.error, store=keep_payload)
+    try:
+        if not _retrying(lambda: write(outcome, True)):
+            log.warning("job %d: its outcome (%s) is not stored: the job is no longer this worker's "
+                        "(attempt %d)", job_id, outcome.status, owner.attempt)
+        return
+    except Exception as exc:  # noqa: BLE001 - the job must still end
+        log.exception("job %d: its outcome (%s) could not be stored", job_id, outcome.status)
+        failure = Outcome("failed", "failed", f"the outcome could not be stored: {_reason(exc)}")
+    for attempt in range(10):
+        try:
+            write(failure, False)
             return
-        if payload is not None:
-            db.add(CalibrationResult(job_id=job_id, **payload["result"]))
-            db.add(CalibratedModelFile(job_id=job_id, **payload["model"]))
-        crud.finish_job(db, job=job, status=status, message=message, error=error)
+        except Exception as exc:  # noqa: BLE001 - retried, then the process exits
+            log.warning("job %d: its failure could not be stored (%d/10): %s", job_id, attempt + 1, exc)
+            time.sleep(1.0 + attempt)
+    log.error("job %d: nothing can be stored; this worker process exits so that the job is recovered", job_id)
+    os._exit(75)
 
 
-def _requeue_interrupted(job_id: int, attempt: int) -> None:
+def _requeue_interrupted(table: JobTable, kind: str, job_id: int, owner: Owner, requeue: Requeue) -> None:
     """A run cut short by a worker stop is not a failure: queue it again, the attempt not counted."""
-    from .worker import enqueue
+    message = f"re-queued: the worker {owner.worker} stopped during attempt {owner.attempt}"
     with session_factory()() as db:
-        job = db.get(CalibrationJob, job_id, with_for_update=True)
-        if job is None or (job.status, job.worker, job.attempts) != ("running", worker_id(), attempt):
-            return
-        job.status, job.progress, job.attempts = "queued", 0.0, attempt - 1
-        job.message = f"re-queued: the worker {job.worker} stopped during attempt {attempt}"
-        crud.add_event(db, job=job, kind="state", message=job.message)
-        db.commit()
-    enqueue(job_id)
+        if lifecycle.requeue(db, table, job_id, owner, message, count_attempt=False):
+            requeue(kind, job_id)
 
 
 def _pid_alive(pid: int) -> bool:
@@ -393,55 +386,43 @@ def _pid_alive(pid: int) -> bool:
     return stat.rpartition(")")[2].split()[0] not in ("Z", "X")
 
 
-def _is_dead(job: CalibrationJob, stale_after: timedelta) -> bool:
-    """Its worker is a gone process on this host, or its heartbeat is older than ``stale_after``."""
-    host, _, pid = (job.worker or ":").rpartition(":")
+def worker_is_dead(worker: str | None, heartbeat_at: datetime | None, stale_after: timedelta) -> bool:
+    """The worker is a gone process on this host, or its heartbeat is older than ``stale_after``."""
+    host, _, pid = (worker or ":").rpartition(":")
     if host == socket.gethostname() and pid.isdigit():
         return int(pid) == os.getpid() or not _pid_alive(int(pid))
-    return job.heartbeat_at is None or utcnow() - job.heartbeat_at > stale_after
+    return heartbeat_at is None or utcnow() - heartbeat_at > stale_after
 
 
-def requeue_waiting(enqueue) -> list[int]:
+def requeue_waiting(enqueue: Requeue) -> list[tuple[str, int]]:
     """Hand every 'queued' job to the queue again (at worker start).
 
     The job table is the truth: a queued job whose message was lost (a worker stopped between
     taking the message and claiming the job, a deleted queue file, a flushed Redis) runs anyway.
-    A job that still has its message gets a second one, which is harmless: the claim in
-    :func:`execute` is atomic, the extra message finds the job taken and does nothing.
+    A job that still has its message gets a second one, which is harmless: the claim is
+    conditional, the extra message finds the job taken and does nothing.
     """
+    waiting = []
     with session_factory()() as db:
-        ids = list(db.scalars(sql_select(CalibrationJob.id).where(CalibrationJob.status == "queued")
-                              .order_by(CalibrationJob.id)))
-    for job_id in ids:
-        enqueue(job_id)
-    return ids
+        for kind, k in KINDS.items():
+            waiting += [(kind, i) for i in db.scalars(sql_select(k.table.id).where(k.table.status == "queued")
+                                                      .order_by(k.table.id))]
+    for kind, job_id in waiting:
+        enqueue(kind, job_id)
+    return waiting
 
 
-def recover(enqueue) -> list[int]:
-    """Re-queue (once, by ``attempts``) or fail every 'running' job whose worker died.
-
-    Returns the ids of the re-queued jobs; ``enqueue(job_id)`` hands each to the queue.
-    """
+def recover(enqueue: Requeue) -> list[tuple[str, int]]:
+    """Re-queue (while attempts remain) or fail every 'running' job whose worker died; returns
+    the re-queued (kind, id) pairs, each handed to ``enqueue``."""
     settings = get_settings()
+    stale = timedelta(seconds=settings.stale_seconds)
     requeued = []
-    with session_factory()() as db:
-        # FOR UPDATE (PostgreSQL): a job finishing or recovered by another worker meanwhile waits
-        # or is skipped, so it is neither revived nor re-queued twice; SQLite ignores it
-        running = db.scalars(sql_select(CalibrationJob).where(CalibrationJob.status == "running")
-                             .with_for_update(skip_locked=True)).all()
-        for job in running:
-            if not _is_dead(job, timedelta(seconds=settings.stale_seconds)):
-                continue
-            if job.attempts < settings.max_attempts:
-                job.status, job.progress = "queued", 0.0
-                job.message = f"re-queued: the worker {job.worker} died during attempt {job.attempts}"
-                crud.add_event(db, job=job, kind="state", message=job.message)
-                requeued.append(job.id)
-            else:
-                crud.finish_job(db, job=job, status="failed", message="failed",
-                                error=f"the worker {job.worker} died while running it, "
-                                      f"{job.attempts} of {settings.max_attempts} attempts used")
-        db.commit()
-    for job_id in requeued:
-        enqueue(job_id)
+    for kind, k in KINDS.items():
+        with session_factory()() as db:
+            ids, _ = lifecycle.recover(db, k.table, lambda w, beat: worker_is_dead(w, beat, stale),
+                                       settings.max_attempts)
+        requeued += [(kind, i) for i in ids]
+    for kind, job_id in requeued:
+        enqueue(kind, job_id)
     return requeued

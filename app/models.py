@@ -5,7 +5,7 @@ from datetime import datetime, timezone
 from typing import Any, Optional
 
 from sqlalchemy import JSON, ForeignKey, Index, MetaData, String, Text, UniqueConstraint
-from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship, validates
 
 NAMING_CONVENTION = {
     "ix": "ix_%(column_0_label)s",
@@ -17,6 +17,8 @@ NAMING_CONVENTION = {
 
 JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
 FINAL_STATES = ("succeeded", "failed", "cancelled")
+NAME_MAX = 200                  # a stored session name, from the form or the file name
+FILENAME_MAX = 300
 
 
 def utcnow() -> datetime:
@@ -51,7 +53,7 @@ class MeasurementSession(Base):
     __table_args__ = {"sqlite_autoincrement": True}
 
     id: Mapped[int] = mapped_column(primary_key=True)
-    name: Mapped[str] = mapped_column(String(200))
+    name: Mapped[str] = mapped_column(String(NAME_MAX))
     robot_id: Mapped[int] = mapped_column(ForeignKey("robot.id"), index=True)
     measurement: Mapped[str] = mapped_column(String(16))
     n_samples: Mapped[int]
@@ -59,7 +61,7 @@ class MeasurementSession(Base):
     has_split: Mapped[bool] = mapped_column(default=False)
     n_test: Mapped[Optional[int]]                     # test rows of the file's split column
     n_parameters: Mapped[Optional[int]]               # candidates to identify with this setup
-    filename: Mapped[Optional[str]] = mapped_column(String(300))
+    filename: Mapped[Optional[str]] = mapped_column(String(FILENAME_MAX))
     anchor: Mapped[Optional[list[Any]]]
     tool: Mapped[Optional[list[Any]]]
     fix_anchor: Mapped[bool] = mapped_column(default=False)
@@ -72,6 +74,14 @@ class MeasurementSession(Base):
                                                  passive_deletes=True, order_by="Sample.index")
     jobs: Mapped[list[CalibrationJob]] = relationship(back_populates="session", cascade="all, delete-orphan",
                                                       passive_deletes=True)
+
+    @validates("name", "filename")
+    def _bounded(self, key: str, value: str | None) -> str | None:
+        """One length limit whatever the source (form, file name, demo): the columns' own."""
+        limit = NAME_MAX if key == "name" else FILENAME_MAX
+        if value is not None and len(value) > limit:
+            raise ValueError(f"{key}: {len(value)} characters, more than {limit}")
+        return value
 
 
 class Sample(Base):
@@ -90,7 +100,25 @@ class Sample(Base):
     session: Mapped[MeasurementSession] = relationship(back_populates="samples")
 
 
-class CalibrationJob(Base):
+class JobLifecycle:
+    """The columns of a job's life, shared by every kind of job; only :mod:`app.lifecycle` writes
+    ``status``, ``worker``, ``attempts``, ``heartbeat_at`` and the times after the submit."""
+
+    status: Mapped[str] = mapped_column(String(16), default="queued")
+    progress: Mapped[float] = mapped_column(default=0.0)
+    message: Mapped[str] = mapped_column(Text, default="")
+    error: Mapped[Optional[str]] = mapped_column(Text)
+    attempts: Mapped[int] = mapped_column(default=0)
+    cancel_requested: Mapped[bool] = mapped_column(default=False)
+    worker: Mapped[Optional[str]] = mapped_column(String(200))
+    heartbeat_at: Mapped[Optional[datetime]]
+    time_limit_seconds: Mapped[Optional[float]]
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    started_at: Mapped[Optional[datetime]]
+    finished_at: Mapped[Optional[datetime]]
+
+
+class CalibrationJob(JobLifecycle, Base):
     """One method run on one session; this row is the truth about the job's state."""
 
     __tablename__ = "calibration_job"
@@ -102,26 +130,39 @@ class CalibrationJob(Base):
     algorithm: Mapped[str] = mapped_column(String(32))
     options: Mapped[dict[str, Any]] = mapped_column(default=dict)
     spec: Mapped[Optional[dict[str, Any]]]            # the RunSpec it runs (null: older rows)
-    time_limit_seconds: Mapped[Optional[float]]
     seed: Mapped[int] = mapped_column(default=0)
     test_fraction: Mapped[float] = mapped_column(default=0.2)
-    status: Mapped[str] = mapped_column(String(16), default="queued")
-    progress: Mapped[float] = mapped_column(default=0.0)
-    message: Mapped[str] = mapped_column(Text, default="")
-    error: Mapped[Optional[str]] = mapped_column(Text)
-    attempts: Mapped[int] = mapped_column(default=0)
-    cancel_requested: Mapped[bool] = mapped_column(default=False)
-    worker: Mapped[Optional[str]] = mapped_column(String(200))
-    heartbeat_at: Mapped[Optional[datetime]]
-    created_at: Mapped[datetime] = mapped_column(default=utcnow)
-    started_at: Mapped[Optional[datetime]]
-    finished_at: Mapped[Optional[datetime]]
 
     session: Mapped[MeasurementSession] = relationship(back_populates="jobs")
     result: Mapped[Optional[CalibrationResult]] = relationship(back_populates="job", cascade="all, delete-orphan",
                                                                passive_deletes=True)
     events: Mapped[list[JobEvent]] = relationship(back_populates="job", cascade="all, delete-orphan",
                                                   passive_deletes=True, order_by="JobEvent.id")
+
+
+class PlanJob(JobLifecycle, Base):
+    """A pose plan for a session too large to compute inside a request (``POST /sessions/{id}/plan``):
+    ``request`` is the plan request, ``result`` the plan once it succeeded."""
+
+    __tablename__ = "plan_job"
+    __table_args__ = (Index("ix_plan_job_status", "status"), {"sqlite_autoincrement": True})
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    session_id: Mapped[int] = mapped_column(ForeignKey("measurement_session.id", ondelete="CASCADE"),
+                                            index=True)
+    request: Mapped[dict[str, Any]]
+    result: Mapped[Optional[dict[str, Any]]]
+
+
+class WorkerProcess(Base):
+    """A running worker (``armcal worker``, one consumer): it beats every second while it runs."""
+
+    __tablename__ = "worker"
+
+    id: Mapped[str] = mapped_column(String(200), primary_key=True)      # host:pid of the consumer
+    processes: Mapped[int]
+    started_at: Mapped[datetime] = mapped_column(default=utcnow)
+    beat_at: Mapped[datetime] = mapped_column(default=utcnow)
 
 
 class JobEvent(Base):

@@ -48,6 +48,7 @@ removes that error source; the A criterion spreads the poses more evenly.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -436,13 +437,15 @@ def _mean_relative_sd(M: np.ndarray) -> float:
 
 def plan_poses(robot: RobotModel, setup: PlanSetup, n: int, existing: Dataset | None = None,
                seed: int = 0, n_candidates: int = 3000, restarts: int = 4, criterion: str = "D",
-               refine: bool = True) -> Plan:
+               refine: bool = True, progress: Callable[[float, str], None] | None = None) -> Plan:
     """Propose ``n`` poses (optionally added to ``existing`` measured poses).
 
     The random comparison takes ``n`` poses of the same feasible pool's distribution
     (same limits, floor and cable range), drawn with the same seed. Without an anchor,
-    cable data in ``existing`` gives one (multilateration).
+    cable data in ``existing`` gives one (multilateration). ``progress(fraction, message)`` is
+    called after each phase (candidates, selection, refinement), as a method's progress is.
     """
+    report = progress or (lambda fraction, message: None)
     if setup.measurement == "cable" and setup.anchor is None and existing is not None and len(existing) >= 4:
         guess = build_model(robot, "cable", existing.joints, existing.measurements, tool=setup.tool)
         setup = replace(setup, anchor=tuple(guess.values[guess.params.group_mask("anchor")]))
@@ -450,6 +453,7 @@ def plan_poses(robot: RobotModel, setup: PlanSetup, n: int, existing: Dataset | 
     rng = np.random.default_rng(seed)
     tool, anchor = _tool(robot, setup), _anchor(setup)
     candidates, random_poses = _pool(robot, setup, n, rng, n_candidates)
+    report(0.1, f"{len(candidates)} candidate poses drawn")
     if existing is not None and existing.n_joints != robot.n_joints:
         raise ValueError(f"existing: the data has {existing.n_joints} joint columns but {robot.key} "
                          f"has {robot.n_joints} joints")
@@ -467,12 +471,14 @@ def plan_poses(robot: RobotModel, setup: PlanSetup, n: int, existing: Dataset | 
     chosen, history = select_poses(rows, n, old if len(old) else None, criterion=criterion, prior=prior,
                                    restarts=restarts, rng=rng)
     planned, planned_rows = candidates[chosen], rows[chosen]
+    report(0.6, f"{n} poses selected")
     if refine:
         planned, info = refine_poses(rows_of, planned, M_old + _ridge(rows), pose_bounds(robot, setup.limit_share),
                                      lambda q: feasible(robot, q, tool, setup.floor, anchor, setup.cable_range),
                                      criterion)
         planned_rows = rows_of(planned)
         history.update(info)
+        report(0.95, "poses refined")
     random_rows = rows_of(random_poses)
     prior_G = np.sqrt(prior)[k - len(rows_of.terms):]      # the prior as readings
     readings = lambda new: np.vstack([old.reshape(-1, k), new.reshape(-1, k), prior_G])

@@ -17,8 +17,8 @@ def check() -> list[str]:
     except Exception as exc:  # noqa: BLE001 - reported
         problems.append(f"database: {exc}")
     try:
-        from ..worker import huey
-        huey.storage.queue_size()
+        from ..queue import get_queue
+        get_queue().huey.storage.queue_size()
     except Exception as exc:  # noqa: BLE001 - reported
         problems.append(f"queue: {exc}")
     return problems

@@ -36,6 +36,53 @@ def poll_job(client: httpx.Client, job_id: int, done, timeout: float = 60, inter
             raise TimeoutError(f"job {job_id} not there after {timeout} s: {job}\n{explain()}")
         time.sleep(interval)
 
+def new_connection_client(timeout: float = 10) -> httpx.Client:
+    """A client that opens a new TCP connection for every request (no keep-alive): latencies of
+    "a new client" without the cost of building an httpx client (its SSL context) each time."""
+    return httpx.Client(timeout=timeout, limits=httpx.Limits(max_keepalive_connections=0))
+
+
+def children(pid: int) -> list[int]:
+    """Direct child pids of ``pid`` (from /proc)."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rpartition(")")[2].split()[1]) == pid:
+                out.append(int(entry.name))
+    return out
+
+
+def descendants(pid: int) -> list[int]:
+    """Every process below ``pid``."""
+    out = []
+    for child in children(pid):
+        out += [child, *descendants(child)]
+    return out
+
+
+def alive(pid: int) -> bool:
+    """The process runs (a zombie, killed and not yet reaped, does not)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rpartition(")")[2].split()[0] not in ("Z", "X")
+
+
+def wait_until(predicate, timeout: float, step: float = 0.05) -> float:
+    """Seconds until ``predicate()`` holds; TimeoutError after ``timeout``."""
+    start = time.monotonic()
+    while time.monotonic() - start < timeout:
+        if predicate():
+            return time.monotonic() - start
+        time.sleep(step)
+    raise TimeoutError(f"not within {timeout} s")
+
+
 class Service:
     """``armcal serve --workers 0`` (API only) plus ``armcal worker`` processes, all real."""
 
@@ -47,8 +94,17 @@ class Service:
                     **{f"ARMCAL_{k.upper()}": str(v) for k, v in env.items()}}
         self.workers: list[subprocess.Popen] = []
         self.logs: list[Path] = []
-        self.api = self._spawn("serve", "--port", str(self.port), "--workers", "0", *serve_args)
-        self.wait_healthy()
+        for attempt in range(3):        # the free port may be taken by another test before we bind it
+            self.api = self._spawn("serve", "--port", str(self.port), "--workers", "0", *serve_args)
+            try:
+                self.wait_healthy()
+                break
+            except RuntimeError as exc:
+                if "address already in use" not in str(exc) or attempt == 2:
+                    raise
+                self.port = free_port()
+                self.url = f"http://127.0.0.1:{self.port}"
+                self.logs.pop()                 # the next serve-0.log replaces it
         self.client = httpx.Client(base_url=self.url + API, timeout=30)
 
     def _spawn(self, *args) -> subprocess.Popen:

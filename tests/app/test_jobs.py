@@ -208,6 +208,7 @@ def test_cancelled_queued_job_stream(service, paper_session):
 
 def test_health(service):
     h = httpx.get(service.url + "/api/v1/health").json()
-    assert h == {"status": "ok", "database": "ok", "storage": "ok", "queue": "sqlite", "version": h["version"]}
+    assert h == {"status": "ok", "database": "ok", "storage": "ok", "queue": "sqlite", "version": h["version"],
+                 "workers": "ok: 1 worker(s) with 2 process(es)"}
     assert httpx.get(service.url + "/docs").status_code == 200
     assert "/api/v1/jobs/{job_id}/events" in httpx.get(service.url + "/api/v1/openapi.json").json()["paths"]

@@ -12,39 +12,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from .conftest import API, REPO, Service, free_port
-
-
-def _children(pid: int) -> list[int]:
-    """Direct child pids of ``pid`` (from /proc)."""
-    out = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-            except OSError:
-                continue
-            if int(stat.rpartition(")")[2].split()[1]) == pid:
-                out.append(int(entry.name))
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat.rpartition(")")[2].split()[0] not in ("Z", "X")
-
-
-def _wait(predicate, timeout: float, step: float = 0.05) -> float:
-    """Seconds until ``predicate()`` holds; TimeoutError after ``timeout``."""
-    start = time.monotonic()
-    while time.monotonic() - start < timeout:
-        if predicate():
-            return time.monotonic() - start
-        time.sleep(step)
-    raise TimeoutError(f"not within {timeout} s")
+from .conftest import API, REPO, Service, alive, children, free_port, wait_until
 
 
 @pytest.fixture
@@ -81,17 +49,17 @@ def test_runs_stop_with_their_worker_and_a_dead_workers_job_is_recovered_within_
     consumer = svc.start_worker(workers=1)
     (job,) = svc.client.post("/jobs", json={"session_id": svc.session["id"], "algorithm": "ga",
                                             "options": {"generations": 1500, "surrogate": False}}).json()
-    _wait(lambda: svc.client.get(f"/jobs/{job['id']}").json()["status"] == "running", 60)
-    workers = _children(consumer.pid)
-    _wait(lambda: any(_children(w) for w in workers), 10)          # the run's process is forked
-    runs = [c for w in workers for c in _children(w)]
+    wait_until(lambda: svc.client.get(f"/jobs/{job['id']}").json()["status"] == "running", 60)
+    workers = children(consumer.pid)
+    wait_until(lambda: any(children(w) for w in workers), 10)          # the run's process is forked
+    runs = [c for w in workers for c in children(w)]
     assert workers and runs, (workers, runs)
     survivor = svc.start_worker(workers=1)
     time.sleep(1.0)                              # the survivor is up (its recovery loop running)
     os.kill(consumer.pid, signal.SIGKILL)        # the consumer only, not its process group
     consumer.wait(timeout=10)
-    gone = _wait(lambda: not any(_alive(p) for p in workers + runs), 5)
-    recovered = _wait(lambda: svc.client.get(f"/jobs/{job['id']}").json()["attempts"] == 2, 10)
+    gone = wait_until(lambda: not any(alive(p) for p in workers + runs), 5)
+    recovered = wait_until(lambda: svc.client.get(f"/jobs/{job['id']}").json()["attempts"] == 2, 10)
     print(f"worker processes and runs gone {gone:.2f} s after the consumer's SIGKILL; "
           f"job re-run after {recovered:.2f} s")
     done = svc.wait_job(job["id"], timeout=120)
@@ -109,7 +77,7 @@ def test_a_silent_remote_worker_job_is_recovered_by_heartbeat(svc):
     con.commit()
     con.close()
     svc.start_worker(workers=1)
-    took = _wait(lambda: svc.client.get(f"/jobs/{job['id']}").json()["status"] == "succeeded", 30)
+    took = wait_until(lambda: svc.client.get(f"/jobs/{job['id']}").json()["status"] == "succeeded", 30)
     assert took < 10.0 + 5.0, took          # stale after 8 s, recovery every 1 s, then the run
     assert svc.client.get(f"/jobs/{job['id']}").json()["attempts"] == 2
     print(f"remote worker's job recovered and finished {took:.2f} s after its last heartbeat")
@@ -204,7 +172,8 @@ def test_security_headers_on_every_response(locked, path, status):
     assert r.status_code == status
     assert r.headers["x-content-type-options"] == "nosniff"
     assert r.headers["x-frame-options"] == "DENY"
-    assert r.headers["referrer-policy"] == "no-referrer"
+    assert r.headers["referrer-policy"] == "same-origin"        # see app/middleware.py: the origin check
+    assert len(r.headers["x-request-id"]) == 12
     csp = r.headers["content-security-policy"]
     assert "frame-ancestors 'none'" in csp and "object-src 'none'" in csp
     if path != "/docs":

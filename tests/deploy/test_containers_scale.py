@@ -44,7 +44,8 @@ def test_scale_two_worker_containers_drain_jobs_once_each(scale, paper_csv, setu
         assert r.status_code == 201, r.text
         ids += [j["id"] for j in r.json()]
     # every id handed to the queue a second time (as a re-queue racing the original message would)
-    scale.run("exec", "-T", "api", "python", "-c", f"from app.worker import enqueue\nfor i in {ids}: enqueue(i)")
+    scale.run("exec", "-T", "api", "python", "-c",
+              f"from app.queue import get_queue\nfor i in {ids}: get_queue().enqueue('calibration', i)")
     scale.run("start", "worker")
     deadline = time.monotonic() + 180
     while time.monotonic() < deadline:

@@ -41,7 +41,8 @@ def test_two_workers_drain_jobs_once_each(svc, paper_csv, setup_fields):
         assert r.status_code == 201, r.text
         ids += [j["id"] for j in r.json()]
     # the queue anew: every id twice in a row
-    script = f"from app.worker import enqueue, huey\nhuey.flush()\nfor i in {ids}: enqueue(i); enqueue(i)"
+    script = (f"from app.queue import get_queue\nq = get_queue()\nq.huey.flush()\n"
+              f"for i in {ids}: q.enqueue('calibration', i); q.enqueue('calibration', i)")
     subprocess.run([sys.executable, "-c", script], cwd=REPO, env=svc.env, check=True, timeout=60)
     assert _queue_size(svc) == 2 * N_JOBS
 

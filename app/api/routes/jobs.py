@@ -17,13 +17,13 @@ from calib_core.algorithms.base import check_options
 from calib_core.algorithms.constraints import OptionError
 from calib_core.runspec import Identify, Method, RunSpec, SpecError, Split
 
-from ... import crud, export, plots
+from ... import crud, export, lifecycle, plots
 from ...core.config import Settings
 from ...core.storage import check_free_space
 from ...core.db import session_factory
 from ...models import FINAL_STATES, CalibrationJob, JobEvent, MeasurementSession
 from ...schemas import JobCreate, JobPublic, JobsPublic
-from ..deps import MAX_ID, IdPath, SessionDep, SettingsDep
+from ..deps import MAX_ID, IdPath, QueueDep, SessionDep, SettingsDep
 from .models import model_export_response
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
@@ -95,10 +95,10 @@ def run_specs(job_in: JobCreate, ms: MeasurementSession, keys: list[str]) -> lis
         except (SpecError, OptionError) as exc:
             raise HTTPException(status_code=422, detail=str(exc)) from None
         specs.append(RunSpec(setup, split, method, identify))
-    n_train = ms.n_samples - (ms.n_test if ms.has_split else
-                              math.ceil(specs[0].split.fraction_for(False) * ms.n_samples))
-    if ms.has_split and ms.n_test is None:
-        n_train = None
+    if ms.has_split:            # a session from before n_test was stored may not know it
+        n_train = None if ms.n_test is None else ms.n_samples - ms.n_test
+    else:
+        n_train = ms.n_samples - math.ceil(specs[0].split.fraction_for(False) * ms.n_samples)
     if n_train is not None and ms.n_parameters is not None and n_train < ms.n_parameters:
         raise HTTPException(status_code=422, detail=(
             f"test_fraction: leaves {n_train} training rows of {ms.n_samples}, fewer than the "
@@ -107,10 +107,8 @@ def run_specs(job_in: JobCreate, ms: MeasurementSession, keys: list[str]) -> lis
 
 
 @router.post("", response_model=list[JobPublic], status_code=201)
-def create_jobs(db: SessionDep, settings: SettingsDep, job_in: JobCreate) -> list[CalibrationJob]:
+def create_jobs(db: SessionDep, settings: SettingsDep, queue: QueueDep, job_in: JobCreate) -> list[CalibrationJob]:
     """Queue one job per algorithm (``"algorithms": "all"`` queues every method)."""
-    from ...worker import enqueue
-
     keys = _algorithms(job_in)
     ms = db.get(MeasurementSession, job_in.session_id)
     if ms is None:
@@ -120,7 +118,7 @@ def create_jobs(db: SessionDep, settings: SettingsDep, job_in: JobCreate) -> lis
     limit = min(job_in.time_limit_seconds or settings.job_time_limit_seconds, settings.job_time_limit_seconds)
     jobs = crud.create_jobs(db, session=ms, specs=specs, time_limit_seconds=limit)
     for job in jobs:
-        enqueue(job.id)
+        queue.enqueue("calibration", job.id)
     return jobs
 
 
@@ -139,18 +137,22 @@ def read_job(db: SessionDep, job_id: IdPath) -> CalibrationJob:
     return get_job_or_404(db, job_id)
 
 
+def cancelled(db, table: lifecycle.JobTable, job_id: int, field: str, noun: str):
+    """Cancel (:func:`app.lifecycle.cancel`) and return the row; 404 / 409 (``"job: job 7 is
+    succeeded already"``) when there is none or it had ended."""
+    changed, status = lifecycle.cancel(db, table, job_id)
+    if status is None:
+        raise HTTPException(status_code=404, detail=f"{field}: no {noun} {job_id}")
+    if not changed:
+        raise HTTPException(status_code=409, detail=f"{field}: {noun} {job_id} is {status} already")
+    db.expire_all()
+    return db.get(table, job_id)
+
+
 @router.post("/{job_id}/cancel", response_model=JobPublic)
 def cancel_job(db: SessionDep, job_id: IdPath) -> CalibrationJob:
-    """A queued job is cancelled at once; a running one at its next progress report."""
-    job = get_job_or_404(db, job_id)
-    if job.status in FINAL_STATES:
-        raise HTTPException(status_code=409, detail=f"job: job {job_id} is {job.status} already")
-    job.cancel_requested = True
-    if job.status == "queued":
-        crud.finish_job(db, job=job, status="cancelled", message="cancelled")
-    else:
-        db.commit()
-    return job
+    """A queued job is cancelled at once; a running one within about a second (its worker stops it)."""
+    return cancelled(db, CalibrationJob, job_id, "job", "job")
 
 
 def _new_events(job_id: int, after: int):
