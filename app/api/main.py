@@ -1,12 +1,8 @@
-"""All routers under /api/v1."""
-from fastapi import APIRouter, Depends
+"""All routers under /api/v1 (the token is checked by app.middleware.Guard, before any body is read)."""
+from fastapi import APIRouter
 
-from .deps import require_token
-from .routes import algorithms, compare, jobs, models, robots, sessions, utils
+from .routes import algorithms, compare, jobs, login, models, planning, robots, sessions, utils
 
 api_router = APIRouter()
-api_router.include_router(utils.router)
-for module in (robots, sessions, jobs, compare, algorithms, models):
-    api_router.include_router(module.router, dependencies=[Depends(require_token)])
-from .routes import planning  # noqa: E402  (campaign planning and simulation truth, issue 14)
-api_router.include_router(planning.router, dependencies=[Depends(require_token)])
+for module in (utils, login, robots, sessions, jobs, compare, algorithms, models, planning):
+    api_router.include_router(module.router)

@@ -40,28 +40,39 @@ export async function api(path, options = {}) {
   return body;
 }
 
-const TOKEN_COOKIE = "armcal_token";
-
 /**
- * The server was started with ARMCAL_API_TOKEN: a dialog asks for the token once and keeps it
- * in a SameSite=Strict session cookie (so API calls, event streams and downloads carry it).
+ * The server was started with ARMCAL_API_TOKEN: a dialog asks for the token and posts it to
+ * /api/v1/login, whose answer sets the session cookie (HttpOnly: this page never sees it, yet API
+ * calls, event streams and downloads carry it). The page keeps no copy of the token.
  */
 export function askForToken() {
   if (document.getElementById("token-dialog")) return;
-  const rejected = document.cookie.split("; ").some((c) => c.startsWith(`${TOKEN_COOKIE}=`));
   const input = h("input", { type: "password", id: "token", name: "token", required: true,
     autocomplete: "current-password", "aria-describedby": "token-hint" });
-  const form = h("form", { method: "dialog" },
-    h("h2", { id: "token-h" }, "API token needed"),
-    h("p", { id: "token-hint", class: rejected ? "error" : "small" }, rejected
-      ? "The stored token was not accepted by this server. Enter the current one."
-      : "This server protects its API (ARMCAL_API_TOKEN). Enter the token; this browser keeps it for this site until it is closed."),
+  const hint = h("p", { id: "token-hint", class: "small" },
+    "This server protects its API (ARMCAL_API_TOKEN). Enter the token; this browser stays logged in to this site until it is closed.");
+  const form = h("form", { method: "post", action: `${API}/login` },
+    h("h2", { id: "token-h" }, "API token needed"), hint,
     h("label", { for: "token" }, "API token"), input,
-    h("div", { class: "toolbar", style: "margin-top:.8rem" }, h("button", { type: "submit", id: "token-submit" }, "Use token")));
-  form.addEventListener("submit", (ev) => {
+    h("div", { class: "toolbar", style: "margin-top:.8rem" }, h("button", { type: "submit", id: "token-submit" }, "Log in")));
+  form.addEventListener("submit", async (ev) => {
     ev.preventDefault();
-    document.cookie = `${TOKEN_COOKIE}=${encodeURIComponent(input.value)}; path=/; SameSite=Strict`;
-    location.reload();
+    let response;
+    try {
+      response = await fetch(`${API}/login`, { method: "POST", body: new URLSearchParams({ token: input.value }) });
+    } catch (err) {
+      hint.textContent = `The server cannot be reached (${err.message}).`;
+      hint.className = "error";
+      return;
+    }
+    if (response.ok) {
+      location.reload();
+      return;
+    }
+    hint.textContent = response.status === 401 ? "This token was not accepted by this server. Enter the current one."
+      : `Login failed (HTTP ${response.status}).`;
+    hint.className = "error";
+    input.select();
   });
   const dialog = h("dialog", { id: "token-dialog", "aria-labelledby": "token-h" }, form);
   document.body.append(dialog);
