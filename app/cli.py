@@ -6,7 +6,6 @@ import logging
 import os
 import signal
 import socket
-import subprocess
 import sys
 from pathlib import Path
 
@@ -32,20 +31,31 @@ def cmd_db(args) -> int:
     from .core import migrate
     if args.db_command == "upgrade":
         migrate.upgrade(args.revision)
-    else:
-        migrate.downgrade(args.revision)
+        return 0
+    try:
+        migrate.downgrade(args.revision, force=args.force)
+    except migrate.DowngradeRefused as exc:
+        print(f"armcal: error: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 
 def cmd_worker(args) -> int:
     os.environ["ARMCAL_ROLE"] = "worker"       # database writes wait for locks (and retry)
+    parent = os.environ.pop("ARMCAL_PARENT_PID", None)
+    if parent is not None:                     # started by `armcal serve`: die with it, even on kill -9
+        from .jobs import set_parent_death_signal
+        set_parent_death_signal(signal.SIGKILL)
+        if os.getppid() != int(parent):        # it died before the signal was armed
+            return 1
     _configure(args)
     from .core import migrate
     from .core.config import get_settings
+    from .queue import get_queue
     if get_settings().migrate_on_start:
         migrate.upgrade()
     from .worker import run_worker
-    run_worker(get_settings().workers)
+    run_worker(get_settings().workers, get_queue())
     return 0
 
 
@@ -66,8 +76,11 @@ def cmd_serve(args) -> int:
     _configure(args)
     import uvicorn
 
+    from .connections import (ACCEPT_BATCH, BoundedServer, ConnectionLimits, connection_cap, protocol_class,
+                              raise_open_files_limit)
     from .core import migrate
     from .core.config import get_settings
+    from .supervisor import WorkerSupervisor
     settings = get_settings()
     if not is_loopback(args.host) and not settings.api_token and not (args.insecure or settings.allow_insecure):
         print(f"armcal: error: --host {args.host} is reachable from other machines and no ARMCAL_API_TOKEN "
@@ -78,29 +91,32 @@ def cmd_serve(args) -> int:
         log.warning("serving on %s without a token (--insecure)", args.host)
     if settings.migrate_on_start:
         migrate.upgrade()
+    open_files = raise_open_files_limit()
+    limits = ConnectionLimits(connection_cap(settings.max_connections, open_files),
+                              settings.header_timeout_seconds, settings.read_timeout_seconds)
+    log.info("connections: at most %d open (open files limit %d), request head within %g s, body data "
+             "every %g s", limits.cap, open_files, limits.header_timeout, limits.read_timeout)
     worker = None
     if settings.workers > 0:
-        worker = subprocess.Popen([sys.executable, "-m", "app.cli", "worker"], env=os.environ.copy())
+        worker = WorkerSupervisor([sys.executable, "-m", "app.cli", "worker"], os.environ.copy(),
+                                  stop_timeout=settings.shutdown_seconds + 30).start()
     # uvicorn re-raises SIGTERM after its shutdown: make it an exit so the worker is stopped too
     signal.signal(signal.SIGTERM, _exit)
     code = 0
     try:
         if args.demo:
             from .demo import load_demo
-            log.info("demo: queued jobs %s on the simulated 'paper' session", load_demo())
+            from .queue import get_queue
+            log.info("demo: queued jobs %s on the simulated 'paper' session", load_demo(get_queue().enqueue))
         # open event streams are closed after 2 s of a graceful stop instead of holding it forever
-        uvicorn.run("app.main:app", host=args.host, port=args.port, log_level="info",
-                    timeout_graceful_shutdown=2)
+        config = uvicorn.Config("app.main:app", host=args.host, port=args.port, log_level="info",
+                                timeout_graceful_shutdown=2, http=protocol_class(limits), backlog=ACCEPT_BATCH)
+        BoundedServer(config).run()
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else 1
     finally:
         if worker is not None:
-            worker.terminate()      # graceful: running jobs get ARMCAL_SHUTDOWN_SECONDS to finish
-            try:
-                worker.wait(timeout=settings.shutdown_seconds + 30)
-            except subprocess.TimeoutExpired:
-                worker.kill()
-                worker.wait()
+            worker.stop()
     # The interpreter's own teardown (numpy, scipy, plotly modules) takes seconds on a busy host
     # and there is nothing left to write: end now, so that `docker stop` sees the API gone.
     logging.shutdown()
@@ -134,6 +150,9 @@ def build_service_parser():
         p = db_sub.add_parser(name, help=f"{name} the schema (default {default})")
         p.add_argument("revision", nargs="?", default=default)
         p.add_argument("--data-dir", default=None)
+        if name == "downgrade":
+            p.add_argument("--force", action="store_true",
+                           help="downgrade even when it deletes data (it lists what first and refuses without)")
         p.set_defaults(func=cmd_db)
     return parser, sub
 

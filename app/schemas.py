@@ -2,9 +2,13 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, Strict
+
+# numbers as numbers: no bool (true -> 1) and no string ("10" -> 10) coercion, the 422 names the field
+Integer = Annotated[int, Strict()]
+Number = Annotated[float, Strict()]          # an int is a number too
 
 
 class RobotCreate(BaseModel):
@@ -18,7 +22,7 @@ class RobotCreate(BaseModel):
     name: str | None = Field(default=None, max_length=200)
     convention: Literal["dh", "mdh"]
     units: dict[str, str] | None = None
-    tool: list[float] | None = None
+    tool: list[Number] | None = None
     joints: list[dict[str, Any]]
 
 
@@ -91,13 +95,13 @@ class JobCreate(BaseModel):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"example": {
         "session_id": 1, "algorithm": "lm", "options": {}, "seed": 0}})
 
-    session_id: int = Field(ge=1, le=2**62)
+    session_id: Integer = Field(ge=1, le=2**62)
     algorithm: str | None = Field(default=None, max_length=64)
     algorithms: list[str] | Literal["all"] | None = Field(default=None, max_length=64)
     options: dict[str, Any] = Field(default_factory=dict)
-    seed: int = Field(default=0, ge=0, le=2**32 - 1)
-    test_fraction: float | None = Field(default=None, ge=0.0, le=0.9)
-    time_limit_seconds: float | None = Field(default=None, gt=0.0, le=7 * 24 * 3600.0)
+    seed: Integer = Field(default=0, ge=0, le=2**32 - 1)
+    test_fraction: Number | None = Field(default=None, ge=0.0, le=0.9)
+    time_limit_seconds: Number | None = Field(default=None, gt=0.0, le=7 * 24 * 3600.0)
     # checked by calib_core.runspec.parse_noise (a bool is not a noise): the 422 names the field
     drop_near_degenerate: Any = Field(default=None, json_schema_extra={"anyOf": [
         {"type": "number", "exclusiveMinimum": 0, "maximum": 1000}, {"const": "auto"}, {"type": "null"}]})
@@ -177,8 +181,13 @@ class ComparePublic(BaseModel):
 
 
 class Health(BaseModel):
+    """``status`` ok or error; ``database`` (lock probe and the last integrity check), ``storage``
+    (free space) and ``workers`` (the supervised worker under ``armcal serve``, else the workers
+    whose heartbeat is fresh) each ``ok ...`` or what is wrong."""
+
     status: str
     database: str
     storage: str = "ok"
+    workers: str = "unknown"
     queue: str
     version: str

@@ -27,7 +27,8 @@ class Settings(BaseSettings):
     upload_max_bytes : int
         Largest accepted measurement file.
     api_token : str or None
-        When set, every ``/api/v1`` call except ``/health`` needs ``Authorization: Bearer <token>``.
+        When set, every ``/api/v1`` call except ``/health`` and ``/login`` needs ``Authorization:
+        Bearer <token>`` or the dashboard's session cookie (set by ``POST /login``).
     max_attempts : int
         Runs of a job whose worker died before it is failed.
     shutdown_seconds : float
@@ -62,6 +63,20 @@ class Settings(BaseSettings):
         free space; ``/health`` reports it.
     allow_insecure : bool
         Allow ``armcal serve`` on a non-loopback address without ``api_token`` (``--insecure``).
+    max_connections : int
+        Open connections ``armcal serve`` keeps at most (lowered to fit the open files limit): at
+        the cap a new client closes the one waiting longest for its request head; when all are
+        busy it gets a 503.
+    header_timeout_seconds, read_timeout_seconds : float
+        A connection must send its request head within the first, and while it sends a body, some
+        data every second; otherwise it is closed.
+    integrity_check_seconds : float
+        Period of the database check (``PRAGMA quick_check`` on SQLite) whose result ``/health``
+        reports; after a database error it runs every 2 s until it passes, and writes are refused
+        (503) meanwhile.
+    plan_inline_max : int
+        A plan with ``n * candidates`` up to this runs inside the request; a larger one runs as a
+        plan job on a worker (time limit, cancelled when its request is abandoned).
     """
 
     model_config = SettingsConfigDict(env_prefix="ARMCAL_", env_file=".env", extra="ignore")
@@ -91,12 +106,22 @@ class Settings(BaseSettings):
     db_busy_seconds: float = 5.0
     min_free_bytes: int = 50 * 1024 * 1024
     allow_insecure: bool = False
+    max_connections: int = 1000
+    header_timeout_seconds: float = 10.0
+    read_timeout_seconds: float = 30.0
+    integrity_check_seconds: float = 300.0
+    plan_inline_max: int = 5000
 
     @model_validator(mode="after")
     def _default_database(self) -> "Settings":
         if not self.database_url:
             self.database_url = f"sqlite:///{(self.data_dir / 'armcal.db').resolve()}"
         return self
+
+    @property
+    def worker_silent_seconds(self) -> float:
+        """A worker (``armcal worker`` beats every second) silent this long is gone: 3 x ``stale_seconds``."""
+        return 3 * self.stale_seconds
 
     @property
     def queue_file(self) -> Path:

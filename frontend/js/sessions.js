@@ -148,16 +148,59 @@ function sessionsTable(sessions, stats, algos) {
     h("tbody", {}, rows)));
 }
 
+const PAGE_SIZE = 50;
+
+/** The page number (1-based) kept in the URL (?page=N), so a page of the list can be linked. */
+function pageFromUrl() {
+  const page = Number(new URLSearchParams(location.search).get("page"));
+  return Number.isInteger(page) && page > 0 ? page : 1;
+}
+
+/** "Sessions 51–100 of 10,000" and first / previous / next / last buttons. */
+function pager(page, count, go) {
+  const pages = Math.max(1, Math.ceil(count / PAGE_SIZE));
+  const first = count ? (page - 1) * PAGE_SIZE + 1 : 0;
+  const last = Math.min(count, page * PAGE_SIZE);
+  const button = (id, label, target, text) => h("button", { type: "button", id, class: "secondary", "aria-label": label,
+    disabled: target < 1 || target > pages || target === page, onclick: () => go(target) }, text);
+  return h("nav", { class: "toolbar pager", id: "sessions-pager", "aria-label": "Pages of sessions" },
+    button("pager-first", "first page", 1, "« first"), button("pager-prev", "previous page", page - 1, "‹ previous"),
+    h("span", { id: "sessions-count", role: "status", dataset: { count, page, pages } },
+      `Sessions ${first.toLocaleString()}–${last.toLocaleString()} of ${count.toLocaleString()} (page ${page} of ${pages})`),
+    button("pager-next", "next page", page + 1, "next ›"), button("pager-last", "last page", pages, "last »"));
+}
+
+async function showPage(page, algos) {
+  const box = document.getElementById("sessions");
+  box.setAttribute("aria-busy", "true");
+  const skip = (page - 1) * PAGE_SIZE;
+  const [sessions, stats] = await Promise.all([
+    api(`/sessions?skip=${skip}&limit=${PAGE_SIZE}`), api(`/sessions/stats?skip=${skip}&limit=${PAGE_SIZE}`)]);
+  const pages = Math.max(1, Math.ceil(sessions.count / PAGE_SIZE));
+  if (page > pages) return showPage(pages, algos);
+  const go = (target) => {
+    const url = new URL(location.href);
+    url.searchParams.set("page", String(target));
+    history.pushState({ page: target }, "", url);
+    showPage(target, algos).catch((err) => setError(box, err));
+  };
+  box.replaceChildren(...(sessions.count > PAGE_SIZE ? [pager(page, sessions.count, go)] : []),
+    sessionsTable(sessions.data, stats.data, algos),
+    h("p", { class: "small muted", id: "sessions-total" }, `${sessions.count.toLocaleString()} session(s) in all.`));
+  box.removeAttribute("aria-busy");
+  box.dataset.page = String(page);
+}
+
 async function main() {
   document.title = "Sessions · ArmCal";
   const listCard = h("section", { class: "card", "aria-labelledby": "list-h" }, h("h2", { id: "list-h" }, "Measurement sessions"),
     h("div", { id: "sessions" }, stateBox("Loading sessions…")));
   app.replaceChildren(h("h1", {}, "Sessions"), listCard);
   try {
-    const [robots, sessions, stats, algos] = await Promise.all([
-      api("/robots"), api("/sessions?limit=1000"), api("/sessions/stats"), algorithms()]);
+    const [robots, algos] = await Promise.all([api("/robots"), algorithms()]);
     app.insertBefore(uploadForm(robots.data), listCard);
-    document.getElementById("sessions").replaceChildren(sessionsTable(sessions.data, stats.data, algos));
+    await showPage(pageFromUrl(), algos);
+    window.addEventListener("popstate", () => showPage(pageFromUrl(), algos).catch((err) => setError(document.getElementById("sessions"), err)));
     app.dataset.ready = "true";
   } catch (err) {
     setError(document.getElementById("sessions"), err);

@@ -6,7 +6,6 @@ from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, HTTPException, Query
-from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, Response
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -25,6 +24,7 @@ from ..deps import MAX_ID, IdPath, SessionDep
 router = APIRouter(tags=["models"])
 
 MAX_ROWS = 100_000
+COMPENSATE_MAX_ROWS = 10_000      # each target is an iterative solve: the row budget of one request
 
 
 def finished_result(db, job_id: int):
@@ -74,6 +74,8 @@ def model_export_response(db, job_id: int, fmt: str) -> Response:
 
 
 Rows = Annotated[list[list[float]], Field(max_length=MAX_ROWS)]
+# checked while the list is validated: a longer one stops there, before its rows are converted
+CompensateRows = Annotated[list[list[float]], Field(max_length=COMPENSATE_MAX_ROWS)]
 
 
 class PredictIn(BaseModel):
@@ -92,8 +94,8 @@ class CompensateIn(BaseModel):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"example": {
         "targets": [[400.0, 0.0, 500.0]], "joints": [[0, 10, -20, 0, 45, 0]]}})
 
-    targets: Rows | None = None
-    joints: Rows | None = None
+    targets: CompensateRows | None = None
+    joints: CompensateRows | None = None
     csv: str | None = Field(default=None, max_length=20_000_000,
                             description="CSV text with x,y,z and optional q1..q6 instead of the arrays")
     angle_unit: Literal["deg", "rad"] = "deg"
@@ -119,8 +121,11 @@ def _user_error(exc: Exception) -> HTTPException:
 
 
 @router.post("/jobs/{job_id}/predict")
-def job_predict(db: SessionDep, job_id: IdPath, body: PredictIn) -> dict:
-    """Calibrated tool points (mm, robot base frame) for joint angles."""
+def job_predict(db: SessionDep, job_id: IdPath, body: PredictIn) -> JSONResponse:
+    """Calibrated tool points (mm, robot base frame) for joint angles (at most 100,000 rows).
+
+    Plain ``def`` routes returning a rendered response: the model, the maths and the JSON encoding
+    all run in the threadpool, never on the event loop (``/health`` and streams go on)."""
     _, model = loaded_model(db, job_id)
     nj = model.robot.n_joints
     try:
@@ -131,30 +136,38 @@ def job_predict(db: SessionDep, job_id: IdPath, body: PredictIn) -> dict:
         points = model.tool_positions(joints)
     except (DatasetError, ValueError) as exc:
         raise _user_error(exc) from None
-    return {"frame": "robot base", "unit": "mm", "prediction": model.tool_prediction,
-            "points": points.tolist()}
+    return JSONResponse({"frame": "robot base", "unit": "mm", "prediction": model.tool_prediction,
+                         "points": points.tolist()})
+
+
+def _within_budget(n: int) -> None:
+    if n > COMPENSATE_MAX_ROWS:
+        raise HTTPException(status_code=422, detail=f"csv: {n} target rows, more than the {COMPENSATE_MAX_ROWS} one "
+                                                    "request may compensate; send them in parts")
 
 
 @router.post("/jobs/{job_id}/compensate")
-async def job_compensate(db: SessionDep, job_id: IdPath, body: CompensateIn) -> dict:
+def job_compensate(db: SessionDep, job_id: IdPath, body: CompensateIn) -> JSONResponse:
     """Joint commands whose calibrated prediction reaches each target, with the remaining predicted
-    error; ``csv`` in the answer is the table the dashboard downloads."""
+    error; ``csv`` in the answer is the table the dashboard downloads. At most 10,000 targets per
+    request (each is an iterative solve)."""
     _, model = loaded_model(db, job_id)
     nj = model.robot.n_joints
     try:
         if body.csv is not None:
             start, targets = read_table(body.csv, nj, targets=True, angle_unit=body.angle_unit,
                                         length_unit=body.length_unit)
+            _within_budget(len(targets))
         else:
             targets = _array(body.targets, "targets", 3, 1000.0 if body.length_unit == "m" else 1.0)
             start = None if body.joints is None else _array(body.joints, "joints", nj,
                                                             np.pi / 180 if body.angle_unit == "deg" else 1.0)
             if start is not None and len(start) != len(targets):
                 raise HTTPException(status_code=422, detail=f"joints: {len(start)} rows for {len(targets)} targets")
-        result = await run_in_threadpool(compensate, model, targets, start, damping=body.damping)
+        result = compensate(model, targets, start, damping=body.damping)
     except (DatasetError, ValueError) as exc:
         raise _user_error(exc) from None
-    return {**result.to_dict(), "csv": result.to_csv()}
+    return JSONResponse({**result.to_dict(), "csv": result.to_csv()})
 
 
 class ValidateIn(BaseModel):
@@ -182,7 +195,7 @@ class ValidationsPublic(BaseModel):
 
 
 @router.post("/jobs/{job_id}/validate", response_model=ValidationPublic, status_code=201)
-async def job_validate(db: SessionDep, job_id: IdPath, body: ValidateIn) -> Validation:
+def job_validate(db: SessionDep, job_id: IdPath, body: ValidateIn) -> Validation:
     """Score the job's model on another session (same robot and setup); stored and listed."""
     job, model = loaded_model(db, job_id)
     ms = db.get(MeasurementSession, body.session_id)
@@ -193,7 +206,7 @@ async def job_validate(db: SessionDep, job_id: IdPath, body: ValidateIn) -> Vali
                                                     f"the model is {job.session.robot.key!r}")
     data = crud.dataset_of(db, session=ms)
     try:
-        report = await run_in_threadpool(validate, model, data)
+        report = validate(model, data)
     except (DatasetError, ValueError) as exc:
         raise HTTPException(status_code=422, detail=f"session_id: {exc}") from None
     row = Validation(job_id=job_id, session_id=ms.id, rmse=report["metrics"]["all"]["rmse"], data=report)

@@ -12,7 +12,7 @@ from sqlalchemy import func, select
 from calib_core.kinematics import Chain, forward
 
 from ... import crud, plots
-from ...models import CalibrationJob, CalibrationResult, MeasurementSession, Robot, Sample
+from ...models import FILENAME_MAX, NAME_MAX, CalibrationJob, CalibrationResult, MeasurementSession, Robot, Sample
 from ...schemas import SamplePublic, SamplesPublic, SessionPublic, SessionsPublic
 from ...core.storage import check_free_space
 from ...uploads import UploadError, parse_setup, read_upload
@@ -33,6 +33,12 @@ def get_session_or_404(db, session_id: int) -> MeasurementSession:
     return ms
 
 
+def _default_name(filename: str | None) -> str:
+    """The session's name when the form gives none: the file name, shortened to the one limit."""
+    name = filename or "session"
+    return name if len(name) <= NAME_MAX else name[:NAME_MAX - 1] + "…"
+
+
 def _read_limited(file: UploadFile, limit: int) -> bytes:
     file.file.seek(0)
     content = file.file.read(limit + 1)
@@ -46,7 +52,7 @@ def create_session(
     db: SessionDep, settings: SettingsDep,
     file: Annotated[UploadFile, File(description="CSV (q1..q6, L or x,y,z, optional split) or JSON")],
     robot: Annotated[str, Form(description="robot id or key, e.g. irb120", max_length=200)],
-    name: Annotated[str | None, Form(max_length=200)] = None,
+    name: Annotated[str | None, Form(max_length=NAME_MAX)] = None,
     measurement: Annotated[Literal["cable", "position"] | None, Form(description="default: from the columns")] = None,
     angle_unit: Annotated[Literal["deg", "rad"] | None, Form(description="default deg (JSON: its own)")] = None,
     length_unit: Annotated[Literal["mm", "m"] | None, Form(description="default mm (JSON: its own)")] = None,
@@ -62,6 +68,9 @@ def create_session(
 
     A plain ``def``: FastAPI runs it in the threadpool, so parsing a large file and writing its
     rows never block the event loop (other requests, ``/health``, the event streams)."""
+    if file.filename is not None and len(file.filename) > FILENAME_MAX:
+        raise HTTPException(status_code=422, detail=f"file: the file name has {len(file.filename)} characters, "
+                                                    f"more than {FILENAME_MAX}; rename the file")
     robot_row = crud.get_robot(db, ref=robot)
     if robot_row is None:
         known = ", ".join(db.scalars(select(Robot.key).order_by(Robot.key)))
@@ -76,7 +85,7 @@ def create_session(
     except UploadError as exc:
         raise HTTPException(status_code=422, detail=str(exc)) from None
     check_free_space(settings)
-    ms = crud.create_session(db, name=name or file.filename or "session", robot=robot_row,
+    ms = crud.create_session(db, name=name or _default_name(file.filename), robot=robot_row,
                              dataset=checked.dataset, filename=file.filename, setup=checked.setup,
                              n_parameters=checked.n_parameters)
     return session_public(ms)
@@ -91,14 +100,19 @@ def read_sessions(db: SessionDep, skip: Annotated[int, Query(ge=0, le=MAX_ID)] =
 
 
 @router.get("/stats")
-def read_session_stats(db: SessionDep) -> dict:
+def read_session_stats(db: SessionDep, skip: Annotated[int, Query(ge=0, le=MAX_ID)] = 0,
+                       limit: Annotated[int | None, Query(ge=1, le=1000)] = None) -> dict:
     """Per session: jobs by state and the best run so far (lowest test RMSE, mm; train RMSE when
     a run has no test points). ``{"data": [{"session_id", "n_jobs", "n_succeeded", "n_failed",
-    "n_active", "best_job_id", "best_algorithm", "best_rmse", "best_split"}]}``."""
+    "n_active", "best_job_id", "best_algorithm", "best_rmse", "best_split"}]}``. With ``skip`` /
+    ``limit``: the sessions of that page of ``GET /sessions`` (newest first) only."""
+    page = select(MeasurementSession.id)
+    if limit is not None:
+        page = crud.session_order(page).offset(skip).limit(limit)
     counts: dict[int, dict] = {}
-    for session_id, status, n in db.execute(select(CalibrationJob.session_id, CalibrationJob.status,
-                                                   func.count()).group_by(CalibrationJob.session_id,
-                                                                          CalibrationJob.status)):
+    for session_id, status, n in db.execute(select(CalibrationJob.session_id, CalibrationJob.status, func.count())
+                                            .where(CalibrationJob.session_id.in_(page.scalar_subquery()))
+                                            .group_by(CalibrationJob.session_id, CalibrationJob.status)):
         row = counts.setdefault(session_id, {"session_id": session_id, "n_jobs": 0, "n_succeeded": 0,
                                              "n_failed": 0, "n_active": 0, "best_job_id": None,
                                              "best_algorithm": None, "best_rmse": None, "best_split": None})
@@ -108,7 +122,8 @@ def read_session_stats(db: SessionDep) -> dict:
             row[key[status]] += n
     results = db.execute(select(CalibrationJob.session_id, CalibrationJob.id, CalibrationJob.algorithm,
                                 CalibrationResult.test_rmse, CalibrationResult.train_rmse)
-                         .join(CalibrationResult, CalibrationResult.job_id == CalibrationJob.id))
+                         .join(CalibrationResult, CalibrationResult.job_id == CalibrationJob.id)
+                         .where(CalibrationJob.session_id.in_(page.scalar_subquery())))
     for session_id, job_id, algorithm, test_rmse, train_rmse in results:
         value, split = (test_rmse, "test") if test_rmse is not None else (train_rmse, "train")
         row = counts.get(session_id)
