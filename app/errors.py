@@ -1,9 +1,11 @@
 """Errors the service answers as JSON ``{"detail": ...}`` instead of a plain-text 500.
 
 A busy database (a lock held longer than ``db_busy_seconds``, or no free pooled connection)
-and a full disk are 503 with ``Retry-After``: nothing was written, the client may retry.
-A request body nested too deeply is a 422; a 422 whose input holds NaN or Infinity
-serialises (the values are shown as text).
+and a full disk are 503 with ``Retry-After``: nothing was written, the client may retry. Any
+other database error (``disk I/O error``, ``database disk image is malformed``) is a 503 too and
+a fault (:mod:`app.core.integrity`): writes are refused until an integrity check passes. A
+request body nested too deeply is a 422; a 422 whose input holds NaN or Infinity serialises (the
+values are shown as text). Anything else is a JSON 500 (see :class:`app.middleware.Guard`).
 """
 from __future__ import annotations
 
@@ -14,11 +16,12 @@ from fastapi import FastAPI, Request
 from fastapi.encoders import jsonable_encoder
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import DatabaseError, OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 
 from calib_core.calibrate import jsonable
 
+from .core.integrity import GUARD, StorageFault
 from .core.storage import StorageFull
 
 log = logging.getLogger("armcal.api")
@@ -35,6 +38,10 @@ def database_problem(exc: BaseException) -> str | None:
     if "could not connect" in text or "connection refused" in text or "unable to open" in text:
         return f"database: unavailable ({str(getattr(exc, 'orig', exc))[:200]})"
     return None
+
+
+def _request_id(request: Request) -> str:
+    return getattr(request.state, "request_id", "-")
 
 
 def _safe(value):
@@ -60,13 +67,19 @@ def install(app: FastAPI) -> None:
             errors.append(_safe(jsonable(jsonable_encoder(e, custom_encoder={bytes: repr}))))
         return JSONResponse({"detail": errors}, status_code=422)
 
-    @app.exception_handler(OperationalError)
-    async def _operational(_request: Request, exc: OperationalError):
-        detail = database_problem(exc)
+    @app.exception_handler(DatabaseError)
+    async def _database(request: Request, exc: DatabaseError):
+        detail = database_problem(exc) if isinstance(exc, OperationalError) else None
         if detail is None:
-            log.exception("database error", exc_info=exc)
-            detail = f"database: {type(exc.orig).__name__}: {str(exc.orig)[:200]}"
+            log.error("request %s: database error", _request_id(request), exc_info=exc)
+            reason = f"{type(exc.orig).__name__}: {str(exc.orig)[:200]}"
+            GUARD.report(reason)
+            detail = f"database: {reason}; nothing was written, and writes are refused until an integrity check passes"
         return JSONResponse({"detail": detail}, status_code=503, headers=RETRY)
+
+    @app.exception_handler(StorageFault)
+    async def _fault(_request: Request, exc: StorageFault):
+        return JSONResponse({"detail": str(exc)}, status_code=503, headers=RETRY)
 
     @app.exception_handler(PoolTimeout)
     async def _pool(_request: Request, _exc: PoolTimeout):
@@ -78,12 +91,13 @@ def install(app: FastAPI) -> None:
         return JSONResponse({"detail": str(exc)}, status_code=503, headers=RETRY)
 
     @app.exception_handler(OSError)
-    async def _os(_request: Request, exc: OSError):
+    async def _os(request: Request, exc: OSError):
         if exc.errno == errno.ENOSPC:
             return JSONResponse({"detail": "storage: the disk is full; nothing was written"},
                                 status_code=503, headers=RETRY)
-        log.exception("OS error", exc_info=exc)
-        return JSONResponse({"detail": f"server: {type(exc).__name__}: {exc.strerror or exc}"}, status_code=500)
+        log.error("request %s: OS error", _request_id(request), exc_info=exc)
+        return JSONResponse({"detail": f"server: {type(exc).__name__}: {exc.strerror or exc} (request "
+                                       f"{_request_id(request)})"}, status_code=500)
 
     @app.exception_handler(RecursionError)
     async def _deep(_request: Request, _exc: RecursionError):

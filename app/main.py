@@ -5,20 +5,30 @@ The docs pages load Swagger UI and ReDoc from the installed ``fastapi-offline`` 
 """
 from __future__ import annotations
 
+import threading
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 from fastapi_offline import FastAPIOffline
+from sqlalchemy import text
 
 from . import crud, errors, pages
 from calib_core.algorithms import REGISTRY
 
 from .api.main import api_router
 from .api.routes.algorithms import describe
+from .core.config import get_settings
 from .core.db import session_factory
+from .core.integrity import GUARD
 from .middleware import Guard
 
 API_PREFIX = "/api/v1"
+
+
+def _select_one() -> str:
+    with session_factory()() as db:
+        db.execute(text("SELECT 1"))
+    return "ok"
 
 
 @asynccontextmanager
@@ -27,7 +37,13 @@ async def lifespan(_app: FastAPI):
         crud.sync_builtin_robots(db)
     for key in REGISTRY:          # import the methods now, not on the first page visit
         describe(key)
+    settings = get_settings()
+    GUARD.enforcing = True        # this process answers writes: a database fault refuses them
+    stop = threading.Event()
+    threading.Thread(target=GUARD.run_checks, name="integrity", daemon=True,
+                     args=(settings.database_url, _select_one, settings.integrity_check_seconds, stop)).start()
     yield
+    stop.set()
 
 
 def create_app() -> FastAPI:

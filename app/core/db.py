@@ -1,13 +1,16 @@
-"""Engine and sessions; SQLite gets WAL, a busy timeout and foreign keys."""
+"""Engine and sessions; SQLite gets WAL, a busy timeout, foreign keys and the ghost-WAL checks of
+:mod:`app.core.integrity`."""
 from __future__ import annotations
 
 from collections.abc import Iterator
 from functools import lru_cache
 
 from sqlalchemy import Engine, create_engine, event
+from sqlalchemy.exc import DisconnectionError
 from sqlalchemy.orm import Session, sessionmaker
 
 from .config import get_settings
+from .integrity import GUARD, StorageFault, file_identity, rescue_ghost
 
 
 def make_engine(url: str, busy_seconds: float = 30.0, pool_size: int = 40, max_overflow: int = 20,
@@ -19,15 +22,35 @@ def make_engine(url: str, busy_seconds: float = 30.0, pool_size: int = 40, max_o
         return create_engine(url, pool_pre_ping=True, **pool)
     engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": busy_seconds}, **pool)
     busy_ms = int(busy_seconds * 1000)
+    path = engine.url.database
 
     @event.listens_for(engine, "connect")
-    def _pragmas(dbapi_connection, _record):
+    def _pragmas(dbapi_connection, record):
         cursor = dbapi_connection.cursor()
         cursor.execute("PRAGMA journal_mode=WAL")
         cursor.execute("PRAGMA synchronous=NORMAL")
         cursor.execute("PRAGMA foreign_keys=ON")
         cursor.execute(f"PRAGMA busy_timeout={busy_ms}")
+        cursor.execute("SELECT count(*) FROM sqlite_master").fetchone()      # opens the -wal and -shm
         cursor.close()
+        record.info["files"] = file_identity(path)
+
+    @event.listens_for(engine, "checkout")
+    def _not_a_ghost(dbapi_connection, record, _proxy):
+        """A connection whose -wal or -shm was deleted or replaced is never used (app.core.integrity)."""
+        now = file_identity(path)
+        if record.info.get("files") != now:
+            outcome = rescue_ghost(dbapi_connection, path)
+            GUARD.files_changed(path, record.info.get("files"), now, outcome)
+            raise DisconnectionError(f"the database's files changed under this connection: {outcome}")
+
+    @event.listens_for(engine, "commit")
+    def _commit_to_the_files_on_disk(conn):
+        if conn.info.get("files") != file_identity(path):
+            raise StorageFault("database: its -wal or -shm file was deleted or replaced during this "
+                               "transaction; nothing was written, retry")
+        if GUARD.enforcing and GUARD.fault is not None:
+            raise StorageFault(GUARD.refusal())
 
     return engine
 

@@ -7,6 +7,8 @@ from pathlib import Path
 
 from alembic import command
 from alembic.config import Config
+from alembic.migration import MigrationContext
+from alembic.script import ScriptDirectory
 from sqlalchemy import text
 
 from .config import get_settings
@@ -67,6 +69,48 @@ def upgrade(revision: str = "head", url: str | None = None) -> None:
         command.upgrade(alembic_config(url), revision)
 
 
-def downgrade(revision: str = "-1", url: str | None = None) -> None:
+class DowngradeRefused(Exception):
+    """A downgrade would delete data; ``str`` says what (``--force`` runs it anyway)."""
+
+
+def _target(script: ScriptDirectory, revision: str, current: str | None) -> str | None:
+    """``revision`` as an id (None for ``base``); ``-N`` counts down from ``current``."""
+    if revision == "base":
+        return None
+    if revision.startswith("-") and revision[1:].isdigit():
+        target = current
+        for _ in range(int(revision[1:])):
+            if target is None:
+                raise ValueError(f"revision: {revision} goes below base")
+            target = script.get_revision(target).down_revision
+        return target
+    return script.get_revision(revision).revision
+
+
+def data_lost(revision: str, url: str | None = None) -> list[str]:
+    """What downgrading to ``revision`` would delete, from each migration's ``would_lose(conn)``
+    (every migration has one: a new migration that drops something says what)."""
+    script = ScriptDirectory.from_config(alembic_config(url))
+    engine = make_engine(url or get_settings().database_url)
+    try:
+        with engine.connect() as conn:
+            current = MigrationContext.configure(conn).get_current_revision()
+            if current is None:
+                return []
+            lost = []
+            for step in script.iterate_revisions(current, _target(script, revision, current)):
+                lost += [f"{item} (downgrade of {step.revision})" for item in step.module.would_lose(conn)]
+            return lost
+    finally:
+        engine.dispose()
+
+
+def downgrade(revision: str = "-1", url: str | None = None, force: bool = False) -> None:
+    """Downgrade to ``revision``; refused (:class:`DowngradeRefused`) when that would delete data,
+    unless ``force``."""
     with _migration_lock(url):
+        lost = data_lost(revision, url)
+        if lost and not force:
+            raise DowngradeRefused(f"downgrade to {revision} would delete: {'; '.join(lost)}. Back up the "
+                                   "database, then pass --force to downgrade anyway")
         command.downgrade(alembic_config(url), revision)

@@ -112,6 +112,14 @@ def upgrade() -> None:
 
 
 
+def would_lose(conn) -> list[str]:
+    """What :func:`downgrade` deletes: every row of every table (the shipped robots come back)."""
+    counts = {"user robot(s)": "SELECT count(*) FROM robot WHERE NOT builtin"}
+    for table in ("measurement_session", "sample", "calibration_job", "job_event", "calibration_result"):
+        counts[f"row(s) of {table}"] = f"SELECT count(*) FROM {table}"
+    return [f"{n} {what}" for what, query in counts.items() if (n := conn.exec_driver_sql(query).scalar())]
+
+
 def downgrade() -> None:
     with op.batch_alter_table('job_event', schema=None) as batch_op:
         batch_op.drop_index(batch_op.f('ix_job_event_job_id'))

@@ -25,6 +25,11 @@ def _recreate(autoincrement: bool) -> None:
             pass
 
 
+def would_lose(conn) -> list[str]:
+    """Nothing: the downgrade copies every row (only ids of deleted rows may be reused again)."""
+    return []
+
+
 def upgrade() -> None:
     _recreate(True)
 

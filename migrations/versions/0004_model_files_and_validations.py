@@ -39,6 +39,16 @@ def upgrade() -> None:
         batch_op.create_index(batch_op.f('ix_validation_job_id'), ['job_id'], unique=False)
 
 
+def would_lose(conn) -> list[str]:
+    """What :func:`downgrade` deletes: every stored model file and validation."""
+    lost = []
+    for table, what in (("calibrated_model", "model file(s) of succeeded jobs"), ("validation", "validation(s)")):
+        n = conn.exec_driver_sql(f"SELECT count(*) FROM {table}").scalar()
+        if n:
+            lost.append(f"{n} {what} (table {table})")
+    return lost
+
+
 def downgrade() -> None:
     with op.batch_alter_table('validation', schema=None) as batch_op:
         batch_op.drop_index(batch_op.f('ix_validation_job_id'))

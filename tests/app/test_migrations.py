@@ -12,8 +12,8 @@ from app.models import Base
 from .conftest import REPO
 
 TABLES = {"robot", "measurement_session", "sample", "calibration_job", "job_event", "calibration_result",
-          "calibrated_model", "validation"}
-NEW_IN_0004 = {"calibrated_model", "validation"}   # empty on an upgraded database
+          "calibrated_model", "validation", "plan_job", "worker"}
+NEW_AFTER_0003 = {"calibrated_model", "validation", "plan_job", "worker"}   # empty on an upgraded database
 
 
 def _tables(url):
@@ -66,7 +66,7 @@ def _rows(url) -> dict[str, int]:
         with engine.connect() as conn:
             present = set(inspect(conn).get_table_names())
             return {t: conn.exec_driver_sql(f"SELECT count(*) FROM {t}").scalar() for t in sorted(TABLES)
-                    if t in present and t not in NEW_IN_0004}
+                    if t in present and t not in NEW_AFTER_0003}
     finally:
         engine.dispose()
 
@@ -120,3 +120,65 @@ def test_0002_keeps_every_row_and_ids_are_not_reused(tmp_path):
     engine.dispose()
     migrate.downgrade("0001", url=url)
     assert _rows(url)["sample"] == 4
+
+
+def _cli_db(data_dir, *args):
+    return subprocess.run([sys.executable, "-m", "app.cli", "db", *args, "--data-dir", str(data_dir)],
+                          cwd=REPO, capture_output=True, text=True, timeout=120)
+
+
+def test_a_round_trip_with_data_keeps_the_sessions_and_jobs_working(tmp_path, paper_csv, setup_fields):
+    """Downgrades that would delete data refuse and say what; with --force and an upgrade, the older
+    session (its n_test was dropped) takes new jobs and its old results stay readable (issue 20)."""
+    import sqlite3
+
+    from .conftest import Service
+
+    data = tmp_path / "data"
+    svc = Service(data)
+    try:
+        svc.start_worker(workers=1)
+        ms = svc.upload(paper_csv.read_bytes(), name="old", **setup_fields).json()
+        assert ms["has_split"]
+        (job,) = svc.client.post("/jobs", json={"session_id": ms["id"], "algorithm": "lm"}).json()
+        assert svc.wait_job(job["id"])["status"] == "succeeded"
+        assert svc.client.post(f"/jobs/{job['id']}/validate", json={"session_id": ms["id"]}).status_code == 201
+    finally:
+        svc.stop()
+
+    assert _cli_db(data, "downgrade").returncode == 0          # 0005 -> 0004: no plan job to lose
+    refused = _cli_db(data, "downgrade")
+    assert refused.returncode == 2, refused.stderr
+    assert ("downgrade to -1 would delete: 1 model file(s) of succeeded jobs (table calibrated_model) (downgrade "
+            "of 0004); 1 validation(s) (table validation) (downgrade of 0004)") in refused.stderr
+    further = _cli_db(data, "downgrade", "0002")
+    assert further.returncode == 2 and "1 jobs' run specifications (calibration_job.spec)" in further.stderr
+    assert "1 sessions' parameter counts" in further.stderr
+    con = sqlite3.connect(data / "armcal.db")
+    assert con.execute("SELECT version_num FROM alembic_version").fetchone() == ("0004",)   # nothing changed
+    con.close()
+    assert _cli_db(data, "downgrade", "0002", "--force").returncode == 0
+    assert _cli_db(data, "upgrade").returncode == 0
+    con = sqlite3.connect(data / "armcal.db")
+    n_test = sum(line.endswith(",test") for line in paper_csv.read_text().splitlines())
+    assert con.execute("SELECT n_test, n_parameters FROM measurement_session").fetchone() == (n_test, None)
+    assert con.execute("SELECT spec FROM calibration_job").fetchone() == (None,)
+    con.close()
+
+    again = Service(data)
+    try:
+        again.start_worker(workers=1)
+        assert again.client.get(f"/jobs/{job['id']}/result").status_code == 200
+        assert again.client.get(f"/jobs/{job['id']}/model").status_code == 404      # --force said it goes
+        (new,) = again.client.post("/jobs", json={"session_id": ms["id"], "algorithm": "lm"}).json()
+        assert again.wait_job(new["id"])["status"] == "succeeded"
+        con = sqlite3.connect(data / "armcal.db")           # a split session whose test count is unknown
+        con.execute("UPDATE measurement_session SET n_test = NULL")
+        con.commit()
+        con.close()
+        rerun = again.client.post("/jobs", json={"session_id": ms["id"], "algorithm": "ekf", "seed": 1})
+        assert rerun.status_code == 201, rerun.text          # was a 500: n_samples - None
+        result = again.client.get(f"/jobs/{new['id']}/result").json()
+        assert result["n_test"] == n_test
+    finally:
+        again.stop()
