@@ -308,7 +308,7 @@ def execute(kind: str, job_id: int, requeue: Requeue) -> None:
         owner = lifecycle.claim(db, table, job_id, worker_id())
     if owner is None:
         return
-    outcome, store = Outcome("failed", "failed", "the worker stopped before the run ended"), None
+    outcome, store = None, None
     try:
         with session_factory()() as db:
             work = prepare(db, job_id)
@@ -316,12 +316,6 @@ def execute(kind: str, job_id: int, requeue: Requeue) -> None:
         pid, read_fd = _fork_run(table, job_id, owner, work)
         try:
             outcome = _supervise(table, job_id, owner, pid, read_fd, work.limit)
-        except KeyboardInterrupt:   # the worker is stopping now (SIGINT, or a graceful stop timed out)
-            outcome = None
-            with _interrupts_held():
-                _kill(pid)
-                _requeue_interrupted(table, kind, job_id, owner, requeue)
-            raise
         except BaseException:
             _kill(pid)
             raise
@@ -331,6 +325,10 @@ def execute(kind: str, job_id: int, requeue: Requeue) -> None:
     except Exception as exc:  # noqa: BLE001 - e.g. a SpecError: the job ends failed with the text
         log.warning("job %s %d: failed before its run: %s", kind, job_id, _reason(exc))
         outcome = Outcome("failed", "failed", _reason(exc))
+    except BaseException:       # the worker is stopping now (SIGINT, or a graceful stop timed out)
+        with _interrupts_held():
+            _requeue_interrupted(table, kind, job_id, owner, requeue)
+        raise
     finally:
         if outcome is not None:
             _store(table, job_id, owner, outcome, store)

@@ -2,6 +2,8 @@
 limit, cancelled when its client goes away); a compensate has a row budget and runs off the
 event loop; numbers are numbers; one length limit for a session's name; sessions page."""
 import json
+import signal
+import sqlite3
 import threading
 import time
 
@@ -110,6 +112,32 @@ def test_a_large_plan_without_a_worker_is_a_503_not_a_hang(tmp_path, paper_csv, 
         assert r.status_code == 503 and r.json()["detail"].startswith("plan: no worker is running"), r.text
         (plan,) = _plans(s, ms["id"])
         assert plan["status"] == "cancelled"
+    finally:
+        s.stop()
+
+
+def test_a_stopping_server_cancels_the_plan_its_request_waits_for(tmp_path, paper_csv, setup_fields):
+    """SIGTERM while a large plan's request waits: the API is gone within 5 s (it took 11.5 s with
+    plans computed in its threads) and the plan job ends cancelled, its run stopped."""
+    s = Service(tmp_path / "stop")
+    try:
+        s.start_worker(workers=1)
+        ms = s.upload(paper_csv.read_bytes(), name="stop", **setup_fields).json()
+        thread, _ = _post_plan_in_thread(s, ms["id"], LARGE, timeout=60)
+        plan = _new_plan(s, ms["id"], set())
+        wait_until(lambda: s.client.get(f"/plans/{plan['id']}").json()["status"] == "running", 60)
+        s.api.send_signal(signal.SIGTERM)
+        start = time.monotonic()
+        s.api.wait(timeout=10)
+        stopped = time.monotonic() - start
+        thread.join(10)
+        con = sqlite3.connect(s.data_dir / "armcal.db", timeout=30)
+        status = lambda: con.execute("SELECT status FROM plan_job WHERE id = ?", (plan["id"],)).fetchone()[0]  # noqa: E731
+        wait_until(lambda: status() == "cancelled", 10)
+        con.close()
+        wait_until(lambda: not _runs(s), 10)
+        print(f"API stopped {stopped:.2f} s after SIGTERM with a plan waiting; the plan job cancelled")
+        assert stopped < 5.0
     finally:
         s.stop()
 

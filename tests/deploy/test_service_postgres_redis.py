@@ -15,7 +15,8 @@ globals().update({name: getattr(test_jobs, name) for name in dir(test_jobs)
 
 def test_health(service):
     h = httpx.get(service.url + "/api/v1/health").json()
-    assert h == {"status": "ok", "database": "ok", "storage": "ok", "queue": "redis", "version": h["version"]}
+    assert h == {"status": "ok", "database": "ok", "storage": "ok", "queue": "redis", "version": h["version"],
+                 "workers": "ok: 1 worker(s) with 2 process(es)"}
 
 
 def test_rows_are_on_postgresql(service, lm_job):  # noqa: F811
