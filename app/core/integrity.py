@@ -97,12 +97,11 @@ class Integrity:
                 "integrity check passes (every 2 s); nothing was written")
 
     def status(self) -> str:
-        """``ok`` or the fault / failed check, for ``/health``."""
-        if self.fault is not None:
-            return f"error: {self.fault} (writes refused until an integrity check passes)"
-        if self.last_check is not None and self.last_check[1] != "ok":
-            return f"error: {self.last_check[1]}"
-        return "ok"
+        """``ok``, or the fault and the last failed check, for ``/health``."""
+        problems = [] if self.fault is None else [f"{self.fault} (writes refused until an integrity check passes)"]
+        if self.last_check is not None and self.last_check[1] not in ("ok", self.fault):
+            problems.append(f"integrity check: {self.last_check[1]}")
+        return "error: " + "; ".join(problems) if problems else "ok"
 
     def check(self, url: str, check_query) -> str:
         """Run the check; ``'ok'`` clears the fault. ``check_query`` is used for other databases."""

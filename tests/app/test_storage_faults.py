@@ -79,9 +79,11 @@ def test_a_damaged_database_shows_in_health_and_refuses_writes(tmp_path, paper_c
             assert svc.upload(paper_csv.read_bytes(), name=f"s{i}", **setup_fields).status_code == 201
         assert httpx.get(svc.url + API + "/health").json()["database"] == "ok"
         _damage(svc.data_dir / "armcal.db")
-        took = wait_until(lambda: httpx.get(svc.url + API + "/health").json()["database"] != "ok", 10)
-        health = httpx.get(svc.url + API + "/health").json()
-        assert health["status"] == "error" and health["database"].startswith("error: corrupt"), health
+        took = wait_until(lambda: "integrity check: corrupt: quick_check found" in
+                          httpx.get(svc.url + API + "/health").json()["database"], 10)
+        health = httpx.get(svc.url + API + "/health")
+        assert health.status_code == 503 and health.json()["status"] == "error", health.text
+        health = health.json()
         print(f"/health reported the damage {took:.2f} s after it: {health['database'][:160]}")
         for path in ("/sessions", "/sessions/1/samples", "/sessions/4/summary", "/sessions/stats"):
             r = svc.client.get(path)
