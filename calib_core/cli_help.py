@@ -20,6 +20,14 @@ EXAMPLES = {
     "predict": "armcal predict model.json poses.csv",
     "compensate": "armcal compensate model.json targets.csv --out commands.csv",
     "validate": "armcal validate model.json next-session.csv",
+    "program": "armcal program poses.csv --format rapid --out Campaign.mod",
+    "filter": "armcal filter model.json Cell.mod --out Cell-filtered.mod",
+    "iso9283": "armcal iso9283 plan --robot irb120 --out iso.csv --program rapid",
+}
+
+NESTED_EXAMPLES = {
+    "iso9283 plan": "armcal iso9283 plan --robot irb120 --out iso.csv --program rapid",
+    "iso9283 report": "armcal iso9283 report iso-measured.csv --model model.json --html iso.html",
 }
 
 ROBOT_HELP = ("robot model: a shipped one ({}) or a model file; irb120 is standard DH, irb120_mdh "

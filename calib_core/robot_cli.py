@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .campaign_program import read_campaign, write_program
+from .cli_help import NESTED_EXAMPLES, example
 from .frames import parse_frame
 from .iso9283 import format_report, iso_report, read_measurements
 from .iso9283_html import report_html
@@ -172,7 +173,7 @@ def add_robot_commands(sub) -> None:
 
     iso = sub.add_parser("iso9283", help="ISO 9283 pose accuracy and repeatability: plan the test, report it")
     iso_sub = iso.add_subparsers(dest="iso_command", required=True)
-    pl = iso_sub.add_parser("plan", help="the ISO cube, P1-P5 and 30 cycles as joint angles (and a program)")
+    pl = iso_sub.add_parser("plan", epilog=example(NESTED_EXAMPLES["iso9283 plan"]), help="the ISO cube, P1-P5 and 30 cycles as joint angles (and a program)")
     pl.add_argument("--robot", default="irb120", help=robots)
     pl.add_argument("--cube-size", type=float, default=None, help="edge of the cube, mm (default: the largest)")
     pl.add_argument("--plane", choices=list(PLANES), default="C1-C2-C7-C8", help="the measuring plane")
@@ -190,7 +191,7 @@ def add_robot_commands(sub) -> None:
     pl.add_argument("--json", action="store_true")
     pl.set_defaults(func=cmd_iso_plan)
 
-    rep = iso_sub.add_parser("report", help="AP and RP per pose from a measurement file")
+    rep = iso_sub.add_parser("report", epilog=example(NESTED_EXAMPLES["iso9283 report"]), help="AP and RP per pose from a measurement file")
     rep.add_argument("measurements", help="CSV: pose, cycle, x_c, y_c, z_c, x, y, z [, a_c, b_c, c_c, a, b, c] "
                                           "[, q1..q6]")
     rep.add_argument("--model", default=None, help="a model file: also AP and RP with the commands it compensates")
