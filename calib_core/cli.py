@@ -15,9 +15,11 @@ import numpy as np
 
 from .algorithms import algorithm_keys
 from .calibrate import RunOptions, run_calibration
+from .cli_help import ROBOT_HELP, CommandParser
 from .data import DatasetError, read_dataset
 from .lasertracker import read_lasertracker
 from .progress import ProgressBar, line_printer
+from .robot_cli import add_robot_commands
 from .robots import RobotModelError, list_robots, load_robot
 from .runspec import RunSpec, SpecError, parse_triple
 from .usage_cli import add_commands as add_usage_commands
@@ -51,11 +53,25 @@ def _fmt(value, digits: int = 4) -> str:
         else f"{value:.{digits}f}"
 
 
+def format_duration(seconds: float) -> str:
+    """A duration as people read it: 0.0412 -> '41 ms', 66.4165 -> '66.4 s', 4000 -> '1 h 07 min'."""
+    if seconds < 1:
+        ms = seconds * 1000
+        return f"{ms:.0f} ms" if ms >= 10 else f"{ms:.1f} ms"
+    if seconds < 120:
+        return f"{seconds:.1f} s"
+    if seconds < 3570:
+        minutes, rest = divmod(round(seconds), 60)
+        return f"{minutes} min {rest:02d} s"
+    hours, minutes = divmod(round(seconds / 60), 60)
+    return f"{hours} h {minutes:02d} min"
+
+
 def format_report(report: dict) -> str:
     """Readable table of a ``calibrate --json`` object."""
     lines = [f"{report['algorithm']} on {report['robot']} ({report['measurement']}): "
              f"{report['n_train']} train / {report['n_test']} test points, "
-             f"fit {report['fit_seconds'] * 1000:.1f} ms, {report['iterations']} iterations, "
+             f"fit {format_duration(report['fit_seconds'])}, {report['iterations']} iterations, "
              f"{report['message']}", "",
              f"{'stage':<8}{'split':<7}{'RMSE':>9}{'Std*':>9}{'Max':>9}{'sd':>9}   (mm)"]
     for stage in ("before", "after"):
@@ -70,7 +86,11 @@ def format_report(report: dict) -> str:
         note = "" if p.get("nominal") is not None else "   (start, fitted)"
         lines.append(f"{p['name']:<14}{p['unit']:<6}{base:>12.4f}{p['estimate']:>12.4f}"
                      f"{p['estimate'] - base:>11.4f}{_fmt(p['std']):>10}{note}")
-    lines.append(f"\ncondition number (column-scaled): {report['condition_number']:.3g}")
+    lines.append(f"\ncondition number before the fit (unit columns, at the start; decides what is dropped): "
+                 f"{report['condition_number']:.3g}")
+    after = report.get("diagnostics", {}).get("indices", {}).get("condition_number_unit_columns")
+    if after is not None:
+        lines.append(f"condition number at the estimate (unit columns; the warnings'): {after:.3g}")
     for d in report["dropped"]:
         lines.append(f"dropped {d['name']}: {d['reason']}")
     for warning in report.get("diagnostics", {}).get("warnings", []):
@@ -205,7 +225,7 @@ def _add_session_arguments(cal) -> None:
     """Flags that describe a session and its setup, shared by calibrate and benchmark."""
     cal.add_argument("--measurement", choices=["cable", "position"], default=None,
                      help="default: inferred from the columns")
-    cal.add_argument("--robot", default="irb120", help=f"shipped model ({', '.join(list_robots())}) or a model file")
+    cal.add_argument("--robot", default="irb120", help=ROBOT_HELP.format(", ".join(list_robots())))
     cal.add_argument("--anchor", default=None,
                      help="cable exit point X,Y,Z in the robot base frame, mm (a guess unless --fix-anchor)")
     cal.add_argument("--fix-anchor", action="store_true", help="take --anchor as exact")
@@ -234,8 +254,9 @@ def _add_session_arguments(cal) -> None:
 
 def build_parser():
     """The ``armcal`` parser and its subparsers (for extension by the service)."""
-    parser = argparse.ArgumentParser(prog="armcal", description="Robot arm kinematic calibration.")
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = argparse.ArgumentParser(prog="armcal", description="Robot arm kinematic calibration.",
+                                     epilog="armcal COMMAND --help gives each command's options, defaults and an example.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=CommandParser)
 
     cal = sub.add_parser("calibrate", help="identify the kinematic parameters from a data file")
     cal.add_argument("data", help="CSV (q1..q6, then L or x,y,z, optional split), JSON, or a "
@@ -284,6 +305,7 @@ def build_parser():
     rob = sub.add_parser("robots", help="list the shipped robot models")
     rob.set_defaults(func=cmd_robots)
     add_usage_commands(sub)
+    add_robot_commands(sub)
     return parser, sub
 
 

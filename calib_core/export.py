@@ -24,6 +24,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -238,6 +239,12 @@ def export_line(model: CalibratedModel) -> str | None:
             f"{model.document.get('algorithm')} model and {_mm(t['lm'])} for lm's geometry")
 
 
+def _comment_text(text: str) -> str:
+    """``text`` as the inside of an XML comment, which may not hold ``--``: ``evil---x`` (a robot
+    key) becomes ``evil- - -x``."""
+    return re.sub(r"-(?=-)", "- ", text)
+
+
 def to_urdf(model: CalibratedModel, template: str | None = None) -> str:
     """URDF text of the calibrated geometry (see the module docstring)."""
     kin, tool = exported_parts(model)
@@ -284,7 +291,7 @@ def to_urdf(model: CalibratedModel, template: str | None = None) -> str:
     header = (f"Calibrated by ArmCal ({model.document.get('algorithm')}, robot {model.robot.key}, "
               f"{model.measurement} data). Lengths in metres. armcal_flange is the flange, "
               f"armcal_tool the calibrated tool point.")
-    comments = "".join(f"<!-- {c.replace('--', '-')} -->\n" for c in (header, note) if c)
+    comments = "".join(f"<!-- {_comment_text(c)} -->\n" for c in (header, note) if c)
     return '<?xml version="1.0"?>\n' + comments + ET.tostring(root, encoding="unicode") + "\n"
 
 

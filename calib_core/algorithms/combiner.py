@@ -1,6 +1,6 @@
 """The stacking ensemble's combiner: folds, convex weights, and the discrete super learner.
 
-* :func:`random_folds` and :func:`joint_blocks` cut the training samples into folds: at random,
+* :func:`~.compensator.cv_folds` and :func:`joint_blocks` cut the training samples into folds: at random,
   or blocked in joint space (k-means clusters of the standardised joint angles, so that a held-out
   fold is a part of the workspace the other folds did not cover and the out-of-fold predictions
   include extrapolation);
@@ -19,18 +19,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import nnls
 
+from .compensator import cv_folds
 from .rbf import kmeans
 
 # Shares of the fitted weights the stack may keep (the rest is equal weights).
 SHRINKAGES = (0.0, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
-
-
-def random_folds(weight: np.ndarray, k: int, rng: np.random.Generator) -> list[np.ndarray]:
-    """``k`` folds (index arrays) of the samples with non-zero weight, permuted by ``rng``."""
-    active = np.flatnonzero(weight > 0)
-    if not 2 <= k <= len(active):
-        raise ValueError(f"cv_folds: expected 2 <= cv_folds <= {len(active)} (weighted samples), got {k}")
-    return np.array_split(active[rng.permutation(len(active))], k)
 
 
 def joint_blocks(joints: np.ndarray, weight: np.ndarray, k: int, rng: np.random.Generator) -> list[np.ndarray]:
@@ -49,7 +42,7 @@ def joint_blocks(joints: np.ndarray, weight: np.ndarray, k: int, rng: np.random.
     centres = kmeans(X, np.ones(len(X)), k, rng)
     label = np.argmin(((X[:, None, :] - centres[None]) ** 2).sum(-1), axis=1)
     folds = [active[label == c] for c in range(len(centres)) if np.any(label == c)]
-    return folds if len(folds) >= 2 else random_folds(weight, k, rng)
+    return folds if len(folds) >= 2 else cv_folds(weight, k, rng)
 
 
 def convex_weights(predictions: np.ndarray, target: np.ndarray, weight: np.ndarray) -> np.ndarray:

@@ -59,9 +59,9 @@ from .. import metrics
 from ..identifiability import same_setup_model
 from ..robots import load_robot
 from . import BASE_METHODS, make_calibrator
-from .base import Calibrator, CalibrationResult, notify
-from .combiner import choose, joint_blocks, random_folds
-from .compensator import compensate, inner_split, weighted_mse
+from .base import Calibrator, CalibrationResult, notify, share
+from .combiner import choose, joint_blocks
+from .compensator import compensate, cv_folds, inner_split, weighted_mse
 
 LOSSES = {
     "linear": lambda r: r,
@@ -237,16 +237,22 @@ class BoostingEnsemble(Calibrator):
                 left_out.append({"member": name, "reason": f"{model.robot.key} names no {p} alternative"})
         return models, left_out
 
-    def _fit_members(self, names, train, models, weight, seeds, progress=None, span=(0.0, 1.0)):
-        """Fitted member per name on ``weight``; members sharing a base reuse its fit (``bases``)."""
+    def _fit_members(self, names, train, models, weight, seeds, progress=None):
+        """Fitted member per name on ``weight``; members sharing a base reuse its fit (``bases``).
+
+        ``progress(fraction, message)`` over the members, each an equal share, within it the
+        member's own fraction."""
         fitted, bases = {}, {}
         for i, name in enumerate(names):
-            notify(progress, span[0] + (span[1] - span[0]) * i / len(names), f"em: {name}")
+            member_progress = share(progress, i / len(names), (i + 1) / len(names),
+                                    f"member {i + 1} of {len(names)} ({name}): ")
+            notify(member_progress, 0.0, "start")
             base_name, parameterisation, comp_key = parse_member(name)
             model = models[parameterisation]
             if base_name not in bases:
                 start = time.perf_counter()
-                bases[base_name] = self._make(base_name, seeds[base_name]).fit(train, model, sample_weight=weight)
+                bases[base_name] = self._make(base_name, seeds[base_name]).fit(train, model, sample_weight=weight,
+                                                                              progress=member_progress)
                 bases[base_name].seconds_ = time.perf_counter() - start
             base = bases[base_name]
             start = time.perf_counter()
@@ -258,11 +264,12 @@ class BoostingEnsemble(Calibrator):
                 shift = getattr(base, "joint_errors", None)
                 shifted = train if shift is None else replace(train, joints=train.joints + shift(train.joints))
                 net = self._make("bp", seed, COMPENSATOR_OPTIONS)
-                net.fit(shifted, base.model_, sample_weight=weight)
+                net.fit(shifted, base.model_, sample_weight=weight, progress=member_progress)
                 member = net if shift is None else _ShiftedJoints(base, net)
             else:
                 key, options = self._options(comp_key, COMPENSATOR_OPTIONS)
-                member = compensate(base, train, key, sample_weight=weight, random_state=seed, **options)
+                member = compensate(base, train, key, sample_weight=weight, random_state=seed,
+                                    progress=member_progress, **options)
             member.seconds_ = time.perf_counter() - start + base.seconds_
             fitted[name] = member
         return fitted, bases
@@ -270,7 +277,7 @@ class BoostingEnsemble(Calibrator):
     def _folds(self, train, weight, rng):
         if self.cv == "blocked":
             return joint_blocks(train.joints, weight, int(self.cv_folds), rng)
-        return random_folds(weight, int(self.cv_folds), rng)
+        return cv_folds(weight, int(self.cv_folds), rng)
 
     def out_of_fold(self, names, train, models, weight, folds, seeds, progress=None):
         """Out-of-fold predictions (M, N, dim) of ``names`` over ``folds`` (rows outside every
@@ -280,10 +287,8 @@ class BoostingEnsemble(Calibrator):
         for k, fold in enumerate(folds):
             w_fold = weight.copy()
             w_fold[fold] = 0.0
-            share = (k / (len(folds) + 1), (k + 1) / (len(folds) + 1))
-            fitted, _ = self._fit_members(names, train, models, w_fold, seeds,
-                                          lambda f, m: notify(progress, f, f"{m} (fold {k + 1} of {len(folds)})"),
-                                          share)
+            fitted, _ = self._fit_members(names, train, models, w_fold, seeds, progress=share(
+                progress, k / (len(folds) + 1), (k + 1) / (len(folds) + 1), f"em: fold {k + 1} of {len(folds)}, "))
             for m, name in enumerate(names):
                 oof[m, fold] = fitted[name].predict(train.joints[fold])
                 seconds[m] += fitted[name].seconds_
@@ -319,11 +324,8 @@ class BoostingEnsemble(Calibrator):
         self.choice_ = "stack" if outcome["choice"] == "stack" else names[outcome["choice"]]
         self.staged_weights_ = [np.pad(self.weights_ if t == len(names) else combine(t)["weights"],
                                        (0, len(names) - t)) for t in range(1, len(names) + 1)]
-        notify(progress, len(folds) / (len(folds) + 1), "em: refitting the members on the training set")
-        self.fitted_, self.bases_ = self._fit_members(
-            names, train, models, weight, seeds,
-            lambda f, m: notify(progress, f, f"{m} (refit on all training points)"),
-            (len(folds) / (len(folds) + 1), 1.0))
+        self.fitted_, self.bases_ = self._fit_members(names, train, models, weight, seeds, progress=share(
+            progress, len(folds) / (len(folds) + 1), 1.0, "em: refitting on the training set, "))
         for m, name in enumerate(names):
             seconds[m] += self.fitted_[name].seconds_
         self.members_ = [self.fitted_[n] for n in names]

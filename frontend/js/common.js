@@ -40,28 +40,39 @@ export async function api(path, options = {}) {
   return body;
 }
 
-const TOKEN_COOKIE = "armcal_token";
-
 /**
- * The server was started with ARMCAL_API_TOKEN: a dialog asks for the token once and keeps it
- * in a SameSite=Strict session cookie (so API calls, event streams and downloads carry it).
+ * The server was started with ARMCAL_API_TOKEN: a dialog asks for the token and posts it to
+ * /api/v1/login, whose answer sets the session cookie (HttpOnly: this page never sees it, yet API
+ * calls, event streams and downloads carry it). The page keeps no copy of the token.
  */
 export function askForToken() {
   if (document.getElementById("token-dialog")) return;
-  const rejected = document.cookie.split("; ").some((c) => c.startsWith(`${TOKEN_COOKIE}=`));
   const input = h("input", { type: "password", id: "token", name: "token", required: true,
     autocomplete: "current-password", "aria-describedby": "token-hint" });
-  const form = h("form", { method: "dialog" },
-    h("h2", { id: "token-h" }, "API token needed"),
-    h("p", { id: "token-hint", class: rejected ? "error" : "small" }, rejected
-      ? "The stored token was not accepted by this server. Enter the current one."
-      : "This server protects its API (ARMCAL_API_TOKEN). Enter the token; this browser keeps it for this site until it is closed."),
+  const hint = h("p", { id: "token-hint", class: "small" },
+    "This server protects its API (ARMCAL_API_TOKEN). Enter the token; this browser stays logged in to this site until it is closed.");
+  const form = h("form", { method: "post", action: `${API}/login` },
+    h("h2", { id: "token-h" }, "API token needed"), hint,
     h("label", { for: "token" }, "API token"), input,
-    h("div", { class: "toolbar", style: "margin-top:.8rem" }, h("button", { type: "submit", id: "token-submit" }, "Use token")));
-  form.addEventListener("submit", (ev) => {
+    h("div", { class: "toolbar", style: "margin-top:.8rem" }, h("button", { type: "submit", id: "token-submit" }, "Log in")));
+  form.addEventListener("submit", async (ev) => {
     ev.preventDefault();
-    document.cookie = `${TOKEN_COOKIE}=${encodeURIComponent(input.value)}; path=/; SameSite=Strict`;
-    location.reload();
+    let response;
+    try {
+      response = await fetch(`${API}/login`, { method: "POST", body: new URLSearchParams({ token: input.value }) });
+    } catch (err) {
+      hint.textContent = `The server cannot be reached (${err.message}).`;
+      hint.className = "error";
+      return;
+    }
+    if (response.ok) {
+      location.reload();
+      return;
+    }
+    hint.textContent = response.status === 401 ? "This token was not accepted by this server. Enter the current one."
+      : `Login failed (HTTP ${response.status}).`;
+    hint.className = "error";
+    input.select();
   });
   const dialog = h("dialog", { id: "token-dialog", "aria-labelledby": "token-h" }, form);
   document.body.append(dialog);
@@ -153,16 +164,16 @@ const webgl = (() => {
 })();
 
 let plotlyPromise = null;
-/** plotly.js (served from the installed plotly package), loaded once, in parallel with the API calls. */
+/** plotly.js (the strict bundle in frontend/vendor, no eval), loaded once, in parallel with the API calls. */
 export function loadPlotly() {
   if (window.Plotly) return Promise.resolve(window.Plotly);
   if (!plotlyPromise) {
     plotlyPromise = new Promise((resolve, reject) => {
       const script = document.createElement("script");
-      script.src = "/static/vendor/plotly.min.js";
+      script.src = "/static/vendor/plotly-strict.min.js";
       script.async = true;
       script.onload = () => { performance.mark("plotly-ready"); resolve(window.Plotly); };
-      script.onerror = () => reject(new Error("plotly.js could not be loaded from /static/vendor/plotly.min.js"));
+      script.onerror = () => reject(new Error("plotly.js could not be loaded from /static/vendor/plotly-strict.min.js"));
       document.head.append(script);
     });
   }
@@ -173,11 +184,71 @@ if (document.body && document.body.dataset.page !== "sessions") loadPlotly().cat
 /** Resolves once the browser has painted the next frame (a task after the frame's callbacks). */
 const afterPaint = () => new Promise((resolve) => requestAnimationFrame(() => setTimeout(resolve, 0)));
 
+// trace types Plotly draws with WebGL (into canvases under .gl-container); the rest are SVG
+const GL_TRACES = new Set(["scattergl", "scatterpolargl", "splom", "parcoords", "scatter3d", "surface", "mesh3d",
+  "cone", "streamtube", "isosurface", "volume"]);
+
+/**
+ * Why Plotly.react resolved on `target` without drawing `data` (null when it drew): its
+ * "WebGL is not supported" box, no WebGL canvas for WebGL traces, fewer SVG trace groups
+ * than visible SVG traces.
+ */
+function notDrawn(target, data) {
+  if (target.querySelector(".no-webgl")) return "WebGL is not available in this browser";
+  const shown = data.filter((t) => t.visible !== false && t.visible !== "legendonly");
+  const gl = shown.filter((t) => GL_TRACES.has(t.type)).length;
+  const canvases = [...target.querySelectorAll(".gl-container canvas")].filter((c) => c.width > 0 && c.height > 0);
+  if (gl && !canvases.length) return "its WebGL canvas is missing";
+  if (target.querySelectorAll("g.trace, g.hm").length < shown.length - gl) return "its traces were not drawn";
+  return null;
+}
+
+/** `text` broken at spaces into lines of at most `chars` characters, joined by <br>. */
+function wrapWords(text, chars) {
+  const lines = [];
+  for (const word of String(text).split(" ")) {
+    const last = lines.length - 1;
+    if (last >= 0 && (lines[last] + " " + word).length <= chars) lines[last] += " " + word;
+    else lines.push(word);
+  }
+  return lines.join("<br>");
+}
+
+/**
+ * A figure's layout for a narrow window: the legend goes under the figure in two columns instead
+ * of above it, where its rows would run over the plot (the figure grows by the legend's height
+ * from the container's min-height `height`, so the plot keeps its size); subplot titles are
+ * wrapped to the width of their subplot, with room above for their lines.
+ */
+function narrowLayout(layout, data, width, height) {
+  const plotWidth = width - (layout.margin?.l ?? 80) - (layout.margin?.r ?? 80);
+  let titleLines = 1;
+  const annotations = (layout.annotations || []).map((a) => {
+    const axis = Object.entries(layout).find(([k, v]) => /^xaxis\d*$/.test(k) && v?.domain
+      && v.domain[0] <= a.x && a.x <= v.domain[1]);
+    if (a.xref !== "paper" || a.showarrow !== false || !axis || String(a.text).includes("<br>")) return a;
+    const px = (axis[1].domain[1] - axis[1].domain[0]) * plotWidth;
+    const size = Math.min(a.font?.size || 16, 12);
+    const text = wrapWords(a.text, Math.max(10, Math.floor(px / (0.6 * size))));
+    titleLines = Math.max(titleLines, text.split("<br>").length);
+    return { ...a, text, font: { ...(a.font || {}), size } };
+  });
+  const top = Math.max(layout.margin?.t ?? 40, 16 * titleLines + 16);
+  const entries = data.filter((t) => t.showlegend !== false && t.name).length;
+  if (layout.showlegend === false || entries < 2) return { ...layout, annotations, margin: { ...layout.margin, t: top } };
+  const legendHeight = 20 * Math.ceil(entries / 2) + 16;
+  return { ...layout, annotations, height: height + legendHeight, margin: { ...layout.margin, t: top },
+    legend: { ...(layout.legend || {}), orientation: "h", entrywidthmode: "fraction", entrywidth: 0.5, font: { size: 10 },
+      x: 0, xanchor: "left", y: 0, yanchor: "bottom", yref: "container" } };
+}
+
 /**
  * Fetch a figure from the API and draw it with Plotly.react into `container`
- * (a .plot element). After Plotly has drawn and the frame is painted, container.dataset.rendered = "true"
+ * (a .plot element). After Plotly has drawn (its WebGL canvas or SVG traces are there, no
+ * "WebGL is not supported" box) and the frame is painted, container.dataset.rendered = "true"
  * and the performance mark "rendered:<container id>" is set
- * (tests and scripts wait on it); on an error it is "error", with no data "empty".
+ * (tests and scripts wait on it); on an error, or a figure Plotly could not draw, it is
+ * "error", with no data "empty".
  */
 export async function renderPlot(container, path, { emptyText, figure } = {}) {
   container.dataset.rendered = "false";
@@ -209,13 +280,21 @@ export async function renderPlot(container, path, { emptyText, figure } = {}) {
   if (!target) { target = h("div", { class: "plot-target" }); container.prepend(target); }
   // the card's heading names the plot: drop the figure's own title (kept in the API for downloads)
   const narrow = container.clientWidth < 600;
-  const layout = { ...fig.layout, autosize: true, title: { text: "" },
+  let layout = { ...fig.layout, autosize: true, title: { text: "" },
     margin: { ...(fig.layout.margin || {}), t: fig.layout.margin?.t > 80 ? 70 : 40, ...(narrow ? { l: 52, r: 12 } : {}) } };
   delete layout.width;
+  if (narrow) layout = narrowLayout(layout, fig.data, container.clientWidth, parseFloat(getComputedStyle(container).minHeight) || 320);
   await window.Plotly.react(target, fig.data, layout,
     { responsive: true, displaylogo: false, modeBarButtonsToRemove: ["lasso2d", "select2d"] });
   await afterPaint();
   container.removeAttribute("aria-busy");
+  const problem = notDrawn(target, fig.data);
+  if (problem) {
+    state.textContent = `Plot not drawn: ${problem}`;
+    state.classList.add("error");
+    container.dataset.rendered = "error";
+    return null;
+  }
   container.dataset.rendered = "true";
   if (container.id) performance.mark(`rendered:${container.id}`);
   container.dataset.fetchMs = String(Math.round(fetched - started));

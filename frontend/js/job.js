@@ -2,6 +2,7 @@
 import { api, fmt, fmtDate, h, badge, stateBox, algorithms, methodLabel, renderPlot, plotCard, idFromPath,
   FINAL, numCell, download } from "./common.js";
 import { validationCard } from "./validations.js";
+import { programFilterCard } from "./program_filter.js";
 import { diagnosticsCard, renderDiagnostics, renderTruth, truthCard } from "./diagnostics.js";
 
 const app = document.getElementById("app");
@@ -24,6 +25,7 @@ function progressCard(job) {
     h("h2", { id: "prog-h" }, "Progress"),
     h("label", { for: "progress", class: "small", id: "progress-label" }, `${job.message || job.status} (${Math.round(job.progress)} %)`),
     h("progress", { id: "progress", max: "100", value: String(job.progress) }),
+    h("p", { class: "small muted", id: "progress-eta", "aria-live": "off" }, ""),
     h("div", { class: "toolbar", style: "margin-top:.6rem" },
       h("button", { type: "button", class: "secondary", id: "cancel", onclick: cancel }, "Cancel run")),
     h("div", { class: "log", id: "log", role: "log", "aria-label": "messages of the method" }));
@@ -43,6 +45,39 @@ function logLine(text) {
   log.scrollTop = log.scrollHeight;
 }
 
+/** 75 -> "1:15", 3700 -> "1:01:40". */
+function clock(seconds) {
+  const s = Math.max(0, Math.round(seconds));
+  const [hh, mm, ss] = [Math.floor(s / 3600), Math.floor(s / 60) % 60, s % 60];
+  const two = (v) => String(v).padStart(2, "0");
+  return hh ? `${hh}:${two(mm)}:${two(ss)}` : `${mm}:${two(ss)}`;
+}
+
+/**
+ * Elapsed time and ETA of the run, from the last progress event's fraction and the run's own
+ * clock (elapsed_seconds, the server's), advanced by the page's clock between events:
+ * time left = elapsed * (1 - fraction) / fraction. Redrawn every second, so it never freezes.
+ */
+const eta = { fraction: 0, elapsed: null, seen: 0, timer: null };
+
+function drawEta() {
+  const box = document.getElementById("progress-eta");
+  if (!box || eta.elapsed === null) return;
+  const elapsed = eta.elapsed + (performance.now() - eta.seen) / 1000;
+  const f = eta.fraction;
+  const known = f >= 0.01 && f < 1 && elapsed >= 1;
+  const left = known ? elapsed * (1 - f) / f : null;
+  box.textContent = `elapsed ${clock(elapsed)}` + (known ? ` · about ${clock(left)} left` : "");
+  Object.assign(box.dataset, { elapsed: elapsed.toFixed(3), fraction: String(f), remaining: known ? left.toFixed(3) : "" });
+}
+
+function noteProgress(d) {
+  if (typeof d.elapsed_seconds !== "number") return;
+  Object.assign(eta, { fraction: d.progress / 100, elapsed: d.elapsed_seconds, seen: performance.now() });
+  if (!eta.timer) eta.timer = setInterval(drawEta, 1000);
+  drawEta();
+}
+
 function follow(job, onFinal) {
   const source = new EventSource(`/api/v1/jobs/${jobId}/events`);
   const update = (ev) => {
@@ -53,7 +88,8 @@ function follow(job, onFinal) {
     if (label) label.textContent = `${d.message || d.status} (${Math.round(d.progress)} %)`;
     document.getElementById("job-status").replaceChildren(badge(d.status));
     logLine(`${ev.type === "state" ? "[" + d.status + "] " : ""}${d.message}`);
-    if (ev.type === "state" && FINAL.has(d.status)) { source.close(); onFinal(); }
+    noteProgress(d);
+    if (ev.type === "state" && FINAL.has(d.status)) { clearInterval(eta.timer); source.close(); onFinal(); }
   };
   source.addEventListener("state", update);
   source.addEventListener("progress", update);
@@ -125,7 +161,7 @@ function infoList(result) {
     h("dt", {}, "iterations"), h("dd", {}, result.iterations ?? "—"),
     h("dt", {}, "converged"), h("dd", {}, (result.converged ?? result.success) ? "yes" : "no", result.message ? ` — ${result.message}` : ""),
     h("dt", {}, "points"), h("dd", {}, `${result.n_train} train, ${result.n_test} test`),
-    h("dt", {}, "condition number"), h("dd", { id: "condition-number" }, fmt(result.condition_number, 1)),
+    h("dt", {}, "condition number before the fit"), h("dd", { id: "condition-number", title: "unit-norm columns at the start point, where the identifiability check decides what to drop; the diagnostics give it at the estimate" }, fmt(result.condition_number, 1)),
     idf.rank !== undefined ? [h("dt", {}, "regressor rank"), h("dd", {}, idf.rank)] : null);
 }
 
@@ -163,14 +199,15 @@ const GEOMETRY = { fitted: "the geometry fitted to the whole model's own predict
   "geometric part": "the method's geometric part (a model file written before ArmCal chose the exported geometry)" };
 
 /** Which geometry the URDF and DH table hold, with its test RMSE beside the method's and lm's. */
-async function showExportGeometry(box) {
+async function showExportGeometry(box, job, algos) {
   let g;
   try { g = await api(`/jobs/${jobId}/export-geometry`); } catch (err) { box.replaceChildren(h("p", { class: "small error" }, err.message)); return; }
   box.dataset.source = g.source;
   if (g.source === "method") { box.replaceChildren(); box.dataset.ready = "true"; return; }
   const t = g.test_rmse;
+  const kind = algos[job.algorithm]?.kind || "non-geometric";
   box.replaceChildren(h("div", { class: "small result-note", id: "export-note" },
-    h("p", {}, "The URDF and the DH table hold ", h("strong", {}, GEOMETRY[g.source] || g.source), "."),
+    h("p", {}, `${job.algorithm} is ${/^[aeiou]/.test(kind) ? "an" : "a"} ${kind} method: its correction is not all geometric. `, "The URDF and the DH table hold ", h("strong", {}, GEOMETRY[g.source] || g.source), "."),
     h("p", {}, "Test RMSE: this geometry ", h("strong", { dataset: { metric: "export", value: t.export ?? "" } }, `${fmt(t.export, 4)} mm`),
       ", the whole model ", h("span", { dataset: { metric: "method", value: t.method ?? "" } }, `${fmt(t.method, 4)} mm`),
       ", lm's geometry ", h("span", { dataset: { metric: "lm", value: t.lm ?? "" } }, `${fmt(t.lm, 4)} mm`),
@@ -211,12 +248,13 @@ async function showResult(job, algos) {
         h("h2", { id: "drop-h" }, "Dropped parameters"),
         h("p", { class: "muted small" }, "Not identifiable from this data; kept at their nominal values."), droppedList(result))),
     ...plots.map(([kind, title, tall]) => plotCard(`plot-${kind}`, title, { tall })),
-    membersTable(result),
+    membersTable(result) || "",     // replaceChildren would show a null as the text "null"
     h("section", { class: "card", "aria-labelledby": "par-h" }, h("h2", { id: "par-h" }, "Parameters"), parameterTable(result)),
     diagnosticsCard(result) || "",
-    validationCard(job));
+    validationCard(job),
+    programFilterCard(job));
   box.dataset.ready = "true";
-  showExportGeometry(document.getElementById("export-geometry"));
+  showExportGeometry(document.getElementById("export-geometry"), job, algos);
   const truth = truthCard(jobId, job.session_id).then((card) => { if (card) box.append(card); return card; }).catch(() => null);
   // the per-point plot first, the others after it so they do not delay it
   await renderPlot(document.getElementById("plot-errors"), `/jobs/${jobId}/plots/errors`, { figure: errorsFigure });
@@ -236,6 +274,7 @@ function showFailure(job) {
 }
 
 async function finished(algos) {
+  clearInterval(eta.timer);
   const job = await api(`/jobs/${jobId}`);
   document.getElementById("job-status").replaceChildren(badge(job.status));
   document.getElementById("progress-card")?.remove();

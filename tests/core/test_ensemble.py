@@ -8,7 +8,8 @@ import pytest
 
 from calib_core.algorithms import make_calibrator
 from calib_core.algorithms.combiner import (SHRINKAGES, choose, convex_weights, joint_blocks, one_standard_error,
-                                            random_folds, stack_losses)
+                                            stack_losses)
+from calib_core.algorithms.compensator import cv_folds
 from calib_core.algorithms.em import weighted_median
 from calib_core.calibrate import evaluate, prepare
 from calib_core.model_file import CalibratedModel, model_document
@@ -242,7 +243,7 @@ def test_blocked_folds_hold_out_parts_of_the_workspace():
     weight = np.ones(300)
     weight[:10] = 0.0
     gaps = {}
-    for kind, folds in (("random", random_folds(weight, 3, np.random.default_rng(1))),
+    for kind, folds in (("random", cv_folds(weight, 3, np.random.default_rng(1))),
                         ("blocked", joint_blocks(joints, weight, 3, np.random.default_rng(1)))):
         assert np.array_equal(np.sort(np.concatenate(folds)), np.arange(10, 300))
         gap = []

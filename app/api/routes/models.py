@@ -6,7 +6,6 @@ from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, HTTPException, Query
-from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, Response
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -26,6 +25,7 @@ from ..deps import MAX_ID, IdPath, SessionDep
 router = APIRouter(tags=["models"])
 
 MAX_ROWS = 100_000
+COMPENSATE_MAX_ROWS = 10_000      # each target is an iterative solve: the row budget of one request
 
 
 def finished_result(db, job_id: int):
@@ -87,6 +87,8 @@ Rows = Annotated[list[list[float]], Field(max_length=MAX_ROWS)]
 Tool = Annotated[list[float], Field(min_length=3, max_length=3)] | None
 TOOL_HELP = ("another tool point (x, y, z mm in the flange frame): predicted from what transfers "
              "(the answer's 'transfer' says what)")
+# checked while the list is validated: a longer one stops there, before its rows are converted
+CompensateRows = Annotated[list[list[float]], Field(max_length=COMPENSATE_MAX_ROWS)]
 
 
 class PredictIn(BaseModel):
@@ -106,8 +108,8 @@ class CompensateIn(BaseModel):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"example": {
         "targets": [[400.0, 0.0, 500.0]], "joints": [[0, 10, -20, 0, 45, 0]]}})
 
-    targets: Rows | None = None
-    joints: Rows | None = None
+    targets: CompensateRows | None = None
+    joints: CompensateRows | None = None
     csv: str | None = Field(default=None, max_length=20_000_000,
                             description="CSV text with x,y,z and optional q1..q6 instead of the arrays")
     angle_unit: Literal["deg", "rad"] = "deg"
@@ -140,8 +142,11 @@ def _user_error(exc: Exception) -> HTTPException:
 
 
 @router.post("/jobs/{job_id}/predict")
-def job_predict(db: SessionDep, job_id: IdPath, body: PredictIn) -> dict:
-    """Calibrated tool points (mm, robot base frame) for joint angles."""
+def job_predict(db: SessionDep, job_id: IdPath, body: PredictIn) -> JSONResponse:
+    """Calibrated tool points (mm, robot base frame) for joint angles (at most 100,000 rows).
+
+    Plain ``def`` routes returning a rendered response: the model, the maths and the JSON encoding
+    all run in the threadpool, never on the event loop (``/health`` and streams go on)."""
     _, model = loaded_model(db, job_id)
     nj = model.robot.n_joints
     try:
@@ -153,21 +158,30 @@ def job_predict(db: SessionDep, job_id: IdPath, body: PredictIn) -> dict:
     except (DatasetError, ValueError) as exc:
         raise _user_error(exc) from None
     inside = model.in_region(joints)
-    return {"frame": "robot base", "unit": "mm", "prediction": model.tool_prediction,
-            "points": points.tolist(), "in_region": None if inside is None else inside.tolist(),
-            "tool": body.tool, "transfer": model.transfer if body.tool is not None else None}
+    return JSONResponse({"frame": "robot base", "unit": "mm", "prediction": model.tool_prediction,
+                         "points": points.tolist(), "in_region": None if inside is None else inside.tolist(),
+                         "tool": body.tool, "transfer": model.transfer if body.tool is not None else None})
+
+
+
+def _within_budget(n: int) -> None:
+    if n > COMPENSATE_MAX_ROWS:
+        raise HTTPException(status_code=422, detail=f"csv: {n} target rows, more than the {COMPENSATE_MAX_ROWS} one "
+                                                    "request may compensate; send them in parts")
 
 
 @router.post("/jobs/{job_id}/compensate")
-async def job_compensate(db: SessionDep, job_id: IdPath, body: CompensateIn) -> dict:
+def job_compensate(db: SessionDep, job_id: IdPath, body: CompensateIn) -> JSONResponse:
     """Joint commands whose calibrated prediction reaches each target, with the remaining predicted
-    error; ``csv`` in the answer is the table the dashboard downloads."""
+    error; ``csv`` in the answer is the table the dashboard downloads. At most 10,000 targets per
+    request (each is an iterative solve)."""
     _, model = loaded_model(db, job_id)
     nj = model.robot.n_joints
     try:
         if body.csv is not None:
             start, targets = read_table(body.csv, nj, targets=True, angle_unit=body.angle_unit,
                                         length_unit=body.length_unit)
+            _within_budget(len(targets))
         else:
             targets = _array(body.targets, "targets", 3, 1000.0 if body.length_unit == "m" else 1.0)
             start = None if body.joints is None else _array(body.joints, "joints", nj,
@@ -182,13 +196,13 @@ async def job_compensate(db: SessionDep, job_id: IdPath, body: CompensateIn) -> 
             if len(body.start) != nj:
                 raise HTTPException(status_code=422, detail=f"start: expected {nj} joint angles, got {len(body.start)}")
             start_pose = _array([body.start], "start", nj, np.pi / 180 if body.angle_unit == "deg" else 1.0)[0]
-        result = await run_in_threadpool(compensate, model, targets, start, start_pose=start_pose,
-                                         damping=body.damping, max_change_deg=body.max_change_deg,
-                                         nominal_tolerance_mm=body.nominal_tolerance_mm, tool=body.tool)
+        result = compensate(model, targets, start, start_pose=start_pose, damping=body.damping,
+                            max_change_deg=body.max_change_deg, nominal_tolerance_mm=body.nominal_tolerance_mm,
+                            tool=body.tool)
     except (DatasetError, ValueError) as exc:
         raise _user_error(exc) from None
-    return {**result.to_dict(), "csv": result.to_csv(),
-            "transfer": model.transfer if body.tool is not None else None}
+    return JSONResponse({**result.to_dict(), "csv": result.to_csv(),
+                         "transfer": model.transfer if body.tool is not None else None})
 
 
 class ValidateIn(BaseModel):
@@ -222,7 +236,7 @@ class ValidationsPublic(BaseModel):
 
 
 @router.post("/jobs/{job_id}/validate", response_model=ValidationPublic, status_code=201)
-async def job_validate(db: SessionDep, job_id: IdPath, body: ValidateIn) -> Validation:
+def job_validate(db: SessionDep, job_id: IdPath, body: ValidateIn) -> Validation:
     """Score the job's model on another session of the same robot, the tracker frame registered on it
     (or the stored one kept: ``keep_frame``; cable: the anchor registered with ``sensor_moved``), beside
     the nominal robot (``data.baseline``), with ``data.registration`` and ``data.warnings``; stored and listed."""
@@ -235,8 +249,8 @@ async def job_validate(db: SessionDep, job_id: IdPath, body: ValidateIn) -> Vali
                                                     f"the model is {job.session.robot.key!r}")
     data = crud.dataset_of(db, session=ms)
     try:
-        report = await run_in_threadpool(validate, model, data, keep_frame=body.keep_frame,
-                                         sensor_moved=body.sensor_moved, same_session=ms.id == job.session_id)
+        report = validate(model, data, keep_frame=body.keep_frame, sensor_moved=body.sensor_moved,
+                          same_session=ms.id == job.session_id)
     except (DatasetError, ValueError) as exc:
         raise HTTPException(status_code=422, detail=f"session_id: {exc}") from None
     row = Validation(job_id=job_id, session_id=ms.id, rmse=report["metrics"]["all"]["rmse"], data=report)
