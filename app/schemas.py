@@ -24,6 +24,8 @@ class RobotCreate(BaseModel):
     units: dict[str, str] | None = None
     tool: list[Number] | None = None
     joints: list[dict[str, Any]]
+    alternatives: dict[str, str] | None = Field(default=None, description=(
+        "other shipped files of the same arm by convention, e.g. {\"mdh\": \"irb120_mdh\"} (em's @mdh members)"))
 
 
 class RobotPublic(BaseModel):

@@ -90,7 +90,7 @@ def read_upload(content: bytes, *, filename: str | None, robot: RobotModel, meas
             need = "" if dataset.split is not None else \
                 f"; upload at least {min_rows(n_parameters, dataset.dim)} rows"
             raise DatasetError(f"too few readings: {len(dataset)} rows, of which {how} "
-                               f"{readings_text(n_train, dataset.dim)} for training, but {n_parameters} "
+                               f"{readings_text(n_train, dataset.dim, 'training rows')}, but {n_parameters} "
                                f"parameters to identify{need}")
         check_distinct_poses(dataset, n_parameters)
     except RecursionError:

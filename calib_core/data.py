@@ -890,9 +890,9 @@ def rows_needed(n_parameters: int, dim: int) -> int:
     return -(-int(n_parameters) // int(dim))
 
 
-def readings_text(n_rows: int, dim: int) -> str:
-    """``'30 rows (90 readings, 3 per row)'`` or ``'96 rows (96 readings)'``."""
-    return f"{n_rows} rows ({n_rows * dim} readings{f', {dim} per row' if dim > 1 else ''})"
+def readings_text(n_rows: int, dim: int, rows: str = "rows") -> str:
+    """``'30 rows (90 readings, 3 per row)'`` or ``'96 rows (96 readings)'`` (``rows`` names them)."""
+    return f"{n_rows} {rows} ({n_rows * dim} readings{f', {dim} per row' if dim > 1 else ''})"
 
 
 def _check_enough_rows(dataset, n_parameters):

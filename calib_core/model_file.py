@@ -335,7 +335,8 @@ class RBFNetworkBlock:
                    float(_field(d, "width", where)), _array(_field(d, "coef", where), f"{where}.coef"),
                    basis_model, d.get("name", "RBF network"), ctx.template.dim, _ranges(d, ctx, where))
 
-    transfer = "its correction is left out (it applies to the calibrated tool point only)"
+    transfer = ("its whole correction at the calibrated tool point (network and first-order term) is "
+                "carried as the smallest joint-angle change that makes it")
 
     def _basis(self, joints, tool=None):
         if self.basis_model is None:
@@ -344,16 +345,21 @@ class RBFNetworkBlock:
         c = len(self.centres) + 1
         return (model.jacobian(None, joints)[1] * model.scale) @ self.coef[self.dim * c:]
 
-    def predict(self, joints):
+    def _network(self, joints):
         X = (joint_features(_held(self.ranges, joints), self.features) - self.mean) / self.scale
         d2 = ((X[:, None, :] - self.centres[None]) ** 2).sum(-1)
         phi = np.column_stack([np.exp(-0.5 * d2 / self.width ** 2), np.ones(len(X))])
         dim, c = self.dim, phi.shape[1]
-        out = np.stack([phi @ self.coef[d * c:(d + 1) * c] for d in range(dim)], axis=1)
-        return self.base.predict(joints) + out + self._basis(joints)
+        return np.stack([phi @ self.coef[d * c:(d + 1) * c] for d in range(dim)], axis=1)
+
+    def predict(self, joints):
+        return self.base.predict(joints) + self._network(joints) + self._basis(joints)
 
     def predict_for_tool(self, joints, tool):
-        return self.base.predict_for_tool(joints, tool) + self._basis(joints, tool)
+        geometry = self.base.geometry()
+        return (self.base.predict_for_tool(joints, tool)
+                + transfer_correction(geometry, geometry.with_tool(tool), joints,
+                                      self._network(joints) + self._basis(joints)))
 
     def geometry(self) -> CalibrationModel:
         return self.base.geometry()
@@ -806,13 +812,17 @@ class CalibratedModel:
         A predictor that corrects the joints only (``joint_errors``) gives its points directly,
         the forward kinematics at the corrected joints, for cable and tracker data alike. With
         ``tool`` (3,) mm in the flange frame: the points of that other tool from what transfers
-        (:attr:`transfer`; for a cable model's length corrections: the geometry's).
+        (:attr:`transfer`; for a cable model's length corrections: the geometry's). The calibrated
+        tool point itself (to 1e-9 mm) is no other tool: everything applies.
         """
         q = _joints(joints, self.robot.n_joints)
         if tool is not None:
             tool = np.asarray(tool, dtype=float)
             if tool.shape != (3,) or not np.all(np.isfinite(tool)):
                 raise ValueError(f"tool: expected three finite numbers (mm, flange frame), got {tool!r}")
+            if np.allclose(tool, self.tool, rtol=0, atol=1e-9):
+                tool = None
+        if tool is not None:
             if hasattr(self.predictor, "tool_points"):
                 return self.predictor.tool_points(q, tool)
             if self.measurement == "cable":

@@ -534,7 +534,9 @@ class ResidualCompensator(Calibrator):
     transfer = "partial"
     transfer_note = ("geometry and its first-order term; the network's correction at the calibrated "
                      "tool point is carried as the smallest joint-angle change that makes it")
-    network_transfer = "joint"     # or 'drop': the network's correction is left out for another tool
+    # 'joint': the network's correction as a joint change, the first-order term with the new tool;
+    # 'joint_all': the network's and the first-order term's correction together as a joint change
+    network_transfer = "joint"
 
     def fit(self, train, model, sample_weight=None, progress=None, base=None):
         self.base_ = model if base is None else base
@@ -578,18 +580,23 @@ class ResidualCompensator(Calibrator):
         return self._base_predict(joints) + network + self._linear(self.geometric_model_, joints)
 
     def predict_for_tool(self, joints, tool):
-        """The base for ``tool``, the first-order term of the geometry with ``tool`` and (with
-        ``network_transfer='joint'``) the network's correction as the minimum-norm joint-angle
-        change dq that makes it at the calibrated tool point, moved to ``tool`` (J_tool(q) dq)."""
+        """The base for ``tool`` plus the correction carried to ``tool``: with
+        ``network_transfer='joint'`` the first-order term of the geometry with ``tool`` and the
+        network's correction as the minimum-norm joint-angle change dq that makes it at the
+        calibrated tool point, moved to ``tool`` (J_tool(q) dq); with ``'joint_all'`` the network's
+        and the first-order term's correction together as that joint change. At the calibrated
+        tool point (to 1e-9 mm) it is :meth:`predict`: everything applies there."""
         joints = np.asarray(joints, dtype=float)
+        if np.allclose(tool, self.geometric_model_.tool, rtol=0, atol=1e-9):
+            return self.predict(joints)
         moved = self.geometric_model_.with_tool(tool)
         base = self.base_
-        out = (moved.predict(None, joints) if isinstance(base, CalibrationModel)
-               else base.predict_for_tool(joints, tool)) + self._linear(moved, joints)
-        if self.network_transfer == "joint":
-            r = self.residual_model_.network(self.region_.clamp(joints))
-            out = out + transfer_correction(self.geometric_model_, moved, joints, r)
-        return out
+        out = moved.predict(None, joints) if isinstance(base, CalibrationModel) else base.predict_for_tool(joints, tool)
+        network = self.residual_model_.network(self.region_.clamp(joints))
+        if self.network_transfer == "joint_all":
+            return out + transfer_correction(self.geometric_model_, moved, joints,
+                                             network + self._linear(self.geometric_model_, joints))
+        return out + self._linear(moved, joints) + transfer_correction(self.geometric_model_, moved, joints, network)
 
 
 def transfer_correction(calibrated: CalibrationModel, moved: CalibrationModel, joints, correction):

@@ -137,11 +137,14 @@ class RBFCompensator(ResidualCompensator):
 
     key = "rbf"
     kind = "compensator"
-    # Measured on the transfer tuning splits (benchmarks/bench_transfer.py): carried as a joint
-    # change, its large Gaussian-unit correction moves another tool point further off than leaving
-    # it out does.
-    network_transfer = "drop"
-    transfer_note = "geometry and its first-order term; the network's correction is left out for another tool"
+    # Measured on real-data 50/50 splits 1-3 (SMR1 -> SMR3, benchmarks/bench_transfer.py): its
+    # first-order term, fitted beside the Gaussian units, is no geometry of its own; carried with
+    # the new tool it, or the network as a joint change on top, moved SMR3 further off than the
+    # nominal robot (1.16-1.93 mm against 0.95-1.06); the whole correction as one joint change gave
+    # 0.76-0.82.
+    network_transfer = "joint_all"
+    transfer_note = ("geometry; its whole correction at the calibrated tool point (network and "
+                     "first-order term) is carried as the smallest joint-angle change that makes it")
     _parameter_constraints = {
         "n_centers": [Interval(int, 1, 2000)],
         "width_factors": [Sequence(Interval(float, 0, 1e3, closed="right"), 1, 10)],

@@ -60,7 +60,7 @@ UPLOADS = {
     "rad_and_m_as_defaults": ({}, lambda p: _csv(p, angle=float, length=1e-3), 422, "look like radians"),
     "too_few_rows_for_default_split": ({}, lambda p: _csv(p, n=33), 422,
                                        "file: too few readings: 33 rows, of which a test fraction of 0.2 leaves 26 "
-                                       "rows (26 readings) for training, but 31 parameters to identify; upload at "
+                                       "training rows (26 readings), but 31 parameters to identify; upload at "
                                        "least 39 rows"),
     "too_few_rows_38": ({}, lambda p: _csv(p, n=38), 422, "upload at least 39 rows"),
     "json_nested_deep": ({}, lambda p: b"[" * 100_000 + b"]" * 100_000, 422, "file:"),
@@ -209,4 +209,5 @@ def test_too_small_split_for_the_session_is_refused(service, paper):
     assert r.status_code == 201, r.text
     r = service.client.post("/jobs", json={"session_id": r.json()["id"], "algorithm": "lm", "test_fraction": 0.5})
     assert r.status_code == 422
-    assert r.json()["detail"].startswith("test_fraction: leaves 22 training rows of 45, fewer than the 31 parameters")
+    assert r.json()["detail"].startswith(
+        "test_fraction: leaves 22 training rows (22 readings) of 45, fewer readings than the 31 parameters")

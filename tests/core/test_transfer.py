@@ -57,13 +57,15 @@ def test_fit_tool_recovers_a_known_offset(two_tools):
 
 def test_joint_space_corrections_carry_to_another_tool(two_tools):
     """phys identifies the joint errors with tool A and predicts tool B from its offset alone, to
-    0.01 mm; lm, whose geometry absorbed them at tool A, does worse; both beat the nominal robot."""
+    0.01 mm; lm, whose geometry absorbed them at tool A, does worse; both, and rbf's correction
+    carried as a joint change, beat the nominal robot."""
     p, train_b, test_b = two_tools
     out = {"before": _transfer_rmse(lambda q, t: p.model.with_tool(t).predict(None, q), p, train_b, test_b)}
-    for key, options in (("lm", {}), ("phys", {"prior_sd": None})):
+    for key, options in (("lm", {}), ("phys", {"prior_sd": None}), ("rbf", {})):
         cal = make_calibrator(key, **options).fit(p.train, p.model)
         out[key] = _transfer_rmse(cal.predict_for_tool, p, train_b, test_b)
     assert out["phys"] < 0.01 < out["lm"] < out["before"], out
+    assert out["rbf"] < out["before"], out
 
 
 @pytest.mark.parametrize("key", algorithm_keys())

@@ -105,7 +105,7 @@ def run_specs(job_in: JobCreate, ms: MeasurementSession, keys: list[str]) -> lis
     dim = MEASUREMENTS.get(ms.measurement, 1)
     if n_train is not None and ms.n_parameters is not None and n_train * dim < ms.n_parameters:
         raise HTTPException(status_code=422, detail=(
-            f"test_fraction: leaves {readings_text(n_train, dim)} of {ms.n_samples} rows for training, "
+            f"test_fraction: leaves {readings_text(n_train, dim, 'training rows')} of {ms.n_samples}, "
             f"fewer readings than the {ms.n_parameters} parameters to identify; give a smaller test_fraction"))
     return specs
 
