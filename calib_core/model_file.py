@@ -46,9 +46,17 @@ Blocks (``{"type": ..., "name": ...}``; arrays as nested lists, internal units m
     ``cos(q2)``, ``sin(2q4)`` or ``cos((q2+q3))``, ``unit`` 'deg' or 'rad', ``joint`` from 1).
 ``shifted_joints``
     the ``network`` block evaluated at ``q + dq(q)``, dq from the ``joint_errors`` block.
+``robot_model``
+    the ``block`` on another parameterisation of the same arm: its own ``robot`` and ``parameters``
+    (as the file's), the same measurement and set-up (an ``em`` member on the MDH file).
 ``stack``
     ``sum_m weight_m member_m(q)`` over ``members`` (``{name, weight, block}``; ``em``'s
     cross-validated stacking or selection).
+
+The network blocks and ``joint_errors`` carry ``ranges_deg`` ([[low, high], ...] per joint, deg):
+the calibrated region of the method. Outside it a network is evaluated at the joints held within
+the ranges (its correction is held at their ends; the geometric term is not) and ``joint_errors``
+holds its harmonics there; a block without ``ranges_deg`` (older files) does neither.
 
 Another method adds its own block with :func:`register_block` (a class with ``from_dict`` and
 ``predict``) and gives its fitted calibrator a ``model_block(encode)`` method returning the
@@ -69,7 +77,7 @@ from . import metrics as _metrics
 from .algorithms.base import Calibrator
 from .algorithms.bp import JointErrorNetwork
 from .algorithms.compensator import (Compensated, Network, NetworkResidual, ResidualCompensator,
-                                     joint_features)
+                                     joint_features, transfer_correction)
 from .algorithms.em import weighted_median
 from .algorithms.lm import LevenbergMarquardt
 from .algorithms.physical import JointErrorTerm, joint_error_basis
@@ -78,6 +86,7 @@ from .calibrate import jsonable
 from .kinematics import forward, forward_frames
 from .measurement import CalibrationModel, build_model, tracker_rotation
 from .parameters import to_display
+from .region import Region
 from .robots import RobotModelError, parse_robot
 
 FORMAT = "armcal-model"
@@ -132,6 +141,54 @@ def _field(d: dict, key: str, where: str):
     return d[key]
 
 
+def _ranges(d: dict, ctx: Context, where: str):
+    """``(low, high)`` rad (nj,) from a block's optional ``ranges_deg``, or None."""
+    value = d.get("ranges_deg")
+    if value is None:
+        return None
+    ranges = np.radians(_array(value, f"{where}.ranges_deg", (ctx.template.robot.n_joints, 2)))
+    if np.any(ranges[:, 0] > ranges[:, 1]):
+        raise ModelFileError(f"{where}.ranges_deg: a range's low end is above its high end")
+    return ranges[:, 0], ranges[:, 1]
+
+
+def _held(ranges, joints) -> np.ndarray:
+    """Joints (N, nj) held within the ranges (unchanged without ranges)."""
+    return joints if ranges is None else np.clip(joints, *ranges)
+
+
+def ranges_of(fitted) -> list:
+    """A fitted calibrator's calibrated ranges as ``ranges_deg`` (JSON lists)."""
+    return np.degrees(np.column_stack([fitted.region_.low, fitted.region_.high])).tolist()
+
+
+def layout(robot_dict, measurement, params: dict, where: str = "") -> CalibrationModel:
+    """The model layout (robot, measurement, parameter names, nominal values, identified mask,
+    fixed tracker rotation) of a file's ``robot``, ``measurement`` and ``parameters`` fields."""
+    at = f"{where}." if where else ""
+    try:
+        robot = parse_robot(_field({"robot": robot_dict} if robot_dict is not None else {}, "robot",
+                                   where or "model file"))
+    except RobotModelError as exc:
+        raise ModelFileError(f"{at}robot: {exc}") from None
+    if measurement not in ("cable", "position"):
+        raise ModelFileError(f"{at}measurement: expected 'cable' or 'position', got {measurement!r}")
+    start = build_model(robot, measurement, np.zeros((1, robot.n_joints)), np.zeros((1, 3 if measurement ==
+                        "position" else 1)))
+    names = list(_field(params, "names", f"{at}parameters"))
+    if names != list(start.params.names):
+        raise ModelFileError(f"{at}parameters.names: expected {list(start.params.names)} for {robot.key} "
+                             f"({measurement}), got {names}")
+    nominal = _array(_field(params, "nominal", f"{at}parameters"), f"{at}parameters.nominal", (len(names),))
+    mask = np.asarray(_field(params, "identified", f"{at}parameters"), dtype=bool)
+    if mask.shape != (len(names),):
+        raise ModelFileError(f"{at}parameters.identified: expected {len(names)} flags")
+    R0 = _array(_field(params, "base2tracker_fixed", f"{at}parameters"), f"{at}parameters.base2tracker_fixed",
+                (3, 3))
+    return replace(start, params=replace(start.params, nominal=nominal), values=nominal.copy(), mask=mask,
+                   base2tracker=R0)
+
+
 def load_block(d: dict, ctx: Context, where: str = "predictor"):
     kind = _field(d, "type", where)
     if kind not in BLOCKS:
@@ -151,8 +208,16 @@ class KinematicBlock:
     def from_dict(cls, d, ctx, where):
         return cls(ctx.model(_field(d, "values", where)), d.get("name", "geometry"))
 
+    transfer = "moves with the tool"
+
     def predict(self, joints):
         return self.model.predict(None, joints)
+
+    def predict_for_tool(self, joints, tool):
+        return self.model.with_tool(tool).predict(None, joints)
+
+    def geometry(self) -> CalibrationModel:
+        return self.model
 
     def joint_errors(self, joints):
         """Plain geometry corrects no joint: zeros (N, nj)."""
@@ -183,10 +248,12 @@ class _Basis:
     def to_dict(model: CalibrationModel | None):
         return None if model is None else {"values": model.values, "mask": model.mask}
 
-    def __call__(self, joints):
+    def __call__(self, joints, tool=None):
+        """The term at the model's tool point, or (``tool`` (3,) mm) at another one."""
         if self.model is None:
             return 0.0
-        J = self.model.jacobian(None, joints)[1] * self.model.scale
+        model = self.model if tool is None else self.model.with_tool(tool)
+        J = model.jacobian(None, joints)[1] * model.scale
         return J @ self.beta
 
 
@@ -194,8 +261,8 @@ class _Basis:
 class ResidualNetworkBlock:
     """``base(q) + y_scale * mean_k net_k(x) + basis(q) @ mean_k beta_k``, x standardised features."""
 
-    def __init__(self, base, features, mean, scale, sizes, activation, thetas, y_scale, basis, name):
-        self.base, self.features, self.mean, self.scale = base, features, mean, scale
+    def __init__(self, base, features, mean, scale, sizes, activation, thetas, y_scale, basis, name, ranges=None):
+        self.base, self.features, self.mean, self.scale, self.ranges = base, features, mean, scale, ranges
         self.net = Network(sizes, activation)
         self.thetas, self.y_scale, self.name = thetas, y_scale, name
         k = self.net.n_params
@@ -216,13 +283,26 @@ class ResidualNetworkBlock:
                    _array(_field(d, "mean", where), f"{where}.mean", (n_in,)),
                    _array(_field(d, "scale", where), f"{where}.scale", (n_in,)), sizes,
                    _field(d, "activation", where), thetas, float(_field(d, "y_scale", where)), basis,
-                   d.get("name", "residual network"))
+                   d.get("name", "residual network"), _ranges(d, ctx, where))
+
+    transfer = ("its correction at the calibrated tool point is carried as the smallest joint-angle "
+                "change that makes it")
+
+    def _network(self, joints):
+        X = (joint_features(_held(self.ranges, joints), self.features) - self.mean) / self.scale
+        k = self.net.n_params
+        return self.y_scale * np.mean([self.net.forward(t[:k], X) for t in self.thetas], axis=0)
 
     def predict(self, joints):
-        X = (joint_features(joints, self.features) - self.mean) / self.scale
-        k = self.net.n_params
-        out = np.mean([self.net.forward(t[:k], X) for t in self.thetas], axis=0)
-        return self.base.predict(joints) + self.y_scale * out + self.basis(joints)
+        return self.base.predict(joints) + self._network(joints) + self.basis(joints)
+
+    def predict_for_tool(self, joints, tool):
+        geometry = self.base.geometry()
+        return (self.base.predict_for_tool(joints, tool) + self.basis(joints, tool)
+                + transfer_correction(geometry, geometry.with_tool(tool), joints, self._network(joints)))
+
+    def geometry(self) -> CalibrationModel:
+        return self.base.geometry()
 
     def blocks(self):
         return [self] + self.base.blocks()
@@ -232,8 +312,9 @@ class ResidualNetworkBlock:
 class RBFNetworkBlock:
     """``base(q) + A(q) @ coef``: Gaussian units and a bias per output, then the basis term."""
 
-    def __init__(self, base, features, mean, scale, centres, width, coef, basis_model, name, dim):
+    def __init__(self, base, features, mean, scale, centres, width, coef, basis_model, name, dim, ranges=None):
         self.base, self.features, self.mean, self.scale, self.dim = base, features, mean, scale, dim
+        self.ranges = ranges
         self.centres, self.width, self.coef = centres, width, coef
         self.basis_model, self.name = basis_model, name
 
@@ -252,18 +333,36 @@ class RBFNetworkBlock:
                    _array(_field(d, "mean", where), f"{where}.mean", (n_in,)),
                    _array(_field(d, "scale", where), f"{where}.scale", (n_in,)), centres,
                    float(_field(d, "width", where)), _array(_field(d, "coef", where), f"{where}.coef"),
-                   basis_model, d.get("name", "RBF network"), ctx.template.dim)
+                   basis_model, d.get("name", "RBF network"), ctx.template.dim, _ranges(d, ctx, where))
 
-    def predict(self, joints):
-        X = (joint_features(joints, self.features) - self.mean) / self.scale
+    transfer = ("its whole correction at the calibrated tool point (network and first-order term) is "
+                "carried as the smallest joint-angle change that makes it")
+
+    def _basis(self, joints, tool=None):
+        if self.basis_model is None:
+            return 0.0
+        model = self.basis_model if tool is None else self.basis_model.with_tool(tool)
+        c = len(self.centres) + 1
+        return (model.jacobian(None, joints)[1] * model.scale) @ self.coef[self.dim * c:]
+
+    def _network(self, joints):
+        X = (joint_features(_held(self.ranges, joints), self.features) - self.mean) / self.scale
         d2 = ((X[:, None, :] - self.centres[None]) ** 2).sum(-1)
         phi = np.column_stack([np.exp(-0.5 * d2 / self.width ** 2), np.ones(len(X))])
         dim, c = self.dim, phi.shape[1]
-        out = np.stack([phi @ self.coef[d * c:(d + 1) * c] for d in range(dim)], axis=1)
-        if self.basis_model is not None:
-            J = self.basis_model.jacobian(None, joints)[1] * self.basis_model.scale
-            out = out + J @ self.coef[dim * c:]
-        return self.base.predict(joints) + out
+        return np.stack([phi @ self.coef[d * c:(d + 1) * c] for d in range(dim)], axis=1)
+
+    def predict(self, joints):
+        return self.base.predict(joints) + self._network(joints) + self._basis(joints)
+
+    def predict_for_tool(self, joints, tool):
+        geometry = self.base.geometry()
+        return (self.base.predict_for_tool(joints, tool)
+                + transfer_correction(geometry, geometry.with_tool(tool), joints,
+                                      self._network(joints) + self._basis(joints)))
+
+    def geometry(self) -> CalibrationModel:
+        return self.base.geometry()
 
     def blocks(self):
         return [self] + self.base.blocks()
@@ -273,8 +372,8 @@ class RBFNetworkBlock:
 class JointErrorNetworkBlock:
     """``model(q + angle_scale * net(x)) + basis(q) @ beta``, x standardised features of q."""
 
-    def __init__(self, model, features, mean, scale, sizes, theta, angle_scale, basis, name):
-        self.model, self.features, self.mean, self.scale = model, features, mean, scale
+    def __init__(self, model, features, mean, scale, sizes, theta, angle_scale, basis, name, ranges=None):
+        self.model, self.features, self.mean, self.scale, self.ranges = model, features, mean, scale, ranges
         self.net = Network(sizes, "tanh")
         self.theta, self.angle_scale, self.basis, self.name = theta, angle_scale, basis, name
 
@@ -287,14 +386,23 @@ class JointErrorNetworkBlock:
         return cls(ctx.model(_field(d, "values", where)), _field(d, "features", where),
                    _array(_field(d, "mean", where), f"{where}.mean", (sizes[0],)),
                    _array(_field(d, "scale", where), f"{where}.scale", (sizes[0],)), sizes, theta,
-                   float(_field(d, "angle_scale", where)), basis, d.get("name", "joint-error network"))
+                   float(_field(d, "angle_scale", where)), basis, d.get("name", "joint-error network"),
+                   _ranges(d, ctx, where))
 
     def joint_errors(self, joints):
-        X = (joint_features(joints, self.features) - self.mean) / self.scale
+        X = (joint_features(_held(self.ranges, joints), self.features) - self.mean) / self.scale
         return self.angle_scale * self.net.forward(self.theta[:self.net.n_params], X)
+
+    transfer = "its joint-angle corrections move with the tool"
 
     def predict(self, joints):
         return self.model.predict(None, joints + self.joint_errors(joints)) + self.basis(joints)
+
+    def predict_for_tool(self, joints, tool):
+        return self.model.with_tool(tool).predict(None, joints + self.joint_errors(joints)) + self.basis(joints, tool)
+
+    def geometry(self) -> CalibrationModel:
+        return self.model
 
     def blocks(self):
         return [self]
@@ -316,8 +424,13 @@ class WeightedMedianBlock:
             raise ModelFileError(f"{where}.votes: expected non-negative votes with a positive sum")
         return cls(members, votes, d.get("name", "weighted median"))
 
+    transfer = "each member by its own rule"
+
     def predict(self, joints):
         return weighted_median(np.stack([m.predict(joints) for m in self.members]), self.votes)
+
+    def predict_for_tool(self, joints, tool):
+        return weighted_median(np.stack([m.predict_for_tool(joints, tool) for m in self.members]), self.votes)
 
     def blocks(self):
         return [self] + [b for m in self.members for b in m.blocks()]
@@ -351,8 +464,8 @@ def _joint_error_term(d: dict, n_joints: int, where: str) -> tuple[JointErrorTer
 class JointErrorBlock:
     """``model(q + dq(q))``: named physical joint-angle terms added to the commanded joints."""
 
-    def __init__(self, model, terms, coef, name):
-        self.model, self.terms, self.coef, self.name = model, terms, coef, name
+    def __init__(self, model, terms, coef, name, ranges=None):
+        self.model, self.terms, self.coef, self.name, self.ranges = model, terms, coef, name, ranges
 
     @classmethod
     def from_dict(cls, d, ctx, where):
@@ -362,7 +475,7 @@ class JointErrorBlock:
         n_joints = ctx.template.robot.n_joints
         parsed = [_joint_error_term(t, n_joints, f"{where}.terms[{i}]") for i, t in enumerate(items)]
         return cls(ctx.model(_field(d, "values", where)), [t for t, _ in parsed],
-                   np.array([c for _, c in parsed]), d.get("name", "joint errors"))
+                   np.array([c for _, c in parsed]), d.get("name", "joint errors"), _ranges(d, ctx, where))
 
     @property
     def description(self) -> str:
@@ -379,17 +492,25 @@ class JointErrorBlock:
                 f"angles before the kinematics")
 
     def joint_errors(self, joints):
-        """dq (N, nj) rad at commanded joints (N, nj) rad."""
-        return joint_error_basis(self.terms, joints) @ self.coef
+        """dq (N, nj) rad at commanded joints (N, nj) rad (harmonics held at the range ends)."""
+        return joint_error_basis(self.terms, joints, _held(self.ranges, joints)) @ self.coef
+
+    transfer = "its joint-angle corrections move with the tool"
 
     def predict(self, joints):
         return self.model.predict(None, joints + self.joint_errors(joints))
 
-    def tool_points(self, joints):
-        """Tool points (N, 3) mm in the base frame at the corrected joints."""
+    def predict_for_tool(self, joints, tool):
+        return self.model.with_tool(tool).predict(None, joints + self.joint_errors(joints))
+
+    def geometry(self) -> CalibrationModel:
+        return self.model
+
+    def tool_points(self, joints, tool=None):
+        """Tool points (N, 3) mm in the base frame at the corrected joints (``tool``: another one)."""
         m = self.model
         return forward(m.chain, m.values[:m.n_kin], joints + self.joint_errors(joints),
-                       m.values[m.n_kin:m.n_kin + 3])
+                       m.values[m.n_kin:m.n_kin + 3] if tool is None else np.asarray(tool, dtype=float))
 
     def blocks(self):
         return [self]
@@ -412,11 +533,51 @@ class ShiftedJointsBlock:
         return cls(shift, load_block(_field(d, "network", where), ctx, f"{where}.network"),
                    d.get("name", "shifted joints"))
 
+    transfer = "its joint-angle corrections move with the tool"
+
     def predict(self, joints):
         return self.network.predict(joints + self.shift.joint_errors(joints))
 
+    def predict_for_tool(self, joints, tool):
+        return self.network.predict_for_tool(joints + self.shift.joint_errors(joints), tool)
+
+    def geometry(self) -> CalibrationModel:
+        return self.network.geometry()
+
     def blocks(self):
         return [self] + self.network.blocks() + self.shift.blocks()
+
+
+@register_block("robot_model")
+class RobotModelBlock:
+    """A ``block`` on another parameterisation of the same arm (its own ``robot`` and
+    ``parameters``, e.g. the modified-DH file of an ensemble member), same set-up and sensor."""
+
+    def __init__(self, block, robot_key, name):
+        self.block, self.robot_key, self.name = block, robot_key, name
+        self.transfer = block.transfer if hasattr(block, "transfer") else "moves with the tool"
+
+    @classmethod
+    def from_dict(cls, d, ctx, where):
+        template = layout(_field(d, "robot", where), ctx.template.measurement, _field(d, "parameters", where), where)
+        return cls(load_block(_field(d, "block", where), Context(template), f"{where}.block"), template.robot.key,
+                   d.get("name", f"on {template.robot.key}"))
+
+    @property
+    def description(self) -> str:
+        return f"a member on the robot file {self.robot_key} (another parameterisation of the same arm)"
+
+    def predict(self, joints):
+        return self.block.predict(joints)
+
+    def predict_for_tool(self, joints, tool):
+        return self.block.predict_for_tool(joints, tool)
+
+    def geometry(self) -> CalibrationModel:
+        return self.block.geometry()
+
+    def blocks(self):
+        return [self] + self.block.blocks()
 
 
 @register_block("stack")
@@ -447,8 +608,13 @@ class StackBlock:
         return (f"the prediction is a weighted sum of {len(self.members)} members "
                 f"({', '.join(f'{n} {w:.2f}' for n, w in zip(self.names, self.weights))})")
 
+    transfer = "each member by its own rule, with the same weights"
+
     def predict(self, joints):
         return np.tensordot(self.weights, np.stack([m.predict(joints) for m in self.members]), axes=1)
+
+    def predict_for_tool(self, joints, tool):
+        return np.tensordot(self.weights, np.stack([m.predict_for_tool(joints, tool) for m in self.members]), axes=1)
 
     def blocks(self):
         return [self] + [b for m in self.members for b in m.blocks()]
@@ -487,17 +653,20 @@ def _encode(fitted) -> dict:
             return {"type": "residual_network", "name": f"{fitted.key} residual network", "base": base,
                     "features": res.features_, "mean": res.scaler_.mean, "scale": res.scaler_.scale,
                     "sizes": res.net_.sizes, "activation": res.net_.activation,
-                    "networks": np.stack(res.thetas_), "y_scale": res.y_scale_, "basis": basis}
+                    "networks": np.stack(res.thetas_), "y_scale": res.y_scale_, "basis": basis,
+                    "ranges_deg": ranges_of(fitted)}
         if isinstance(res, RBFResidual):
             return {"type": "rbf_network", "name": f"{fitted.key} RBF network", "base": base,
                     "features": res.features, "mean": res.scaler_.mean, "scale": res.scaler_.scale,
-                    "centres": res.centres_, "width": res.width_, "coef": res.coef_, "basis": basis}
+                    "centres": res.centres_, "width": res.width_, "coef": res.coef_, "basis": basis,
+                    "ranges_deg": ranges_of(fitted)}
     if isinstance(fitted, JointErrorNetwork):
         return {"type": "joint_error_network", "name": "bp joint-error network",
                 "values": fitted.model_.values, "features": fitted.features,
                 "mean": fitted.scaler_.mean, "scale": fitted.scaler_.scale, "sizes": fitted.net_.sizes,
                 "theta": fitted.theta_, "angle_scale": fitted.angle_scale,
-                "basis": _Basis.to_dict(fitted.model_) if fitted.geometric_basis else None}
+                "basis": _Basis.to_dict(fitted.model_) if fitted.geometric_basis else None,
+                "ranges_deg": ranges_of(fitted)}
     if isinstance(fitted, Calibrator) and type(fitted).predict is Calibrator.predict:
         return _kinematic(fitted.model_)
     raise ModelFileError(f"{getattr(fitted, 'key', type(fitted).__name__)}: no model-file block for "
@@ -536,32 +705,14 @@ class CalibratedModel:
         version = document.get("version")
         if version != VERSION:
             raise ModelFileError(f"version: this reader knows version {VERSION}, the file is {version!r}")
-        try:
-            robot = parse_robot(_field(document, "robot", "model file"))
-        except RobotModelError as exc:
-            raise ModelFileError(f"robot: {exc}") from None
-        params = _field(document, "parameters", "model file")
         measurement = _field(document, "measurement", "model file")
-        if measurement not in ("cable", "position"):
-            raise ModelFileError(f"measurement: expected 'cable' or 'position', got {measurement!r}")
-        start = build_model(robot, measurement, np.zeros((1, robot.n_joints)), np.zeros((1, 3 if measurement ==
-                            "position" else 1)))
-        names = list(_field(params, "names", "parameters"))
-        if names != list(start.params.names):
-            raise ModelFileError(f"parameters.names: expected {list(start.params.names)} for {robot.key} "
-                                 f"({measurement}), got {names}")
-        nominal = _array(_field(params, "nominal", "parameters"), "parameters.nominal", (len(names),))
-        mask = np.asarray(_field(params, "identified", "parameters"), dtype=bool)
-        if mask.shape != (len(names),):
-            raise ModelFileError(f"parameters.identified: expected {len(names)} flags")
-        R0 = _array(_field(params, "base2tracker_fixed", "parameters"), "parameters.base2tracker_fixed", (3, 3))
-        template = replace(start, params=replace(start.params, nominal=nominal), values=nominal.copy(),
-                           mask=mask, base2tracker=R0)
+        template = layout(document.get("robot"), measurement, _field(document, "parameters", "model file"))
         self.context = Context(template)
         geometry = _field(document, "geometry", "model file")
         self.geometry = self.context.model(_field(geometry, "values", "geometry"))
         self.predictor = load_block(_field(document, "predictor", "model file"), self.context)
-        self.region = _region(document.get("region"), robot.n_joints)
+        self.region = _region(document.get("region"), template.robot.n_joints)
+        self.calibrated_region = None if self.region is None else Region.fit(self.region["training_joints"])
         baseline = document.get("baseline")
         self.baseline = None if baseline is None else \
             self.context.model(_field(baseline, "values", "baseline"))
@@ -594,6 +745,20 @@ class CalibratedModel:
     def non_geometric(self) -> list[dict]:
         """The blocks that are not plain geometry: ``{"type", "name", "corrects"}``."""
         return [{"type": b.type_name, "name": b.name, "corrects": _describe(b)} for b in self.predictor.blocks()]
+
+    @property
+    def transfer(self) -> list[dict]:
+        """What carries to another tool point: per non-geometric block ``{"type", "name",
+        "transfer"}`` (the geometry always moves with the tool)."""
+        return [{"type": b.type_name, "name": b.name, "transfer": b.transfer} for b in self.predictor.blocks()
+                if b.type_name not in ("stack", "weighted_median")]
+
+    def in_region(self, joints: np.ndarray) -> np.ndarray | None:
+        """True (N,) for poses inside the calibrated region (:meth:`Region.inside`); None for a
+        file written before ArmCal stored its training joints."""
+        if self.calibrated_region is None:
+            return None
+        return self.calibrated_region.inside(_joints(joints, self.robot.n_joints))
 
     @property
     def is_geometric(self) -> bool:
@@ -641,18 +806,35 @@ class CalibratedModel:
         return "full" if self.measurement == "position" or self.is_geometric or \
             hasattr(self.predictor, "tool_points") else "geometric"
 
-    def tool_positions(self, joints: np.ndarray) -> np.ndarray:
+    def tool_positions(self, joints: np.ndarray, tool=None) -> np.ndarray:
         """Tool points (N, 3) mm in the robot base frame, as calibrated (see :attr:`tool_prediction`).
 
         A predictor that corrects the joints only (``joint_errors``) gives its points directly,
-        the forward kinematics at the corrected joints, for cable and tracker data alike.
+        the forward kinematics at the corrected joints, for cable and tracker data alike. With
+        ``tool`` (3,) mm in the flange frame: the points of that other tool from what transfers
+        (:attr:`transfer`; for a cable model's length corrections: the geometry's). The calibrated
+        tool point itself (to 1e-9 mm) is no other tool: everything applies.
         """
+        q = _joints(joints, self.robot.n_joints)
+        if tool is not None:
+            tool = np.asarray(tool, dtype=float)
+            if tool.shape != (3,) or not np.all(np.isfinite(tool)):
+                raise ValueError(f"tool: expected three finite numbers (mm, flange frame), got {tool!r}")
+            if np.allclose(tool, self.tool, rtol=0, atol=1e-9):
+                tool = None
+        if tool is not None:
+            if hasattr(self.predictor, "tool_points"):
+                return self.predictor.tool_points(q, tool)
+            if self.measurement == "cable":
+                return forward(self.geometry.chain, self.kinematics, q, tool)
+            M, t = self.base2tracker()
+            return (self.predictor.predict_for_tool(q, tool) - t) @ M
         if self.is_geometric or self.tool_prediction == "geometric":
-            return self.tool_positions_geometric(joints)
+            return self.tool_positions_geometric(q)
         if hasattr(self.predictor, "tool_points"):
-            return self.predictor.tool_points(_joints(joints, self.robot.n_joints))
+            return self.predictor.tool_points(q)
         M, t = self.base2tracker()
-        return (self.predict(joints) - t) @ M
+        return (self.predict(q) - t) @ M
 
     @property
     def metrics(self) -> dict:
@@ -712,9 +894,7 @@ def _document(geometry: CalibrationModel, predictor: dict, *, algorithm: str, ki
     doc = jsonable({
         "format": FORMAT, "version": VERSION,
         "algorithm": algorithm, "kind": kind, "options": options,
-        "robot": geometry.robot.to_dict(), "measurement": geometry.measurement,
-        "parameters": {"names": p.names, "units": p.units, "groups": p.groups, "nominal": p.nominal,
-                       "identified": geometry.mask, "base2tracker_fixed": geometry.base2tracker},
+        **geometry.layout(), "measurement": geometry.measurement,
         "geometry": {"values": geometry.values,
                      "display": [{"name": n, "unit": to_display(0, u)[1], "value": float(to_display(v, u)[0])}
                                  for n, u, v in zip(p.names, p.units, geometry.values)]},

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..measurement import CalibrationModel
+from ..measurement import CalibrationModel, joint_jacobian
 from .base import Calibrator, check_stop, notify, share
 
 FEATURES = ("angles", "trig", "trig2", "kernel", "kernel_trig")
@@ -385,6 +385,14 @@ class ResidualModel:
     def predict(self, joints, basis=None) -> np.ndarray:
         raise NotImplementedError
 
+    def network(self, joints) -> np.ndarray:
+        """The learned part without the basis term, (N, dim) mm."""
+        raise NotImplementedError
+
+    def basis_coef(self) -> np.ndarray | None:
+        """Coefficients beta (m,) of the basis term (``predict = network + basis @ beta``)."""
+        raise NotImplementedError
+
 
 def cv_folds(weight: np.ndarray, k: int, rng: np.random.Generator) -> list[np.ndarray]:
     """``k`` folds (index arrays) of the samples with non-zero weight, permuted by ``rng``."""
@@ -456,6 +464,7 @@ class NetworkResidual(ResidualModel):
         self.net_ = Network((X.shape[1], *self.hidden, residual.shape[1]), self.activation)
         mask = self.net_.output_mask() if self.penalty == "output" else self.net_.weight_mask()
         m = 0 if B is None else B.shape[2]
+        self.n_basis_ = m
         penalty = self.alpha * np.concatenate([mask, np.ones(m)])
         self.thetas_, self.reports_ = [], []
         for i in range(self.n_networks):
@@ -479,14 +488,19 @@ class NetworkResidual(ResidualModel):
             self.reports_.append(report)
         return self
 
-    def predict(self, joints, basis=None):
+    def network(self, joints):
         X = self.scaler_(joint_features(np.asarray(joints, dtype=float), self.features_))
         k = self.net_.n_params
-        theta = np.mean(self.thetas_, axis=0)
-        out = np.mean([self.net_.forward(t[:k], X) for t in self.thetas_], axis=0)
+        return self.y_scale_ * np.mean([self.net_.forward(t[:k], X) for t in self.thetas_], axis=0)
+
+    def basis_coef(self):
+        return np.mean(self.thetas_, axis=0)[self.net_.n_params:] if self.n_basis_ else None
+
+    def predict(self, joints, basis=None):
+        out = self.network(joints)
         if basis is not None:
-            out = out + basis @ theta[k:] / self.y_scale_
-        return self.y_scale_ * out
+            out = out + basis @ self.basis_coef()
+        return out
 
     def summary(self) -> dict:
         """JSON-able training figures (validation MSE in mm^2)."""
@@ -517,6 +531,12 @@ class ResidualCompensator(Calibrator):
     """
 
     kind = "compensator"
+    transfer = "partial"
+    transfer_note = ("geometry and its first-order term; the network's correction at the calibrated "
+                     "tool point is carried as the smallest joint-angle change that makes it")
+    # 'joint': the network's correction as a joint change, the first-order term with the new tool;
+    # 'joint_all': the network's and the first-order term's correction together as a joint change
+    network_transfer = "joint"
 
     def fit(self, train, model, sample_weight=None, progress=None, base=None):
         self.base_ = model if base is None else base
@@ -547,9 +567,49 @@ class ResidualCompensator(Calibrator):
         if hasattr(self.residual_model_, "summary"):
             self.result_.extra.update(self.residual_model_.summary())
 
+    def _linear(self, model, joints):
+        """The basis term ``J(q) scale @ beta`` (N, dim) of ``model``, 0 without a basis."""
+        beta = self.residual_model_.basis_coef() if self.geometric_basis else None
+        return 0.0 if beta is None else geometric_basis(model, joints) @ beta
+
     def predict(self, joints):
+        """Base + network + first-order geometric term; the network is evaluated at the joints
+        held within the calibrated ranges (its correction is held at their ends)."""
         joints = np.asarray(joints, dtype=float)
-        return self._base_predict(joints) + self.residual_model_.predict(joints, self._basis(joints))
+        network = self.residual_model_.network(self.region_.clamp(joints))
+        return self._base_predict(joints) + network + self._linear(self.geometric_model_, joints)
+
+    def predict_for_tool(self, joints, tool):
+        """The base for ``tool`` plus the correction carried to ``tool``: with
+        ``network_transfer='joint'`` the first-order term of the geometry with ``tool`` and the
+        network's correction as the minimum-norm joint-angle change dq that makes it at the
+        calibrated tool point, moved to ``tool`` (J_tool(q) dq); with ``'joint_all'`` the network's
+        and the first-order term's correction together as that joint change. At the calibrated
+        tool point (to 1e-9 mm) it is :meth:`predict`: everything applies there."""
+        joints = np.asarray(joints, dtype=float)
+        if np.allclose(tool, self.geometric_model_.tool, rtol=0, atol=1e-9):
+            return self.predict(joints)
+        moved = self.geometric_model_.with_tool(tool)
+        base = self.base_
+        out = moved.predict(None, joints) if isinstance(base, CalibrationModel) else base.predict_for_tool(joints, tool)
+        network = self.residual_model_.network(self.region_.clamp(joints))
+        if self.network_transfer == "joint_all":
+            return out + transfer_correction(self.geometric_model_, moved, joints,
+                                             network + self._linear(self.geometric_model_, joints))
+        return out + self._linear(moved, joints) + transfer_correction(self.geometric_model_, moved, joints, network)
+
+
+def transfer_correction(calibrated: CalibrationModel, moved: CalibrationModel, joints, correction):
+    """A measurement correction (N, dim) at ``calibrated``'s tool point carried to ``moved``'s.
+
+    The smallest joint-angle change dq with ``J_q dq = correction`` (J_q the calibrated model's
+    joint Jacobian, (N, dim, nj)) is applied through ``moved``'s joint Jacobian: (N, dim) mm.
+    """
+    _, Jc = joint_jacobian(calibrated, joints)
+    _, Jm = joint_jacobian(moved, joints)
+    gram = Jc @ np.swapaxes(Jc, 1, 2) + 1e-9 * np.eye(Jc.shape[1])
+    dq = np.einsum("ndj,nd->nj", Jc, np.linalg.solve(gram, correction[..., None])[..., 0])
+    return np.einsum("ndj,nj->nd", Jm, dq)
 
 
 def compensate(base: Calibrator, train, compensator: str = "svm", sample_weight=None,
@@ -637,6 +697,9 @@ class Compensated(Calibrator):
 
     def predict(self, joints):
         return self.compensator_.predict(joints)
+
+    def predict_for_tool(self, joints, tool):
+        return self.compensator_.predict_for_tool(joints, tool)
 
 
 __all__ = ["joint_features", "Standardizer", "inner_split", "cv_folds", "Network", "train_network", "squared_loss",

@@ -91,7 +91,16 @@ class RBFResidual(ResidualModel):
         return self
 
     def predict(self, joints, basis=None):
+        if basis is None and self.n_basis_:
+            return self.network(joints)
         return self._design(joints, basis, self.width_) @ self.coef_
+
+    def network(self, joints):
+        units = self.dim_ * (len(self.centres_) + 1)
+        return self._design(joints, None, self.width_) @ self.coef_[:units]
+
+    def basis_coef(self):
+        return self.coef_[self.dim_ * (len(self.centres_) + 1):] if self.n_basis_ else None
 
     def summary(self) -> dict:
         """Chosen width factor and ridge lambda, inner-validation MSE (mm^2)."""
@@ -128,6 +137,14 @@ class RBFCompensator(ResidualCompensator):
 
     key = "rbf"
     kind = "compensator"
+    # Measured on real-data 50/50 splits 1-3 (SMR1 -> SMR3, benchmarks/bench_transfer.py): its
+    # first-order term, fitted beside the Gaussian units, is no geometry of its own; carried with
+    # the new tool it, or the network as a joint change on top, moved SMR3 further off than the
+    # nominal robot (1.16-1.93 mm against 0.95-1.06); the whole correction as one joint change gave
+    # 0.76-0.82.
+    network_transfer = "joint_all"
+    transfer_note = ("geometry; its whole correction at the calibrated tool point (network and "
+                     "first-order term) is carried as the smallest joint-angle change that makes it")
     _parameter_constraints = {
         "n_centers": [Interval(int, 1, 2000)],
         "width_factors": [Sequence(Interval(float, 0, 1e3, closed="right"), 1, 10)],
