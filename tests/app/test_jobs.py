@@ -239,5 +239,5 @@ def test_algorithms_say_what_carries_to_another_tool(service):
     assert listed["lm"]["transfer"]["to_another_tool"] == "full"
     assert listed["phys"]["transfer"]["to_another_tool"] == "full"
     assert listed["rbf"]["transfer"]["to_another_tool"] == "partial"
-    assert "left out" in listed["rbf"]["transfer"]["note"]
+    assert "whole correction" in listed["rbf"]["transfer"]["note"] and "joint-angle change" in listed["rbf"]["transfer"]["note"]
     assert all(a["transfer"]["note"] for a in listed.values())
