@@ -237,3 +237,32 @@ def test_sessions_page_with_a_count_and_their_stats(svc, session):
     assert {row["session_id"] for row in paged} <= {everything["data"][0]["id"]}
     stats = {row["session_id"] for row in svc.client.get("/sessions/stats").json()["data"]}
     assert session["id"] in stats
+
+
+@pytest.mark.parametrize("route, body, field", [
+    ("predict", {"joints": [["0", 10, -20, 0, 45, 0]]}, "joints"),
+    ("predict", {"joints": [[0, 10, -20, 0, 45, 0]], "tool": [0, 0, "118"]}, "tool"),
+    ("compensate", {"targets": [[400, 0, True]]}, "targets"),
+    ("compensate", {"targets": [[400, 0, 500]], "damping": "1"}, "damping"),
+    ("compensate", {"targets": [[400, 0, 500]], "max_change_deg": True}, "max_change_deg"),
+    ("compensate", {"targets": [[400, 0, 500]], "start": ["0", 0, 0, 0, 0, 0]}, "start"),
+    ("validate", {"session_id": "1"}, "session_id"),
+    ("validate", {"session_id": 1, "keep_frame": "yes"}, "keep_frame"),
+])
+def test_usage_numbers_are_numbers(svc, session, route, body, field):
+    """predict, compensate and validate take numbers as numbers, as POST /jobs does: a string or a
+    boolean is a 422 naming the field (checked before the model is loaded: job 1 need not exist)."""
+    r = svc.client.post(f"/jobs/1/{route}", json=body)
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"][0]["loc"][:2] == ["body", field], r.text
+
+
+@pytest.mark.parametrize("path, body, field", [
+    ("/programs", {"csv": "q1,q2,q3,q4,q5,q6\n0,0,0,0,0,0\n", "format": "rapid", "dwell": "2"}, "dwell"),
+    ("/iso9283/plan", {"cycles": "30"}, "cycles"),
+    ("/iso9283/plan", {"floor": True}, "floor"),
+])
+def test_robot_side_numbers_are_numbers(svc, path, body, field):
+    r = svc.client.post(path, json=body)
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"][0]["loc"][:2] == ["body", field], r.text

@@ -19,6 +19,7 @@ from calib_core.iso9283_plan import PLANES, plan_iso
 from calib_core.robot_programs import LANGUAGES, CampaignOptions
 
 from ... import iso9283_plots
+from ...schemas import Integer, Number
 from ..deps import MAX_ID, SessionDep
 from .models import loaded_model
 from .programs import robot_or_404
@@ -32,18 +33,18 @@ class PlanIn(BaseModel):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"example": {"robot": "irb120", "tcp": [0, 0, 118]}})
 
     robot: str = Field("irb120", max_length=200, description="robot id or key")
-    cube_size: float | None = Field(None, gt=0, le=10_000, description="edge of the cube; default the largest")
+    cube_size: Number | None = Field(None, gt=0, le=10_000, description="edge of the cube; default the largest")
     plane: Literal[tuple(PLANES)] = "C1-C2-C7-C8"
-    cycles: int = Field(30, ge=2, le=1000)
-    tcp: list[float] | None = Field(None, min_length=3, max_length=6,
+    cycles: Integer = Field(30, ge=2, le=1000)
+    tcp: list[Number] | None = Field(None, min_length=3, max_length=6,
                                     description="the test tool X,Y,Z[,A,B,C] in the flange frame")
-    orientation: list[float] | None = Field(None, min_length=3, max_length=3,
+    orientation: list[Number] | None = Field(None, min_length=3, max_length=3,
                                             description="held tool orientation A,B,C (ZYX); default tool down")
-    limit_share: float = Field(0.95, gt=0, le=1)
-    floor: float = Field(80.0, ge=-5000, le=5000)
+    limit_share: Number = Field(0.95, gt=0, le=1)
+    floor: Number = Field(80.0, ge=-5000, le=5000)
     format: Literal["json", "csv", "rapid", "urscript", "krl"] = "json"
-    approach: float = Field(0.0, ge=0, le=30)
-    dwell: float = Field(2.0, ge=0, le=600)
+    approach: Number = Field(0.0, ge=0, le=30)
+    dwell: Number = Field(2.0, ge=0, le=600)
     speed: str | None = Field(None, max_length=40)
     tool: str | None = Field(None, max_length=40)
     wobj: str | None = Field(None, max_length=40)

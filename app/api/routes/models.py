@@ -8,7 +8,7 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, HTTPException, Query
 from fastapi.responses import JSONResponse, Response
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, Strict
 from sqlalchemy import func, select
 
 from calib_core.compensate import compensate, read_table
@@ -20,6 +20,7 @@ from calib_core.validate import validate
 
 from ... import crud, export, plots
 from ...models import CalibratedModelFile, CalibrationJob, MeasurementSession, Validation
+from ...schemas import Integer, Number
 from ..deps import MAX_ID, IdPath, SessionDep
 
 router = APIRouter(tags=["models"])
@@ -83,12 +84,12 @@ def job_export_geometry(db: SessionDep, job_id: IdPath) -> dict:
     return export_summary(model)
 
 
-Rows = Annotated[list[list[float]], Field(max_length=MAX_ROWS)]
-Tool = Annotated[list[float], Field(min_length=3, max_length=3)] | None
+Rows = Annotated[list[list[Number]], Field(max_length=MAX_ROWS)]
+Tool = Annotated[list[Number], Field(min_length=3, max_length=3)] | None
 TOOL_HELP = ("another tool point (x, y, z mm in the flange frame): predicted from what transfers "
              "(the answer's 'transfer' says what)")
 # checked while the list is validated: a longer one stops there, before its rows are converted
-CompensateRows = Annotated[list[list[float]], Field(max_length=COMPENSATE_MAX_ROWS)]
+CompensateRows = Annotated[list[list[Number]], Field(max_length=COMPENSATE_MAX_ROWS)]
 
 
 class PredictIn(BaseModel):
@@ -114,12 +115,12 @@ class CompensateIn(BaseModel):
                             description="CSV text with x,y,z and optional q1..q6 instead of the arrays")
     angle_unit: Literal["deg", "rad"] = "deg"
     length_unit: Literal["mm", "m"] = "mm"
-    damping: float = Field(default=1.0, gt=0, le=1000, description="damped least squares lambda [mm]")
-    start: list[float] | None = Field(default=None, max_length=64, description=(
+    damping: Number = Field(default=1.0, gt=0, le=1000, description="damped least squares lambda [mm]")
+    start: list[Number] | None = Field(default=None, max_length=64, description=(
         "without nominal solutions: the pose (angle_unit) the nominal inverse kinematics starts from and "
         "prefers; default the zero pose"))
-    max_change_deg: float = Field(default=1.0, gt=0, le=360, description="flag a change from nominal above this [deg]")
-    nominal_tolerance_mm: float = Field(default=3.0, gt=0, le=1e4, description=(
+    max_change_deg: Number = Field(default=1.0, gt=0, le=360, description="flag a change from nominal above this [deg]")
+    nominal_tolerance_mm: Number = Field(default=3.0, gt=0, le=1e4, description=(
         "flag a nominal solution whose nominal tool point misses its target by more [mm]"))
     tool: Tool = Field(default=None, description=TOOL_HELP)
 
@@ -210,10 +211,10 @@ class ValidateIn(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    session_id: int = Field(ge=1, le=MAX_ID)
-    keep_frame: bool = Field(default=False, description=(
+    session_id: Integer = Field(ge=1, le=MAX_ID)
+    keep_frame: Annotated[bool, Strict()] = Field(default=False, description=(
         "3-D data: keep the stored tracker frame (default: register it on the session, 6 DoF)"))
-    sensor_moved: bool = Field(default=False, description=(
+    sensor_moved: Annotated[bool, Strict()] = Field(default=False, description=(
         "cable data: register the anchor and cable offset on the session (default: keep them)"))
 
 

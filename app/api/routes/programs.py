@@ -20,6 +20,7 @@ from calib_core.robot_programs import LANGUAGES, CampaignOptions, language_for
 from calib_core.robots import RobotModelError
 
 from ... import crud
+from ...schemas import Number
 from ..deps import IdPath, SessionDep
 from .models import loaded_model
 
@@ -38,8 +39,8 @@ class ProgramIn(BaseModel):
     format: Language
     robot: str = Field("irb120", max_length=200, description="robot id or key")
     angle_unit: Literal["deg", "rad"] = "deg"
-    approach: float = Field(0.0, ge=0, le=30, description="approach each pose from this many degrees below")
-    dwell: float = Field(2.0, ge=0, le=600, description="seconds at each pose for the tracker reading")
+    approach: Number = Field(0.0, ge=0, le=30, description="approach each pose from this many degrees below")
+    dwell: Number = Field(2.0, ge=0, le=600, description="seconds at each pose for the tracker reading")
     speed: str | None = Field(None, max_length=40,
                               description="RAPID speeddata name, URScript deg/s, KRL percent")
     tool: str | None = Field(None, max_length=40, description="RAPID tooldata / KRL $TOOL")
