@@ -32,7 +32,7 @@ NESTED_EXAMPLES = {
 
 ROBOT_HELP = ("robot model: a shipped one ({}) or a model file; irb120 is standard DH, irb120_mdh "
               "modified DH with Hayati's beta on the parallel joints 2-3, the better choice for "
-              "laser-tracker data of an IRB120 (real data, test RMSE: lm 0.541 -> 0.536 mm, phys "
+              "laser-tracker data of an IRB120 (real data, test RMSE: lm 0.541 -> 0.537 mm, phys "
               "0.450 -> 0.444 mm; README, Accuracy)")
 
 
