@@ -137,11 +137,10 @@ class RBFCompensator(ResidualCompensator):
 
     key = "rbf"
     kind = "compensator"
-    # Measured on real-data 50/50 splits 1-3 (SMR1 -> SMR3, benchmarks/bench_transfer.py): its
-    # first-order term, fitted beside the Gaussian units, is no geometry of its own; carried with
-    # the new tool it, or the network as a joint change on top, moved SMR3 further off than the
-    # nominal robot (1.16-1.93 mm against 0.95-1.06); the whole correction as one joint change gave
-    # 0.76-0.82.
+    # Chosen on real-data transfer splits 1-3 (benchmarks/bench_transfer.py; figures in the
+    # README): its first-order term, fitted beside the Gaussian units, is no geometry of its own,
+    # so carried with the new tool it moved another reflector further off than the nominal robot;
+    # the whole correction as one joint change does not.
     network_transfer = "joint_all"
     transfer_note = ("geometry; its whole correction at the calibrated tool point (network and "
                      "first-order term) is carried as the smallest joint-angle change that makes it")
