@@ -14,7 +14,8 @@ Prints the test RMSE per method (mean +- sd over seeds) for SMR1 (its own tool),
 and the paired difference to "before" on SMR3 and SMR2: the units are random splits of one data
 set, so the t interval has Nadeau and Bengio's correction (n_test / n_train = 1). Targets of
 issue 21: every geometric and hybrid method below "before" on SMR3; phys and em at 0.50 mm or
-less. Tuned on seeds 100-104 (the choices of the transfer rules; rbf's on seeds 1-3, so its figures are also given for seeds 11-20 in the README); the defaults report seeds 1-10.
+less. Tuned on seeds 100-104 (the choices of the transfer rules; rbf's on seeds 1-3, so the
+README also gives its figures on seeds 11-20); the defaults report seeds 1-10.
 """
 from __future__ import annotations
 
