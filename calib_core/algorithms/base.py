@@ -21,12 +21,12 @@ from typing import Callable
 
 import numpy as np
 
-from . import REGISTRY
 from ..blas_threads import single_blas_thread
 from ..data import Dataset
 from ..measurement import CalibrationModel
 from ..region import Region
-from .constraints import OptionError, check_value
+from .constraints import OptionError, check_options, check_value
+from .registry import REGISTRY, calibrator_class
 
 Progress = Callable[[float, str], None]
 
@@ -110,32 +110,6 @@ def weighted_problem(model: CalibrationModel, train: Dataset, weight: np.ndarray
     return fun_jac
 
 
-def check_options(method, options: dict, prefix: str = "options") -> dict:
-    """A copy of ``options`` checked against the method's declared constraints.
-
-    ``method`` is a key or a Calibrator class. Raises OptionError naming the option and the
-    allowed values: ``"options.max_iter: expected an int in [1, 100000], got 'many'"``.
-    An option whose method declares no constraint is refused (the contract requires one).
-    """
-    from . import calibrator_class
-    cls = calibrator_class(method) if isinstance(method, str) else method
-    if not isinstance(options, dict):
-        raise OptionError(f"{prefix}: expected an object of {cls.key}'s options")
-    if "random_state" in options:
-        raise OptionError(f"{prefix}.random_state: the run's 'seed' sets it")
-    names = cls.option_names()
-    unknown = sorted(set(options) - set(names))
-    if unknown:
-        raise OptionError(f"{prefix}: unknown option(s) {unknown} for {cls.key}; known: {names}")
-    constraints = cls.option_constraints()
-    out = {}
-    for name, value in options.items():
-        if name not in constraints:
-            raise OptionError(f"{prefix}.{name}: {cls.key} declares no constraint for this option")
-        out[name] = check_value(f"{prefix}.{name}", value, constraints[name])
-    return out
-
-
 _stop_check: Callable[[], None] | None = None
 
 
@@ -191,7 +165,6 @@ class Calibrator:
     @classmethod
     def _routes(cls) -> dict[str, object]:
         """``{"stage__option": route}`` for every stage option this hybrid exposes."""
-        from . import calibrator_class
         own = set(cls._option_names())
         out = {}
         for stage, key in cls.stages.items():
@@ -211,7 +184,6 @@ class Calibrator:
     @classmethod
     def option_constraints(cls) -> dict[str, list]:
         """``{public option: [constraint, ...]}``; an option without a declared constraint is absent."""
-        from . import calibrator_class
         own = getattr(cls, "_parameter_constraints", {})
         out = {n: own[n] for n in cls.option_names() if n in own}
         for name in cls._routes():
@@ -224,7 +196,6 @@ class Calibrator:
     @classmethod
     def option_defaults(cls) -> dict:
         """``{public option: default}`` (a stage option's default is the hybrid's, else its method's)."""
-        from . import calibrator_class
         sig = inspect.signature(cls.__init__).parameters
         out = {}
         for name in cls.option_names():

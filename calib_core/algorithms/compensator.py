@@ -34,6 +34,7 @@ import numpy as np
 
 from ..measurement import CalibrationModel, joint_jacobian
 from .base import Calibrator, check_stop, notify, share
+from .registry import make_calibrator
 
 FEATURES = ("angles", "trig", "trig2", "kernel", "kernel_trig")
 
@@ -632,7 +633,6 @@ def compensate(base: Calibrator, train, compensator: str = "svm", sample_weight=
     ResidualCompensator
         Fitted; ``predict(joints)`` = ``base.predict(joints)`` + learned residual.
     """
-    from . import make_calibrator
     comp = make_calibrator(compensator, **options)
     if not isinstance(comp, ResidualCompensator):
         raise ValueError(f"compensator: {compensator!r} is not a residual method")
@@ -672,7 +672,6 @@ class Compensated(Calibrator):
         return self.geometric, self.compensator
 
     def _fit(self, train, model, weight, rng, progress):
-        from . import make_calibrator
         geometric_key, compensator_key = self._stages()
         seeds = rng.integers(0, 2 ** 31, size=2)
 

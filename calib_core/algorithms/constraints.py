@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass
 from numbers import Integral, Real
 
+from .registry import algorithm_keys, calibrator_class
+
 
 class OptionError(ValueError):
     """A bad method option; ``str`` starts with ``options.<name>``."""
@@ -125,12 +127,10 @@ class MethodOptions:
         return isinstance(value, dict)
 
     def _keys(self) -> dict:
-        from . import algorithm_keys
         keys = {k: k for k in algorithm_keys()} | dict(self.aliases)
         return {name: key for name, key in keys.items() if name not in self.exclude}
 
     def check(self, label: str, value: dict) -> dict:
-        from .base import check_options
         if self.method is not None:
             return check_options(self.method, value, prefix=label)
         keys = self._keys()
@@ -165,7 +165,6 @@ class Members:
     parameterisations: tuple = ()
 
     def _member(self, name) -> bool:
-        from . import algorithm_keys
         if not isinstance(name, str):
             return False
         base, plus, comp = name.partition("+")
@@ -179,7 +178,6 @@ class Members:
             all(self._member(v) for v in value) and len(set(value)) == len(value)
 
     def describe(self) -> str:
-        from . import algorithm_keys
         bases = [k for k in (*algorithm_keys(), *self.variants) if k not in self.exclude]
         on = f", optionally 'a@p' with p one of {', '.join(self.parameterisations)}" if self.parameterisations else ""
         return (f"a list of {self.min_len} to {self.max_len} distinct members, each one of "
@@ -199,12 +197,10 @@ class Methods:
     exclude: tuple = ()
 
     def accepts(self, value) -> bool:
-        from . import algorithm_keys
         return isinstance(value, (list, tuple)) and self.min_len <= len(value) <= self.max_len and \
             all(isinstance(v, str) and v in algorithm_keys() and v not in self.exclude for v in value)
 
     def describe(self) -> str:
-        from . import algorithm_keys
         known = [k for k in algorithm_keys() if k not in self.exclude]
         return f"a list of {self.min_len} to {self.max_len} method keys from {', '.join(known)}"
 
@@ -231,3 +227,28 @@ def check_value(label: str, value, constraints: list):
     if len(shown) > 60:
         shown = shown[:57] + "..."
     raise OptionError(f"{label}: expected {describe(constraints)}, got {shown}")
+
+
+def check_options(method, options: dict, prefix: str = "options") -> dict:
+    """A copy of ``options`` checked against the method's declared constraints.
+
+    ``method`` is a key or a Calibrator class. Raises OptionError naming the option and the
+    allowed values: ``"options.max_iter: expected an int in [1, 100000], got 'many'"``.
+    An option whose method declares no constraint is refused (the contract requires one).
+    """
+    cls = calibrator_class(method) if isinstance(method, str) else method
+    if not isinstance(options, dict):
+        raise OptionError(f"{prefix}: expected an object of {cls.key}'s options")
+    if "random_state" in options:
+        raise OptionError(f"{prefix}.random_state: the run's 'seed' sets it")
+    names = cls.option_names()
+    unknown = sorted(set(options) - set(names))
+    if unknown:
+        raise OptionError(f"{prefix}: unknown option(s) {unknown} for {cls.key}; known: {names}")
+    constraints = cls.option_constraints()
+    out = {}
+    for name, value in options.items():
+        if name not in constraints:
+            raise OptionError(f"{prefix}.{name}: {cls.key} declares no constraint for this option")
+        out[name] = check_value(f"{prefix}.{name}", value, constraints[name])
+    return out

@@ -58,7 +58,7 @@ from .constraints import Choice, Interval, Members, MethodOptions, Methods
 from .. import metrics
 from ..identifiability import same_setup_model
 from ..robots import load_robot
-from . import BASE_METHODS, make_calibrator
+from .registry import BASE_METHODS, make_calibrator
 from .base import Calibrator, CalibrationResult, notify, share
 from .combiner import choose, joint_blocks
 from .compensator import compensate, cv_folds, inner_split, weighted_mse
