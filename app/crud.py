@@ -10,10 +10,12 @@ from sqlalchemy.orm import Session, joinedload
 
 from calib_core.calibrate import jsonable
 from calib_core.data import Dataset
+from calib_core.model_file import CalibratedModel
 from calib_core.robots import RobotModel, list_robots, load_robot, parse_robot
 from calib_core.runspec import RunSpec, Setup
 
-from .models import CalibrationJob, JobEvent, MeasurementSession, Robot, Sample, WorkerProcess, utcnow
+from .models import (CalibratedModelFile, CalibrationJob, JobEvent, MeasurementSession, Robot, Sample, WorkerProcess,
+                     utcnow)
 
 # --- robots ----------------------------------------------------------------------------------
 
@@ -176,3 +178,13 @@ def live_workers(db: Session, *, within: timedelta) -> list[WorkerProcess]:
     """Workers whose heartbeat is younger than ``within``."""
     return list(db.scalars(select(WorkerProcess).where(WorkerProcess.beat_at >= utcnow() - within)
                            .order_by(WorkerProcess.id)))
+
+
+def workspace_points(db: Session, job_id: int, session_id: int) -> np.ndarray | None:
+    """The calibrated tool points (N, 3) mm, base frame, of a session's poses (in row order)
+    through the geometry of a job's stored model file; None when the job stored none."""
+    row = db.scalar(select(CalibratedModelFile).where(CalibratedModelFile.job_id == job_id))
+    if row is None or row.data is None:
+        return None
+    joints = db.scalars(select(Sample.joints).where(Sample.session_id == session_id).order_by(Sample.index)).all()
+    return CalibratedModel(row.data).tool_positions_geometric(np.array(joints, dtype=float))

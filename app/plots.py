@@ -506,33 +506,15 @@ def workspace_figure(title: str, xyz: np.ndarray, errors: np.ndarray, split: lis
     return figure_json(fig)
 
 
-def _stored_model(db, job_id: int):
-    from calib_core.model_file import CalibratedModel
-    from sqlalchemy import select
-
-    from .models import CalibratedModelFile
-    row = db.scalar(select(CalibratedModelFile).where(CalibratedModelFile.job_id == job_id))
-    if row is None or row.data is None:
-        raise NoData(f"job {job_id} has no stored model file to place its points")
-    return CalibratedModel(row.data)
-
-
-def _session_joints(db, session_id: int) -> np.ndarray:
-    from sqlalchemy import select
-
-    from .models import Sample
-    rows = db.scalars(select(Sample.joints).where(Sample.session_id == session_id).order_by(Sample.index)).all()
-    return np.array(rows, dtype=float)
-
-
-def workspace(job: CalibrationJob, result: CalibrationResult) -> dict:
-    """A job's errors after calibration over the workspace (calibrated tool points, base frame)."""
-    from sqlalchemy.orm import object_session
-    db = object_session(job)
-    xyz = _stored_model(db, job.id).tool_positions_geometric(_session_joints(db, job.session_id))
+def workspace(job: CalibrationJob, result: CalibrationResult, positions: np.ndarray | None) -> dict:
+    """A job's errors after calibration over the workspace; ``positions`` (N, 3) mm are the
+    calibrated tool points of the session's poses in the base frame (``crud.workspace_points``),
+    None when the job stored no model file."""
+    if positions is None:
+        raise NoData(f"job {job.id} has no stored model file to place its points")
     points = result.data["points"]
     vectors = np.array([[p["dx"], p["dy"], p["dz"]] for p in points]) if points and "dx" in points[0] else None
-    return workspace_figure(_title(job, "error after calibration over the workspace (◆ test)"), xyz,
+    return workspace_figure(_title(job, "error after calibration over the workspace (◆ test)"), positions,
                             np.array([p["after"] for p in points]), [p["split"] for p in points], vectors)
 
 
@@ -556,16 +538,19 @@ def validation_errors(validation) -> dict:
     return figure_json(fig)
 
 
-def validation_workspace(validation) -> dict:
-    from sqlalchemy.orm import object_session
-    db = object_session(validation)
-    xyz = _stored_model(db, validation.job_id).tool_positions_geometric(_session_joints(db, validation.session_id))
+def validation_workspace(validation, positions: np.ndarray | None) -> dict:
+    """A validation's errors over the workspace; ``positions`` as for :func:`workspace` (the
+    validated session's poses through the job's model)."""
+    if positions is None:
+        raise NoData(f"job {validation.job_id} has no stored model file to place its points")
     points = validation.data["points"]
     vectors = np.array([[p["dx"], p["dy"], p["dz"]] for p in points]) if points and "dx" in points[0] else None
     split = None if points[0]["split"] is None else [p["split"] for p in points]
-    return workspace_figure(f"validation {validation.id}: error over the workspace", xyz,
+    return workspace_figure(f"validation {validation.id}: error over the workspace", positions,
                             np.array([p["after"] for p in points]), split, vectors)
 
 
-JOB_PLOTS["workspace"] = workspace
-VALIDATION_PLOTS = {"errors": validation_errors, "workspace": validation_workspace}
+# figures that also take the calibrated tool points of the session's poses (crud.workspace_points)
+JOB_POSITION_PLOTS = {"workspace": workspace}
+VALIDATION_PLOTS = {"errors": validation_errors}
+VALIDATION_POSITION_PLOTS = {"workspace": validation_workspace}

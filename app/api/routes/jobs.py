@@ -253,10 +253,14 @@ def job_residuals(db: SessionDep, job_id: IdPath) -> Response:
 @router.get("/{job_id}/plots/{kind}")
 def job_plot(db: SessionDep, job_id: IdPath, kind: str) -> JSONResponse:
     """A Plotly figure as JSON (``{"data": [...], "layout": {...}}``); kinds in the 404 message."""
-    if kind not in plots.JOB_PLOTS:
-        raise HTTPException(status_code=404, detail=f"kind: unknown plot {kind!r}; known: {', '.join(plots.JOB_PLOTS)}")
+    kinds = {**plots.JOB_PLOTS, **plots.JOB_POSITION_PLOTS}
+    if kind not in kinds:
+        raise HTTPException(status_code=404, detail=f"kind: unknown plot {kind!r}; known: {', '.join(kinds)}")
     job, result = finished_result(db, job_id)
     try:
+        if kind in plots.JOB_POSITION_PLOTS:
+            return JSONResponse(plots.JOB_POSITION_PLOTS[kind](job, result,
+                                                           crud.workspace_points(db, job.id, job.session_id)))
         return JSONResponse(plots.JOB_PLOTS[kind](job, result))
     except plots.NoData as exc:
         raise HTTPException(status_code=404, detail=f"kind: {exc}") from None

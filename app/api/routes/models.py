@@ -292,11 +292,14 @@ def job_validation(db: SessionDep, job_id: IdPath, validation_id: IdPath) -> Val
 @router.get("/jobs/{job_id}/validations/{validation_id}/plots/{kind}")
 def validation_plot(db: SessionDep, job_id: IdPath, validation_id: IdPath, kind: str) -> JSONResponse:
     """Per-point figures of a validation: kinds in the 404 message."""
-    if kind not in plots.VALIDATION_PLOTS:
-        raise HTTPException(status_code=404, detail=f"kind: unknown plot {kind!r}; known: "
-                                                    f"{', '.join(plots.VALIDATION_PLOTS)}")
+    kinds = {**plots.VALIDATION_PLOTS, **plots.VALIDATION_POSITION_PLOTS}
+    if kind not in kinds:
+        raise HTTPException(status_code=404, detail=f"kind: unknown plot {kind!r}; known: {', '.join(kinds)}")
     v = _validation(db, job_id, validation_id)
     try:
+        if kind in plots.VALIDATION_POSITION_PLOTS:
+            return JSONResponse(plots.VALIDATION_POSITION_PLOTS[kind](
+                v, crud.workspace_points(db, v.job_id, v.session_id)))
         return JSONResponse(plots.VALIDATION_PLOTS[kind](v))
     except plots.NoData as exc:
         raise HTTPException(status_code=404, detail=f"kind: {exc}") from None
