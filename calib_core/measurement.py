@@ -155,11 +155,6 @@ class CalibrationModel:
                 "parameters": {"names": p.names, "units": p.units, "groups": p.groups, "nominal": p.nominal,
                                "identified": self.mask, "base2tracker_fixed": self.base2tracker}}
 
-    @property
-    def tool(self) -> np.ndarray:
-        """The tool point (3,) mm in the flange frame."""
-        return self.values[self.n_kin:self.n_kin + 3].copy()
-
     def with_tool(self, tool) -> "CalibrationModel":
         """The same model with the tool point (3,) mm in the flange frame replaced."""
         values = self.values.copy()

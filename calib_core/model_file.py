@@ -812,17 +812,13 @@ class CalibratedModel:
         A predictor that corrects the joints only (``joint_errors``) gives its points directly,
         the forward kinematics at the corrected joints, for cable and tracker data alike. With
         ``tool`` (3,) mm in the flange frame: the points of that other tool from what transfers
-        (:attr:`transfer`; for a cable model's length corrections: the geometry's). The calibrated
-        tool point itself (to 1e-9 mm) is no other tool: everything applies.
+        (:attr:`transfer`; for a cable model's length corrections: the geometry's).
         """
         q = _joints(joints, self.robot.n_joints)
         if tool is not None:
             tool = np.asarray(tool, dtype=float)
             if tool.shape != (3,) or not np.all(np.isfinite(tool)):
                 raise ValueError(f"tool: expected three finite numbers (mm, flange frame), got {tool!r}")
-            if np.allclose(tool, self.tool, rtol=0, atol=1e-9):
-                tool = None
-        if tool is not None:
             if hasattr(self.predictor, "tool_points"):
                 return self.predictor.tool_points(q, tool)
             if self.measurement == "cable":

@@ -585,11 +585,9 @@ class ResidualCompensator(Calibrator):
         ``network_transfer='joint'`` the first-order term of the geometry with ``tool`` and the
         network's correction as the minimum-norm joint-angle change dq that makes it at the
         calibrated tool point, moved to ``tool`` (J_tool(q) dq); with ``'joint_all'`` the network's
-        and the first-order term's correction together as that joint change. At the calibrated
-        tool point (to 1e-9 mm) it is :meth:`predict`: everything applies there."""
+        and the first-order term's correction together as that joint change. Either is
+        :meth:`predict` at the calibrated tool point (the joint change gives back the correction)."""
         joints = np.asarray(joints, dtype=float)
-        if np.allclose(tool, self.geometric_model_.tool, rtol=0, atol=1e-9):
-            return self.predict(joints)
         moved = self.geometric_model_.with_tool(tool)
         base = self.base_
         out = moved.predict(None, joints) if isinstance(base, CalibrationModel) else base.predict_for_tool(joints, tool)
