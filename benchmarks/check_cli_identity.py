@@ -14,6 +14,7 @@ The bench data are the real laser-tracker session in ../shared/data and a simula
 import json
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 from calib_core.algorithms import algorithm_keys
@@ -79,7 +80,9 @@ def main(mode: str, directory: str) -> int:
         (ref / "outputs.json").write_text(json.dumps(results, indent=1))
         return 0
     before = json.loads((ref / "outputs.json").read_text())
-    after = json.loads(json.dumps(run_all(ref / "work")))
+    with tempfile.TemporaryDirectory() as tmp:       # each run its own files; paths as recorded
+        work = Path(tmp) / "work"
+        after = json.loads(json.dumps(run_all(work)).replace(str(work), str(ref / "work")))
     different = [k for k in before if before[k] != after.get(k)]
     print(f"{len(before) - len(different)} of {len(before)} outputs identical; different: {different or 'none'}")
     return 1 if different else 0
