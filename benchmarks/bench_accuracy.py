@@ -47,7 +47,7 @@ import numpy as np
 from calib_core.algorithms import algorithm_keys, make_calibrator
 from calib_core.benchmark import benchmark, cv_units, format_table
 from calib_core.calibrate import RunOptions, prepare
-from calib_core.lasertracker import read_lasertracker, to_cable
+from calib_core.io.lasertracker import read_lasertracker, to_cable
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate
 

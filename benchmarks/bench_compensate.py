@@ -19,7 +19,7 @@ import numpy as np
 
 from calib_core.calibrate import RunOptions, run_calibration
 from calib_core.compensate import compensate
-from calib_core.data import Dataset
+from calib_core.io.dataset import Dataset
 from calib_core.kinematics import forward
 from calib_core.model_file import CalibratedModel, model_document
 from calib_core.simulate import PRESETS, NonGeometric, joint_errors, simulate

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from calib_core.algorithms import make_calibrator
 from calib_core.calibrate import RunOptions, prepare
-from calib_core.lasertracker import read_lasertracker
+from calib_core.io.lasertracker import read_lasertracker
 from calib_core.robots import load_robot
 from calib_core.simulate import PRESETS, simulate
 

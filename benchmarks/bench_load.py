@@ -132,7 +132,7 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 
-    from calib_core.data import write_csv
+    from calib_core.io.writer import write_csv
     from calib_core.simulate import simulate
 
     data_dir = Path(tempfile.mkdtemp(prefix="armcal-load-"))

@@ -30,7 +30,7 @@ from dataclasses import replace
 import numpy as np
 
 from calib_core.calibrate import run_calibration
-from calib_core.data import Dataset
+from calib_core.io.dataset import Dataset
 from calib_core.planning import PlanSetup, plan_poses, random_poses
 from calib_core.simulate import PRESETS, sample_poses, simulate
 

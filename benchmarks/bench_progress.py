@@ -22,7 +22,7 @@ import numpy as np
 
 from calib_core.algorithms import algorithm_keys
 from calib_core.calibrate import RunOptions, run_calibration
-from calib_core.lasertracker import read_lasertracker
+from calib_core.io.lasertracker import read_lasertracker
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate
 

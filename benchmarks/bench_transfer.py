@@ -29,8 +29,8 @@ import numpy as np
 from calib_core import metrics, stats
 from calib_core.algorithms import algorithm_keys, calibrator_class, make_calibrator
 from calib_core.calibrate import RunOptions, prepare
-from calib_core.data import split_indices
-from calib_core.lasertracker import read_lasertracker
+from calib_core.io.lasertracker import read_lasertracker
+from calib_core.io.split import split_indices
 from calib_core.robots import load_robot
 from calib_core.transfer import fit_tool
 

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from calib_core.calibrate import RunOptions, run_calibration
-from calib_core.data import Dataset
+from calib_core.io.dataset import Dataset
+from calib_core.io.lasertracker import read_lasertracker
 from calib_core.kinematics import forward_jacobian
-from calib_core.lasertracker import read_lasertracker
 from calib_core.measurement import tracker_rotation
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate

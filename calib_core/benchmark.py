@@ -31,7 +31,7 @@ import numpy as np
 from . import metrics, stats
 from .algorithms import algorithm_keys, make_calibrator
 from .calibrate import RunOptions, evaluate, plausibility_warnings, prepare
-from .data import Dataset
+from .io.dataset import Dataset
 from .robots import RobotModel
 
 METRICS = ("rmse", "mean_abs", "max")

@@ -15,7 +15,10 @@ from . import metrics, stats
 from .algorithms import make_calibrator
 from .algorithms.base import Calibrator, Progress, notify
 from .algorithms.lm import LevenbergMarquardt
-from .data import Dataset, DatasetError, check_dataset, split_indices
+from .io.checks import check_dataset
+from .io.dataset import Dataset
+from .io.errors import DatasetError
+from .io.split import split_indices
 from .identifiability import IdentifiabilityReport, analyse
 from .measurement import CalibrationModel, build_model
 from .observability import diagnose

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .data import DatasetError
+from .io.errors import DatasetError
 from .robot_programs import CampaignMove, CampaignOptions
 from .robot_programs.base import fmt
 from .robots import RobotModel

@@ -16,8 +16,9 @@ import numpy as np
 from .algorithms import algorithm_keys
 from .calibrate import RunOptions, run_calibration
 from .cli_help import ROBOT_HELP, CommandParser
-from .data import DatasetError, read_dataset
-from .lasertracker import read_lasertracker
+from .io.errors import DatasetError
+from .io.lasertracker import read_lasertracker
+from .io.read import read_dataset
 from .progress import ProgressBar, line_printer
 from .robot_cli import add_robot_commands
 from .robots import RobotModelError, list_robots, load_robot

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .data import DatasetError
+from .io.errors import DatasetError
 from .kinematics import forward, forward_jacobian
 from .model_file import CalibratedModel
 

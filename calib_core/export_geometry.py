@@ -26,7 +26,7 @@ from typing import Callable
 import numpy as np
 
 from . import metrics
-from .data import Dataset
+from .io.dataset import Dataset
 from .kinematics import forward
 from .least_squares import levenberg_marquardt
 from .measurement import CalibrationModel

@@ -30,8 +30,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .data import DatasetError
 from .frames import abc_to_matrix, matrix_to_abc
+from .io.errors import DatasetError
 from .model_file import CalibratedModel
 from .pose_compensate import default_tcp, model_pose_function
 

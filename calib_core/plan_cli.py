@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .data import read_dataset
+from .io.read import read_dataset
 from .planning import CRITERIA, DEFAULT_CABLE_RANGE, MODELS, PlanSetup, format_plan, plan_poses
 from .cli_help import ROBOT_HELP
 from .robots import list_robots, load_robot

@@ -45,7 +45,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .calibrate import jsonable
-from .data import Dataset
+from .io.dataset import Dataset
 from .identifiability import analyse
 from .kinematics import Chain, forward
 from .measurement import CalibrationModel, build_model

@@ -66,8 +66,8 @@ import numpy as np
 
 from .algorithms.lm import LevenbergMarquardt
 from .calibrate import RunOptions
-from .data import Dataset
 from .identifiability import analyse
+from .io.dataset import Dataset
 from .kinematics import Chain, forward
 from .measurement import CalibrationModel, build_model, kabsch, tracker_rotation
 from .robots import RobotModel, load_robot
@@ -406,7 +406,7 @@ def simulate(preset: str | Preset = "paper", seed: int = 0, nongeometric: bool =
 
 def write_simulation(dataset: Dataset, truth: SimulationTruth, out_dir: str | Path) -> tuple[Path, Path]:
     """``<preset>-seed<N>.csv`` and ``.truth.json`` beside it; returns both paths."""
-    from .data import write_csv
+    from .io.writer import write_csv
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     stem = f"{truth.preset}-seed{truth.seed}"

@@ -108,8 +108,8 @@ def _pose(text: str, n_joints: int, angle_unit: str):
 
 
 def cmd_validate(args) -> int:
-    from .data import read_dataset
-    from .lasertracker import read_lasertracker
+    from .io.lasertracker import read_lasertracker
+    from .io.read import read_dataset
     from .validate import format_validation, validate
     model = CalibratedModel.load(args.model)
     if Path(args.data).is_dir():

@@ -27,7 +27,9 @@ from scipy.spatial import cKDTree
 
 from . import metrics
 from .calibrate import jsonable
-from .data import Dataset, DatasetError, check_dataset
+from .io.checks import check_dataset
+from .io.dataset import Dataset
+from .io.errors import DatasetError
 from .kinematics import forward
 from .model_file import CalibratedModel
 from .registration import frame_change, register_anchor, register_frame

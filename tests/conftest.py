@@ -24,5 +24,5 @@ def lasertracker_dir() -> Path:
 
 @pytest.fixture(scope="session")
 def real_position(lasertracker_dir):
-    from calib_core.lasertracker import read_lasertracker
+    from calib_core.io.lasertracker import read_lasertracker
     return read_lasertracker(lasertracker_dir, smr=1)

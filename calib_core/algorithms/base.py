@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 
 from ..blas_threads import single_blas_thread
-from ..data import Dataset
+from ..io.dataset import Dataset
 from ..measurement import CalibrationModel
 from ..region import Region
 from .constraints import OptionError, check_options, check_value

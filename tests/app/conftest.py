@@ -191,7 +191,7 @@ def paper():
 
 @pytest.fixture(scope="session")
 def paper_csv(paper, tmp_path_factory) -> Path:
-    from calib_core.data import write_csv
+    from calib_core.io.writer import write_csv
     path = tmp_path_factory.mktemp("data") / "paper.csv"
     write_csv(paper[0], path)
     return path

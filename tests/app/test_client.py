@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from armcal_client import ArmCal, ArmCalError, Compensation, Job, JobFailed, Result, Session, Validation
-from calib_core.data import write_csv
+from calib_core.io.writer import write_csv
 from calib_core.model_file import CalibratedModel
 from calib_core.simulate import simulate
 

@@ -5,7 +5,7 @@ import io
 import numpy as np
 import pytest
 
-from calib_core.data import write_csv
+from calib_core.io.writer import write_csv
 from calib_core.model_file import CalibratedModel
 from calib_core.simulate import simulate
 
@@ -172,7 +172,7 @@ def test_model_errors(service, paper_session):
 def test_templates_upload_as_they_are(service, measurement, fmt):
     r = service.client.get(f"/templates/session.{fmt}", params={"measurement": measurement})
     assert r.status_code == 200 and "attachment" in r.headers["content-disposition"]
-    from calib_core.data import read_dataset
+    from calib_core.io.read import read_dataset
     data = read_dataset(io.StringIO(r.text) if fmt == "csv" else io.StringIO(r.text), filename=f"t.{fmt}")
     assert data.measurement == measurement and len(data) == 3
 

@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from calib_core.data import write_csv
+from calib_core.io.writer import write_csv
 from calib_core.simulate import PRESETS, simulate
 
 from .conftest import REPO, Service

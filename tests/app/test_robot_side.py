@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from armcal_client import ArmCal
-from calib_core.data import write_csv
+from calib_core.io.writer import write_csv
 from calib_core.model_file import CalibratedModel
 from calib_core.program_filter import FilterOptions, filter_program
 from calib_core.robot_programs import krl, rapid

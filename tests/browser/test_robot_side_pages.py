@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calib_core.data import write_csv
+from calib_core.io.writer import write_csv
 from calib_core.robot_programs import rapid
 from calib_core.simulate import simulate
 

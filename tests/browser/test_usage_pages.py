@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from calib_core.data import write_csv
+from calib_core.io.writer import write_csv
 from calib_core.model_file import CalibratedModel
 from calib_core.simulate import PRESETS, simulate
 

@@ -6,7 +6,8 @@ import pytest
 
 from calib_core.calibrate import RunOptions, run_calibration
 from calib_core.compensate import compensate, nominal_errors, nominal_solutions, predict_table, read_table
-from calib_core.data import Dataset, DatasetError
+from calib_core.io.dataset import Dataset
+from calib_core.io.errors import DatasetError
 from calib_core.kinematics import forward
 from calib_core.model_file import CalibratedModel, model_document
 from calib_core.simulate import PRESETS, NonGeometric, joint_errors, simulate

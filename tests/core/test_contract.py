@@ -12,7 +12,7 @@ import pytest
 
 from calib_core.algorithms import algorithm_keys, make_calibrator
 from calib_core.calibrate import prepare, run_calibration
-from calib_core.data import Dataset
+from calib_core.io.dataset import Dataset
 from calib_core.simulate import PRESETS, simulate
 
 # Lighter settings so the suite stays quick; accuracy is checked elsewhere with the defaults.

@@ -1,4 +1,4 @@
-"""Tests of calib_core.data: reading, writing, splitting and checking measurement data."""
+"""Tests of calib_core.io: reading, writing, splitting and checking measurement data."""
 
 import io
 import json
@@ -7,18 +7,14 @@ import pickle
 import numpy as np
 import pytest
 
-from calib_core.data import (
-    MEASUREMENT_COLUMNS,
-    Dataset,
-    DatasetError,
-    check_dataset,
-    check_distinct_poses,
-    read_csv,
-    read_dataset,
-    read_json,
-    split_indices,
-    write_csv,
-)
+from calib_core.io.checks import check_dataset, check_distinct_poses
+from calib_core.io.csv_reader import read_csv
+from calib_core.io.dataset import MEASUREMENT_COLUMNS, Dataset
+from calib_core.io.errors import DatasetError
+from calib_core.io.json_reader import read_json
+from calib_core.io.read import read_dataset
+from calib_core.io.split import split_indices
+from calib_core.io.writer import write_csv
 
 from tests.conftest import LASERTRACKER as REAL_DATA
 HEADER_CABLE = "q1,q2,q3,q4,q5,q6,L"

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from calib_core.calibrate import RunOptions, run_calibration
-from calib_core.data import Dataset
 from calib_core.export import export
+from calib_core.io.dataset import Dataset
 from calib_core.model_file import CalibratedModel, model_document
 from calib_core.registration import register_frame
 from calib_core.robots import load_robot

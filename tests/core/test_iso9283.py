@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from calib_core.calibrate import run_calibration
-from calib_core.data import DatasetError
 from calib_core.frames import frame_from_xyzabc, make_frames
+from calib_core.io.errors import DatasetError
 from calib_core.iso9283 import iso_report, pose_statistics, read_measurements
 from calib_core.iso9283_html import report_html
 from calib_core.iso9283_plan import CYCLE_ORDER, CubeFinder, measuring_points, plan_iso

@@ -8,7 +8,7 @@ import pytest
 from calib_core import observability as obs
 from calib_core.calibrate import RunOptions, prepare, run_calibration
 from calib_core.identifiability import analyse
-from calib_core.lasertracker import to_cable
+from calib_core.io.lasertracker import to_cable
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate
 

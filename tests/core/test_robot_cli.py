@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from calib_core.cli import main
-from calib_core.data import write_csv
+from calib_core.io.writer import write_csv
 from calib_core.model_file import CalibratedModel
 from calib_core.robot_programs import krl, rapid, urscript
 from calib_core.simulate import simulate

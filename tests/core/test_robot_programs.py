@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from calib_core.campaign_program import read_campaign, table_csv, write_program
-from calib_core.data import DatasetError
 from calib_core.frames import make_frames
+from calib_core.io.errors import DatasetError
 from calib_core.robot_programs import LANGUAGES, CampaignOptions, ProgramError, krl, language_for, rapid, urscript
 from calib_core.robots import load_robot
 

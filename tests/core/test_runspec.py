@@ -74,7 +74,7 @@ def test_run_options_from_spec_and_check():
 
 @pytest.fixture(scope="module")
 def csv(tmp_path_factory):
-    from calib_core.data import write_csv
+    from calib_core.io.writer import write_csv
     from calib_core.simulate import simulate
     path = tmp_path_factory.mktemp("spec") / "paper.csv"
     write_csv(simulate("paper", seed=0)[0], path)

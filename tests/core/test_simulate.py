@@ -4,7 +4,7 @@ import json
 import numpy as np
 
 from calib_core import metrics
-from calib_core.data import read_csv
+from calib_core.io.csv_reader import read_csv
 from calib_core.simulate import simulate, write_simulation
 
 

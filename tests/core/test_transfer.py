@@ -6,7 +6,7 @@ from calib_core import metrics
 from calib_core.algorithms import algorithm_keys, calibrator_class, make_calibrator
 from calib_core.calibrate import prepare
 from calib_core.algorithms.physical import joint_error_basis, joint_error_terms
-from calib_core.data import Dataset
+from calib_core.io.dataset import Dataset
 from calib_core.robots import load_robot
 from calib_core.transfer import fit_tool
 

@@ -5,7 +5,7 @@ import json
 import numpy as np
 
 from calib_core.cli import main
-from calib_core.data import write_csv
+from calib_core.io.writer import write_csv
 from calib_core.simulate import simulate
 
 

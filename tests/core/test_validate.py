@@ -7,8 +7,11 @@ import numpy as np
 import pytest
 
 from calib_core.calibrate import RunOptions, run_calibration
-from calib_core.data import Dataset, DatasetError, read_dataset, write_csv
-from calib_core.lasertracker import to_cable
+from calib_core.io.dataset import Dataset
+from calib_core.io.errors import DatasetError
+from calib_core.io.lasertracker import to_cable
+from calib_core.io.read import read_dataset
+from calib_core.io.writer import write_csv
 from calib_core.model_file import CalibratedModel, model_document
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate

@@ -11,8 +11,8 @@ from fastapi.responses import HTMLResponse, JSONResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from calib_core.campaign_program import read_campaign, write_program
-from calib_core.data import DatasetError
 from calib_core.frames import frame_from_xyzabc, parse_frame
+from calib_core.io.errors import DatasetError
 from calib_core.iso9283 import iso_report, read_measurements
 from calib_core.iso9283_html import report_html
 from calib_core.iso9283_plan import PLANES, plan_iso

@@ -15,7 +15,7 @@ from sqlalchemy import select
 from calib_core.algorithms import algorithm_keys
 from calib_core.algorithms.base import check_options
 from calib_core.algorithms.constraints import OptionError
-from calib_core.data import readings_text
+from calib_core.io.checks import readings_text
 from calib_core.measurement import MEASUREMENTS
 from calib_core.runspec import Checks, Identify, Method, RunSpec, SpecError, Split
 

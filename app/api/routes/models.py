@@ -12,9 +12,9 @@ from pydantic import BaseModel, ConfigDict, Field, Strict
 from sqlalchemy import func, select
 
 from calib_core.compensate import compensate, read_table
-from calib_core.data import DatasetError
 from calib_core.export import export as export_model
 from calib_core.export import export_summary
+from calib_core.io.errors import DatasetError
 from calib_core.model_file import CalibratedModel
 from calib_core.validate import validate
 

@@ -13,8 +13,8 @@ from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from calib_core.campaign_program import read_campaign, write_program
-from calib_core.data import DatasetError
 from calib_core.frames import parse_frame
+from calib_core.io.errors import DatasetError
 from calib_core.program_filter import FilterOptions, decode, filter_program
 from calib_core.robot_programs import LANGUAGES, CampaignOptions, language_for
 from calib_core.robots import RobotModelError
