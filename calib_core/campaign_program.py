@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .io.errors import DatasetError
+from .io.table import read_number_table
 from .robot_programs import CampaignMove, CampaignOptions
 from .robot_programs.base import fmt
 from .robots import RobotModel
@@ -41,54 +42,36 @@ class CampaignTable:
     targets: np.ndarray | None = None
 
 
-def _cell(cells, header, name, row, line, integer=False):
-    text = cells[header.index(name)].strip()
-    try:
-        value = float(text)
-    except ValueError:
-        raise DatasetError(f"expected a number, got {text!r}", row=row, line=line, column=name) from None
-    if not np.isfinite(value) or (integer and value != round(value)):
-        raise DatasetError(f"expected {'an integer' if integer else 'a finite number'}, got {text!r}",
-                           row=row, line=line, column=name)
-    return value
-
-
 def read_campaign(text: str, robot: RobotModel, angle_unit: str = "deg") -> CampaignTable:
     """The rows of a campaign table, checked against the robot's joint limits (errors name the
     row, line and column)."""
     if angle_unit not in ("deg", "rad"):
         raise ValueError(f"angle_unit: expected deg or rad, got {angle_unit!r}")
-    nj = robot.n_joints
-    lines = [(i + 1, s) for i, s in enumerate(text.splitlines()) if s.strip() and not s.lstrip().startswith("#")]
-    if not lines:
-        raise DatasetError("the file is empty")
-    header = [h.strip() for h in next(csv.reader([lines[0][1]]))]
-    qcols = [f"q{j + 1}" for j in range(nj)]
-    missing = [c for c in qcols if c not in header]
+    table = read_number_table(text)
+    qcols = [f"q{j + 1}" for j in range(robot.n_joints)]
+    missing = table.missing(qcols)
     if missing:
         raise DatasetError(f"header: a campaign needs columns {', '.join(qcols)}; missing {', '.join(missing)}",
-                           line=lines[0][0])
-    iso = "pose" in header and "cycle" in header
-    comp = all(c in header for c in "xyz")
+                           line=table.header_line)
+    iso = table.has(["pose", "cycle"])
+    comp = table.has(list("xyz"))
     joints, pose, cycle, targets = [], [], [], []
     scale = 1.0 if angle_unit == "deg" else 180.0 / np.pi
     lo, hi = np.degrees(robot.joint_limits.T)
-    for k, (line_no, line) in enumerate(lines[1:]):
-        cells = next(csv.reader([line]))
-        if len(cells) != len(header):
-            raise DatasetError(f"expected {len(header)} cells, got {len(cells)}", row=k + 1, line=line_no)
-        q = np.array([_cell(cells, header, c, k + 1, line_no) for c in qcols]) * scale
+    for row in table.rows():
+        q = np.array(row.numbers(qcols)) * scale
         outside = np.flatnonzero((q < lo - 1e-9) | (q > hi + 1e-9))
         if len(outside):
             j = outside[0]
             raise DatasetError(f"{q[j]:.4f} deg is outside the joint limits [{lo[j]:.1f}, {hi[j]:.1f}]",
-                               row=k + 1, line=line_no, column=qcols[j])
+                               row=row.row, line=row.line, column=qcols[j])
         joints.append(q)
         if iso:
-            pose.append(int(_cell(cells, header, "pose", k + 1, line_no, integer=True)))
-            cycle.append(int(_cell(cells, header, "cycle", k + 1, line_no, integer=True)))
+            p, c = row.numbers(["pose", "cycle"], integer=["pose", "cycle"])
+            pose.append(int(p))
+            cycle.append(int(c))
         if comp:
-            targets.append([_cell(cells, header, c, k + 1, line_no) for c in "xyz"])
+            targets.append(row.numbers(list("xyz")))
     if not joints:
         raise DatasetError("the file has a header but no rows")
     return CampaignTable(np.array(joints), np.array(pose) if iso else None, np.array(cycle) if iso else None,

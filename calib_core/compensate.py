@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .io.errors import DatasetError
+from .io.table import read_number_table
 from .kinematics import forward, forward_jacobian
 from .model_file import CalibratedModel
 
@@ -54,43 +55,22 @@ def read_table(text: str, n_joints: int, *, targets: bool, angle_unit: str = "de
     Errors name the line and the column.
     """
     a, s = _scale(ANGLE_SCALES, angle_unit, "angle_unit"), _scale(LENGTH_SCALES, length_unit, "length_unit")
-    lines = [(i + 1, line) for i, line in enumerate(text.splitlines()) if line.strip() and not line.startswith("#")]
-    if not lines:
-        raise DatasetError("the file is empty")
-    header = [h.strip() for h in next(csv.reader([lines[0][1]]))]
+    table = read_number_table(text)
+    header = table.header
     qcols = [f"q{j + 1}" for j in range(n_joints)]
-    has_q = all(c in header for c in qcols)
-    has_xyz = all(c in header for c in "xyz")
+    has_q = table.has(qcols)
+    has_xyz = table.has(list("xyz"))
     if targets and not has_xyz:
         raise DatasetError(f"header: targets need columns x, y, z (and optionally {', '.join(qcols)}); "
-                           f"got {', '.join(header)}", line=lines[0][0])
+                           f"got {', '.join(header)}", line=table.header_line)
     if not targets and not has_q:
         raise DatasetError(f"header: poses need columns {', '.join(qcols)}; got {', '.join(header)}",
-                           line=lines[0][0])
+                           line=table.header_line)
     partial = [c for c in qcols if c in header]
     if targets and partial and not has_q:
         raise DatasetError(f"header: nominal solutions need all of {', '.join(qcols)}; got {', '.join(partial)}",
-                           line=lines[0][0])
-    wanted = (qcols if has_q else []) + (list("xyz") if targets else [])
-    rows = []
-    for k, (line_no, line) in enumerate(lines[1:]):
-        cells = [c.strip() for c in next(csv.reader([line]))]
-        if len(cells) != len(header):
-            raise DatasetError(f"expected {len(header)} cells, got {len(cells)}", row=k + 1, line=line_no)
-        row = []
-        for c in wanted:
-            cell = cells[header.index(c)]
-            try:
-                value = float(cell)
-            except ValueError:
-                raise DatasetError(f"expected a number, got {cell!r}", row=k + 1, line=line_no, column=c) from None
-            if not np.isfinite(value):
-                raise DatasetError(f"must be a finite number, got {cell!r}", row=k + 1, line=line_no, column=c)
-            row.append(value)
-        rows.append(row)
-    if not rows:
-        raise DatasetError("the file has a header but no rows")
-    data = np.array(rows)
+                           line=table.header_line)
+    data = table.values((qcols if has_q else []) + (list("xyz") if targets else []))
     joints = data[:, :n_joints] * a if has_q else None
     with np.errstate(over="ignore"):
         points = data[:, -3:] * s if targets else None

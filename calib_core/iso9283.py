@@ -25,13 +25,13 @@ compensated program run on the robot) gives the measured after.
 """
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .frames import abc_to_matrix, matrix_to_abc
 from .io.errors import DatasetError
+from .io.table import read_number_table
 from .model_file import CalibratedModel
 from .pose_compensate import default_tcp, model_pose_function
 
@@ -76,50 +76,26 @@ def read_measurements(text: str, n_joints: int = 6) -> Measurements:
     (pose, cycle) repeats, every pose has the same commanded pose in all its cycles and at least
     two cycles.
     """
-    rows = [(i + 1, s) for i, s in enumerate(text.splitlines()) if s.strip() and not s.lstrip().startswith("#")]
-    if not rows:
-        raise DatasetError("the file is empty")
-    header = [h.strip() for h in next(csv.reader([rows[0][1]]))]
+    table = read_number_table(text)
     need = ["pose", "cycle", *POSITION]
-    missing = [c for c in need if c not in header]
+    missing = table.missing(need)
     if missing:
         raise DatasetError(f"header: an ISO 9283 measurement file needs {', '.join(need)}; missing "
-                           f"{', '.join(missing)}", line=rows[0][0])
-    partial = [c for c in ORIENTATION if c in header]
+                           f"{', '.join(missing)}", line=table.header_line)
+    partial = [c for c in ORIENTATION if c in table.header]
     if partial and len(partial) != len(ORIENTATION):
         raise DatasetError(f"header: orientation needs all of {', '.join(ORIENTATION)}; got {', '.join(partial)}",
-                           line=rows[0][0])
+                           line=table.header_line)
     qcols = [f"q{j + 1}" for j in range(n_joints)]
-    has_q = all(c in header for c in qcols)
+    has_q = table.has(qcols)
     wanted = need + (list(ORIENTATION) if partial else []) + (qcols if has_q else [])
-    values, lines = [], []
-    for k, (line_no, line) in enumerate(rows[1:]):
-        cells = next(csv.reader([line]))
-        if len(cells) != len(header):
-            raise DatasetError(f"expected {len(header)} cells, got {len(cells)}", row=k + 1, line=line_no)
-        row = []
-        for c in wanted:
-            cell = cells[header.index(c)].strip()
-            try:
-                v = float(cell)
-            except ValueError:
-                raise DatasetError(f"expected a number, got {cell!r}", row=k + 1, line=line_no, column=c) from None
-            if not np.isfinite(v):
-                raise DatasetError(f"must be a finite number, got {cell!r}", row=k + 1, line=line_no, column=c)
-            if c in ("pose", "cycle") and (v != round(v) or v < 1):
-                raise DatasetError(f"expected a positive integer, got {cell!r}", row=k + 1, line=line_no, column=c)
-            row.append(v)
-        values.append(row)
-        lines.append(line_no)
-    if not values:
-        raise DatasetError("the file has a header but no rows")
-    a = np.array(values)
+    a = table.values(wanted, positive=["pose", "cycle"])
     col = {c: a[:, i] for i, c in enumerate(wanted)}
     m = Measurements(col["pose"].astype(int), col["cycle"].astype(int),
                      np.column_stack([col[c] for c in POSITION[:3]]), np.column_stack([col[c] for c in POSITION[3:]]),
                      np.column_stack([col[c] for c in ORIENTATION[:3]]) if partial else None,
                      np.column_stack([col[c] for c in ORIENTATION[3:]]) if partial else None,
-                     np.radians(np.column_stack([col[c] for c in qcols])) if has_q else None, np.array(lines))
+                     np.radians(np.column_stack([col[c] for c in qcols])) if has_q else None, table.lines)
     _check(m)
     return m
 
