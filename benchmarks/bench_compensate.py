@@ -22,7 +22,8 @@ from calib_core.compensate import compensate
 from calib_core.io.dataset import Dataset
 from calib_core.kinematics import forward
 from calib_core.model_file import CalibratedModel, model_document
-from calib_core.simulate import PRESETS, NonGeometric, joint_errors, simulate
+from calib_core.presets import PRESETS, NonGeometric
+from calib_core.simulate import joint_errors, simulate
 
 SIZES = replace(NonGeometric(), backlash=0.0)
 

@@ -21,7 +21,8 @@ from calib_core.algorithms import make_calibrator
 from calib_core.calibrate import RunOptions, prepare
 from calib_core.io.lasertracker import read_lasertracker
 from calib_core.robots import load_robot
-from calib_core.simulate import PRESETS, simulate
+from calib_core.presets import PRESETS
+from calib_core.simulate import simulate
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "irb120-lasertracker"
 

@@ -32,7 +32,9 @@ import numpy as np
 from calib_core.calibrate import run_calibration
 from calib_core.io.dataset import Dataset
 from calib_core.planning import PlanSetup, plan_poses, random_poses
-from calib_core.simulate import PRESETS, sample_poses, simulate
+from calib_core.poses import sample_poses
+from calib_core.presets import PRESETS
+from calib_core.simulate import simulate
 
 
 def _seeds(text: str) -> list[int]:

@@ -17,7 +17,8 @@ import numpy as np
 from calib_core.algorithms import algorithm_keys
 from calib_core.calibrate import run_calibration
 from calib_core.model_file import model_document
-from calib_core.simulate import PRESETS, simulate
+from calib_core.presets import PRESETS
+from calib_core.simulate import simulate
 from tests.core.test_contract import FAST
 
 

@@ -272,7 +272,7 @@ def build_parser():
     cal.set_defaults(func=cmd_calibrate)
 
     sim = sub.add_parser("simulate", help="write a simulated session with its ground truth")
-    from .simulate import PRESETS
+    from .presets import PRESETS
     sim.add_argument("--preset", default="paper", choices=list(PRESETS))
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--out", default="out", help="output folder")

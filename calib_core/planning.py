@@ -53,7 +53,7 @@ from .observability import indices
 from .robots import RobotModel
 from .measurement import joint_columns
 from .algorithms.physical import joint_error_basis, joint_error_terms
-from .simulate import feasible, pose_bounds, sample_poses
+from .poses import feasible, pose_bounds, sample_poses
 
 DEFAULT_CABLE_RANGE = (150.0, 1000.0)
 MODELS = ("geometric", "physical")

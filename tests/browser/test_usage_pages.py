@@ -12,7 +12,8 @@ import pytest
 
 from calib_core.io.writer import write_csv
 from calib_core.model_file import CalibratedModel
-from calib_core.simulate import PRESETS, simulate
+from calib_core.presets import PRESETS
+from calib_core.simulate import simulate
 
 from .conftest import NARROW, WIDE, Page
 

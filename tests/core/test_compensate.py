@@ -10,7 +10,8 @@ from calib_core.io.dataset import Dataset
 from calib_core.io.errors import DatasetError
 from calib_core.kinematics import forward
 from calib_core.model_file import CalibratedModel, model_document
-from calib_core.simulate import PRESETS, NonGeometric, joint_errors, simulate
+from calib_core.presets import PRESETS, NonGeometric
+from calib_core.simulate import joint_errors, simulate
 
 SIZES = replace(NonGeometric(), backlash=0.0)   # a function of q alone, so it can be re-evaluated
 

@@ -15,7 +15,8 @@ from calib_core.kinematics import forward
 from calib_core.measurement import build_model
 from calib_core.model_file import CalibratedModel, geometric_document, model_document
 from calib_core.robots import list_robots, load_robot, parse_robot
-from calib_core.simulate import PRESETS, simulate
+from calib_core.presets import PRESETS
+from calib_core.simulate import simulate
 from tests.conftest import LASERTRACKER
 
 

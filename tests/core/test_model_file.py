@@ -9,7 +9,8 @@ from calib_core.algorithms import algorithm_keys
 from calib_core.calibrate import run_calibration
 from calib_core.kinematics import forward
 from calib_core.model_file import CalibratedModel, ModelFileError, model_document, save_model
-from calib_core.simulate import PRESETS, simulate
+from calib_core.presets import PRESETS
+from calib_core.simulate import simulate
 from tests.core.test_contract import FAST
 
 

@@ -16,7 +16,8 @@ from calib_core.observability import indices
 from calib_core.planning import (PlanningRows, PlanSetup, _information, _value, criterion_gradient,
                                  plan_poses, planning_model, pose_rows, random_poses, select_poses)
 from calib_core.robots import load_robot
-from calib_core.simulate import PRESETS, simulate
+from calib_core.presets import PRESETS
+from calib_core.simulate import simulate
 
 ROBOT = load_robot("irb120")
 CABLE = PlanSetup("cable", anchor=(350.0, -450.0, 50.0), tool=(0.0, 0.0, 118.0), floor=100.0,

@@ -9,7 +9,8 @@ from calib_core.algorithms import make_calibrator
 from calib_core.calibrate import prepare, run_calibration
 from calib_core.model_file import CalibratedModel, model_document
 from calib_core.region import Region
-from calib_core.simulate import PRESETS, simulate
+from calib_core.presets import PRESETS
+from calib_core.simulate import simulate
 
 
 def test_ranges_distances_flags_and_fade_by_hand():

@@ -92,7 +92,7 @@ def test_measure_reads_the_same_robot_at_other_poses():
 
 
 def test_simulated_sessions_are_recognised_by_label_and_joints():
-    from calib_core.simulate import find_simulation
+    from calib_core.simulation_truth import find_simulation
     data, _ = simulate("paper", seed=2)
     assert find_simulation(data.joints, None, "paper-seed2.csv").seed == 2
     assert find_simulation(data.joints, "demo: simulated 'paper' preset (seed 2)").preset == "paper"

@@ -92,7 +92,8 @@ def test_the_model_file_predicts_another_tool_as_the_method_does(key):
     from dataclasses import replace
     from calib_core.calibrate import run_calibration
     from calib_core.model_file import CalibratedModel, model_document
-    from calib_core.simulate import PRESETS, simulate
+    from calib_core.presets import PRESETS
+    from calib_core.simulate import simulate
     data, truth = simulate(replace(PRESETS["laser-tracker"], n_poses=100), seed=2)
     options = {"ann": {"n_networks": 1, "max_iter": 40},
                "em": {"members": ["lm", "phys", "phys+rbf", "phys+bp", "svm"], "cv_folds": 2,

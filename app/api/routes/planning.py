@@ -16,7 +16,7 @@ from sqlalchemy import func, select
 
 from calib_core.plan_cli import poses_csv
 from calib_core.planning import DEFAULT_CABLE_RANGE, plan_poses
-from calib_core.simulate import find_simulation, truth_comparison
+from calib_core.simulation_truth import find_simulation, truth_comparison
 
 from ... import crud, lifecycle, plots
 from ...core.db import session_factory
