@@ -21,6 +21,7 @@ def _configure(args) -> None:
         os.environ["ARMCAL_DATA_DIR"] = str(Path(args.data_dir).resolve())
     if getattr(args, "workers", None) is not None:
         os.environ["ARMCAL_WORKERS"] = str(args.workers)
+    # pydantic-settings loads only for serve, worker and db (see cmd_serve)
     from .core.config import get_settings
     get_settings.cache_clear()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
@@ -28,8 +29,9 @@ def _configure(args) -> None:
 
 
 def cmd_db(args) -> int:
-    _configure(args)
+    # the server's modules load only for serve, worker and db: at the top they add ~1.2 s to every armcal command
     from .core import migrate
+    _configure(args)
     if args.db_command == "upgrade":
         migrate.upgrade(args.revision)
         return 0
@@ -42,20 +44,21 @@ def cmd_db(args) -> int:
 
 
 def cmd_worker(args) -> int:
+    # the server's modules load only for serve, worker and db: at the top they add ~1.2 s to every armcal command
+    from .core import migrate
+    from .core.config import get_settings
+    from .jobs import set_parent_death_signal
+    from .queue import get_queue
+    from .worker import run_worker
     os.environ["ARMCAL_ROLE"] = "worker"       # database writes wait for locks (and retry)
     parent = os.environ.pop("ARMCAL_PARENT_PID", None)
     if parent is not None:                     # started by `armcal serve`: die with it, even on kill -9
-        from .jobs import set_parent_death_signal
         set_parent_death_signal(signal.SIGKILL)
         if os.getppid() != int(parent):        # it died before the signal was armed
             return 1
     _configure(args)
-    from .core import migrate
-    from .core.config import get_settings
-    from .queue import get_queue
     if get_settings().migrate_on_start:
         migrate.upgrade()
-    from .worker import run_worker
     run_worker(get_settings().workers, get_queue())
     return 0
 
@@ -74,14 +77,17 @@ def is_loopback(host: str) -> bool:
 
 
 def cmd_serve(args) -> int:
-    _configure(args)
+    # the server's modules load only for serve, worker and db: at the top they add ~1.2 s to every armcal command
     import uvicorn
 
     from .connections import (ACCEPT_BATCH, BoundedServer, ConnectionLimits, connection_cap, protocol_class,
                               raise_open_files_limit)
     from .core import migrate
     from .core.config import get_settings
+    from .demo import load_demo
+    from .queue import get_queue
     from .supervisor import WorkerSupervisor
+    _configure(args)
     settings = get_settings()
     if not is_loopback(args.host) and not settings.api_token and not (args.insecure or settings.allow_insecure):
         print(f"armcal: error: --host {args.host} is reachable from other machines and no ARMCAL_API_TOKEN "
@@ -106,8 +112,6 @@ def cmd_serve(args) -> int:
     code = 0
     try:
         if args.demo:
-            from .demo import load_demo
-            from .queue import get_queue
             log.info("demo: queued jobs %s on the simulated 'paper' session", load_demo(get_queue().enqueue))
         # open event streams are closed after 2 s of a graceful stop instead of holding it forever
         config = uvicorn.Config("app.main:app", host=args.host, port=args.port, log_level="info",

@@ -4,6 +4,7 @@ from __future__ import annotations
 import copy
 import csv
 import io
+import json
 import re
 
 from calib_core.algorithms import calibrator_class
@@ -71,7 +72,6 @@ MODEL_FORMATS = {"urdf": ("application/xml", "urdf"), "dh-csv": ("text/csv", "cs
 
 def session_template(measurement: str, fmt: str) -> str:
     """An upload template: the columns of a session file and three example rows (mm, deg)."""
-    import json
     q = [[0, 0, 0, 0, 30, 0], [20, -10, 15, 30, -45, 60], [-35, 25, -20, -60, 50, -90]]
     values = [[512.3], [498.7], [640.2]] if measurement == "cable" else \
         [[2874.1, 150.2, 180.4], [2701.6, 321.9, 402.8], [2590.3, -210.5, 95.1]]

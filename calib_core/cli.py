@@ -14,15 +14,21 @@ from pathlib import Path
 import numpy as np
 
 from .algorithms import algorithm_keys
+from .benchmark import benchmark, cv_units, format_table
 from .calibrate import RunOptions, run_calibration
 from .cli_help import ROBOT_HELP, CommandParser
+from .export import export_line
 from .io.errors import DatasetError
 from .io.lasertracker import read_lasertracker
 from .io.read import read_dataset
+from .model_file import CalibratedModel, save_model
+from .plan_cli import add_plan_parser
+from .presets import PRESETS
 from .progress import ProgressBar, line_printer
 from .robot_cli import add_robot_commands
 from .robots import RobotModelError, list_robots, load_robot
 from .runspec import RunSpec, SpecError, parse_triple
+from .simulate import simulate, write_simulation
 from .usage_cli import add_commands as add_usage_commands
 
 
@@ -142,8 +148,6 @@ def cmd_calibrate(args) -> int:
                               algorithm_options=spec.method.options, progress=bar.step(0, ""))
     report = run.to_dict()
     if args.save_model:
-        from .export import export_line
-        from .model_file import CalibratedModel, save_model
         line = export_line(CalibratedModel(save_model(run, args.save_model)))
         print(f"wrote {args.save_model}" + (f"; {line}" if line else ""), file=sys.stderr)
     print(json.dumps(report) if args.json else format_report(report))
@@ -155,7 +159,6 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    from .simulate import simulate, write_simulation
     dataset, truth = simulate(args.preset, seed=args.seed, nongeometric=not args.no_nongeometric)
     csv_path, truth_path = write_simulation(dataset, truth, args.out)
     print(f"wrote {csv_path} ({len(dataset)} poses, {dataset.measurement}) and {truth_path}")
@@ -166,8 +169,6 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_benchmark(args) -> int:
-    from .benchmark import benchmark, format_table
-    from .simulate import simulate
     methods = algorithm_keys() if args.methods == "all" else args.methods.split(",")
     for m in methods:
         if m not in algorithm_keys():
@@ -179,7 +180,6 @@ def cmd_benchmark(args) -> int:
         methods = [baseline] + methods   # as benchmark() would, so the progress bar counts its fits too
     units = sessions = None
     if args.cv:
-        from .benchmark import cv_units
         if args.preset:
             raise ValueError("--cv: cross-validates a data file or folder, not a --preset")
         robot = load_robot(args.robot)
@@ -272,7 +272,6 @@ def build_parser():
     cal.set_defaults(func=cmd_calibrate)
 
     sim = sub.add_parser("simulate", help="write a simulated session with its ground truth")
-    from .presets import PRESETS
     sim.add_argument("--preset", default="paper", choices=list(PRESETS))
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--out", default="out", help="output folder")
@@ -300,7 +299,6 @@ def build_parser():
     ben.add_argument("--quiet", action="store_true", help="no progress bar and no per-fit lines")
     ben.set_defaults(func=cmd_benchmark)
 
-    from .plan_cli import add_plan_parser
     add_plan_parser(sub, _triple)
 
     rob = sub.add_parser("robots", help="list the shipped robot models")

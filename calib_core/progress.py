@@ -2,7 +2,7 @@
 
 Shown on standard error only when it is a terminal (so ``--json`` on standard output stays one
 clean object, and a pipe or a log file gets nothing extra); ``enabled=False`` (``--quiet``)
-turns it off. tqdm is imported only when a bar is drawn.
+turns it off.
 
 The methods report often (a network after every training iteration), so a report redraws the
 bar at most every ``REDRAW_SECONDS``; a ticker thread redraws it every ``TICK_SECONDS`` as well,
@@ -15,6 +15,8 @@ import sys
 import threading
 import time
 from typing import Callable, TextIO
+
+from tqdm import tqdm
 
 from .algorithms.base import Progress
 
@@ -38,7 +40,6 @@ class ProgressBar:
         self._drawn = 0.0
         self._stop = threading.Event()
         if enabled and self.stream.isatty():
-            from tqdm import tqdm
             columns, rows = _terminal_size(self.stream)
             self._bar = tqdm(total=steps, desc=desc, file=self.stream, ncols=columns, nrows=rows, leave=False,
                              bar_format="{desc} {percentage:3.0f}%|{bar:20}| "

@@ -11,7 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .compensate import compensate, predict_table, read_table
+from .export import export, export_summary
+from .io.lasertracker import read_lasertracker
+from .io.read import read_dataset
 from .model_file import CalibratedModel
+from .validate import format_validation, validate
 
 
 def _write(text: str, out: str | None) -> None:
@@ -27,7 +32,6 @@ def _read(path: str) -> str:
 
 
 def cmd_export(args) -> int:
-    from .export import export, export_summary
     model = CalibratedModel.load(args.model)
     template = _read(args.template) if args.template else None
     _write(export(model, args.format, template), args.out)
@@ -68,7 +72,6 @@ def _notes(model: CalibratedModel, joints: np.ndarray, tool) -> None:
 
 
 def cmd_predict(args) -> int:
-    from .compensate import predict_table, read_table
     model = CalibratedModel.load(args.model)
     joints, _ = read_table(_read(args.poses), model.robot.n_joints, targets=False, angle_unit=args.angle_unit)
     tool = _tool(args.tool)
@@ -78,7 +81,6 @@ def cmd_predict(args) -> int:
 
 
 def cmd_compensate(args) -> int:
-    from .compensate import compensate, read_table
     model = CalibratedModel.load(args.model)
     start, targets = read_table(_read(args.targets), model.robot.n_joints, targets=True,
                                 angle_unit=args.angle_unit, length_unit=args.length_unit)
@@ -108,9 +110,6 @@ def _pose(text: str, n_joints: int, angle_unit: str):
 
 
 def cmd_validate(args) -> int:
-    from .io.lasertracker import read_lasertracker
-    from .io.read import read_dataset
-    from .validate import format_validation, validate
     model = CalibratedModel.load(args.model)
     if Path(args.data).is_dir():
         data = read_lasertracker(args.data, smr=args.smr)

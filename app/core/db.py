@@ -2,6 +2,7 @@
 :mod:`app.core.integrity`."""
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from functools import lru_cache
 
@@ -59,7 +60,6 @@ def make_engine(url: str, busy_seconds: float = 30.0, pool_size: int = 40, max_o
 def get_engine() -> Engine:
     """The process's engine. The API waits ``db_busy_seconds`` for a lock (then 503); a worker
     (``ARMCAL_ROLE=worker``) waits 30 s, since its writes retry rather than answer a user."""
-    import os
     s = get_settings()
     busy = 30.0 if os.environ.get("ARMCAL_ROLE") == "worker" else s.db_busy_seconds
     return make_engine(s.database_url, busy, s.db_pool_size, s.db_max_overflow, s.db_pool_timeout)

@@ -6,18 +6,19 @@ import sys
 
 from sqlalchemy import text
 
+from ..queue import get_queue
+from .db import get_engine
+
 
 def check() -> list[str]:
     """The problems found, empty when healthy."""
     problems = []
     try:
-        from .db import get_engine
         with get_engine().connect() as conn:
             conn.execute(text("SELECT 1"))
     except Exception as exc:  # noqa: BLE001 - reported
         problems.append(f"database: {exc}")
     try:
-        from ..queue import get_queue
         get_queue().huey.storage.queue_size()
     except Exception as exc:  # noqa: BLE001 - reported
         problems.append(f"queue: {exc}")
