@@ -140,17 +140,8 @@ def forward_jacobian(chain: Chain, kin: np.ndarray, joints: np.ndarray, tool: np
     """
     cols, origin, axes, origins = _run(chain, kin, joints, record=True)
     p = _tool_point(cols, origin, tool)
-    w = np.stack(axes)                      # (steps, N, 3) world axis of each step
-    v = p - np.stack(origins)               # (steps, N, 3) lever from each step's origin
-    rot = np.array([kind == "R" for _, _, kind, _ in chain.steps])
-    cross = w[rot]
-    lever = v[rot]
-    moved = w.copy()
-    moved[rot] = np.stack([cross[..., 1] * lever[..., 2] - cross[..., 2] * lever[..., 1],
-                           cross[..., 2] * lever[..., 0] - cross[..., 0] * lever[..., 2],
-                           cross[..., 0] * lever[..., 1] - cross[..., 1] * lever[..., 0]], axis=-1)
     J = np.zeros((len(joints), 3, chain.n_params))
-    J[:, :, [step[0] for step in chain.steps]] = moved.transpose(1, 2, 0)
+    J[:, :, [step[0] for step in chain.steps]] = _step_derivatives(chain, p, axes, origins).transpose(1, 2, 0)
     return p, J, np.stack(cols, axis=-1)
 
 
@@ -177,14 +168,34 @@ def forward_pose_jacobian(chain: Chain, kin: np.ndarray, joints: np.ndarray, too
     """
     cols, origin, axes, origins = _run(chain, kin, joints, record=True)
     p = _tool_point(cols, origin, tool)
+    moved = _step_derivatives(chain, p, axes, origins)
     n_joints = 1 + max(joint for _, joint, _, _ in chain.steps)
     J = np.zeros((len(joints), 6, n_joints))
-    for (_, joint, kind, _), w, o in zip(chain.steps, axes, origins):
+    for (_, joint, _, _), dp, w in zip(chain.steps, moved, axes):
         if joint < 0:
             continue
-        J[:, :3, joint] += np.cross(w, p - o)
+        J[:, :3, joint] += dp
         J[:, 3:, joint] += w
     return np.stack(cols, axis=-1), p, J
+
+
+def _step_derivatives(chain: Chain, p: np.ndarray, axes: list, origins: list) -> np.ndarray:
+    """d p / d (each step's value), shape (steps, N, 3): ``w x (p - o)`` (mm/rad) for a rotation
+    about the world axis ``w`` through ``o``, ``w`` (mm/mm) for a translation along it.
+
+    ``p`` (N, 3) mm is the tool point; ``axes`` and ``origins`` are ``_run``'s records, one
+    (N, 3) array per step. A joint's angle enters its theta step, so the theta rows are the joint
+    columns too."""
+    w = np.stack(axes)                      # (steps, N, 3) world axis of each step
+    v = p - np.stack(origins)               # (steps, N, 3) lever from each step's origin
+    rot = np.array([kind == "R" for _, _, kind, _ in chain.steps])
+    cross = w[rot]
+    lever = v[rot]
+    moved = w.copy()
+    moved[rot] = np.stack([cross[..., 1] * lever[..., 2] - cross[..., 2] * lever[..., 1],
+                           cross[..., 2] * lever[..., 0] - cross[..., 0] * lever[..., 2],
+                           cross[..., 0] * lever[..., 1] - cross[..., 1] * lever[..., 0]], axis=-1)
+    return moved
 
 
 def joint_axes(chain: Chain, kin: np.ndarray, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
