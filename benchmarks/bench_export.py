@@ -5,8 +5,9 @@
 For each split, (a) random 785/197 (``--seed``) and (b) rows 1-800 train / 801-982 test: calibrate
 each method on the training rows (reflector 1), save its model file, export the URDF, read the
 URDF's ``armcal_tool`` point for every pose with a plain 4x4 forward kinematics of the URDF text
-(written here, independent of calib_core.kinematics), register the tracker frame on the training
-rows (Kabsch + LM refine of the 6 frame parameters), and give the RMSE on the test rows. Printed
+(``tests/core/urdf_reference.py``, independent of calib_core.kinematics), register the tracker
+frame on the training rows (Kabsch + LM refine of the 6 frame parameters), and give the RMSE on
+the test rows. Printed
 per method: the method's own test RMSE, its URDF's, which geometry the URDF holds, and lm's URDF's.
 """
 from __future__ import annotations
@@ -15,71 +16,28 @@ import argparse
 import json
 import sys
 import time
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
-from calib_core.calibrate import RunOptions, run_calibration
-from calib_core.export import export
-from calib_core.io.dataset import Dataset
-from calib_core.io.lasertracker import read_lasertracker
-from calib_core.model_file import CalibratedModel, model_document
-from calib_core.registration import register_frame
-from calib_core.robots import load_robot
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from calib_core.calibrate import RunOptions, run_calibration  # noqa: E402
+from calib_core.export import export  # noqa: E402
+from calib_core.io.dataset import Dataset  # noqa: E402
+from calib_core.io.lasertracker import read_lasertracker  # noqa: E402
+from calib_core.model_file import CalibratedModel, model_document  # noqa: E402
+from calib_core.registration import register_frame  # noqa: E402
+from calib_core.robots import load_robot  # noqa: E402
+from tests.core.urdf_reference import first_rows_split, held_out_rmse  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "irb120-lasertracker"
-
-
-def _rotation(rpy: np.ndarray) -> np.ndarray:
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
-
-
-def urdf_points(text: str, tip: str, joints: np.ndarray) -> np.ndarray:
-    """Origin (N, 3) mm of link ``tip`` of a URDF at joints (N, n) rad: 4x4 products, batched over poses."""
-    root = ET.fromstring(text)
-    by_child = {j.find("child").get("link"): j for j in root.findall("joint")}
-    path, link = [], tip
-    while link in by_child:
-        path.append(by_child[link])
-        link = by_child[link].find("parent").get("link")
-    T = np.broadcast_to(np.eye(4), (len(joints), 4, 4)).copy()
-    k = 0
-    for joint in reversed(path):
-        origin = joint.find("origin")
-        O = np.eye(4)
-        O[:3, :3] = _rotation(np.array([float(v) for v in origin.get("rpy").split()]))
-        O[:3, 3] = [float(v) for v in origin.get("xyz").split()]
-        T = T @ O
-        if joint.get("type") in ("revolute", "continuous"):
-            a = np.array([float(v) for v in joint.find("axis").get("xyz").split()])
-            a /= np.linalg.norm(a)
-            K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-            q = joints[:, k][:, None, None]
-            Rq = np.broadcast_to(np.eye(4), (len(joints), 4, 4)).copy()
-            Rq[:, :3, :3] = np.eye(3) + np.sin(q) * K + (1 - np.cos(q)) * (K @ K)
-            T = T @ Rq
-            k += 1
-    return T[:, :3, 3] * 1000.0
-
-
-def urdf_test_rmse(text: str, train: Dataset, test: Dataset) -> float:
-    """RMSE (mm) on ``test`` of the URDF's tool point, the tracker frame registered on ``train``."""
-    frame = register_frame(urdf_points(text, "armcal_tool", train.joints), train.measurements)
-    e = np.linalg.norm(frame.apply(urdf_points(text, "armcal_tool", test.joints)) - test.measurements, axis=1)
-    return float(np.sqrt(np.mean(e ** 2)))
 
 
 def splits(seed: int):
     data = read_lasertracker(DATA, smr=1)
     yield f"(a) random 785/197, seed {seed}", data, RunOptions(seed=seed)
-    rows = Dataset(joints=data.joints, measurements=data.measurements, measurement="position",
-                   split=np.array(["train"] * 800 + ["test"] * (len(data) - 800)))
-    yield "(b) rows 1-800 train / 801-982 test", rows, RunOptions(test_fraction=None)
+    yield "(b) rows 1-800 train / 801-982 test", first_rows_split(data), RunOptions(test_fraction=None)
 
 
 def one(data: Dataset, options: RunOptions, method: str) -> dict:
@@ -93,7 +51,7 @@ def one(data: Dataset, options: RunOptions, method: str) -> dict:
     frame = register_frame(model.tool_positions_geometric(p.train.joints), p.train.measurements)
     own = np.linalg.norm(frame.apply(model.tool_positions_geometric(p.test.joints)) - p.test.measurements, axis=1)
     return {"method": method, "method_test": run.metrics["after"]["test"]["rmse"],
-            "urdf_test": urdf_test_rmse(urdf, p.train, p.test), "source": stored["source"],
+            "urdf_test": held_out_rmse(urdf, p.train, p.test), "source": stored["source"],
             "own_geometry_test": float(np.sqrt(np.mean(own ** 2))),
             "candidates": stored.get("candidates"), "seconds": time.perf_counter() - start}
 

@@ -18,41 +18,7 @@ from calib_core.robots import list_robots, load_robot, parse_robot
 from calib_core.presets import PRESETS
 from calib_core.simulate import simulate
 from tests.conftest import LASERTRACKER
-
-
-def urdf_fk(text: str, tip: str, joints: np.ndarray) -> np.ndarray:
-    """Points (N, 3) mm of link ``tip`` for joints (N, n) rad: plain 4x4 products (written for the test)."""
-    root = ET.fromstring(text)
-    by_child = {j.find("child").get("link"): j for j in root.findall("joint")}
-    path, link = [], tip
-    while link in by_child:
-        path.append(by_child[link])
-        link = by_child[link].find("parent").get("link")
-    path.reverse()
-    out = np.zeros((len(joints), 3))
-    for n, q in enumerate(joints):
-        T, k = np.eye(4), 0
-        for j in path:
-            o = j.find("origin")
-            x, y, z = (float(v) for v in o.get("xyz").split())
-            r, p, w = (float(v) for v in o.get("rpy").split())
-            cr, sr, cp, sp, cw, sw = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(w), np.sin(w)
-            R = np.array([[cw * cp, cw * sp * sr - sw * cr, cw * sp * cr + sw * sr],
-                          [sw * cp, sw * sp * sr + cw * cr, sw * sp * cr - cw * sr],
-                          [-sp, cp * sr, cp * cr]])
-            O = np.eye(4)
-            O[:3, :3], O[:3, 3] = R, [x, y, z]
-            T = T @ O
-            if j.get("type") in ("revolute", "continuous"):
-                a = np.array([float(v) for v in j.find("axis").get("xyz").split()])
-                a /= np.linalg.norm(a)
-                K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-                Rq = np.eye(4)
-                Rq[:3, :3] = np.eye(3) + np.sin(q[k]) * K + (1 - np.cos(q[k])) * K @ K
-                T = T @ Rq
-                k += 1
-        out[n] = T[:3, 3] * 1000.0
-    return out
+from tests.core.urdf_reference import urdf_points
 
 
 def perturbed(key: str, seed: int = 0) -> CalibratedModel:
@@ -78,8 +44,8 @@ def test_urdf_flange_and_tool_equal_the_geometric_prediction(key):
     q = poses(model)
     text = export(model, "urdf")
     flange = model.flange_frames(q)[:, :3, 3]
-    assert np.abs(urdf_fk(text, "armcal_flange", q) - flange).max() < 1e-6
-    assert np.abs(urdf_fk(text, "armcal_tool", q) - model.tool_positions_geometric(q)).max() < 1e-6
+    assert np.abs(urdf_points(text, "armcal_flange", q) - flange).max() < 1e-6
+    assert np.abs(urdf_points(text, "armcal_tool", q) - model.tool_positions_geometric(q)).max() < 1e-6
 
 
 def test_urdf_from_a_users_template_keeps_its_links(lasertracker_dir):
@@ -87,8 +53,8 @@ def test_urdf_from_a_users_template_keeps_its_links(lasertracker_dir):
     model = perturbed("irb120", seed=3)
     q = poses(model, n=300)
     text = export(model, "urdf", template)
-    assert np.abs(urdf_fk(text, "armcal_flange", q) - model.flange_frames(q)[:, :3, 3]).max() < 1e-6
-    assert np.abs(urdf_fk(text, "armcal_tool", q) - model.tool_positions_geometric(q)).max() < 1e-6
+    assert np.abs(urdf_points(text, "armcal_flange", q) - model.flange_frames(q)[:, :3, 3]).max() < 1e-6
+    assert np.abs(urdf_points(text, "armcal_tool", q) - model.tool_positions_geometric(q)).max() < 1e-6
     names = {link.get("name") for link in ET.fromstring(text).findall("link")}
     assert {"base_link", "link_1", "link_6", "tool0", "base"} <= names
     inertials = ET.fromstring(text).findall("link/inertial")
@@ -139,7 +105,7 @@ def test_a_non_geometric_method_exports_the_chosen_geometry_and_says_so(network_
     q = poses(model, n=50)
     g = model.export_geometry
     want = forward(g.chain, g.values[:g.n_kin], q, g.values[g.n_kin:g.n_kin + 3])
-    urdf = urdf_fk(export(model, "urdf"), "armcal_tool", q)
+    urdf = urdf_points(export(model, "urdf"), "armcal_tool", q)
     assert np.abs(urdf - want).max() < 1e-6
     assert np.abs(urdf - model.tool_positions_geometric(q)).max() > 0.1
     doc = json.loads(export(model, "json"))
@@ -157,7 +123,7 @@ def test_a_file_written_before_the_export_geometry_exports_as_then(network_model
     assert "This export holds the calibrated geometry only. Left out: ann residual network" in text
     assert f"geometric part alone: {geo:.4f} mm" in text
     q = poses(model, n=50)
-    assert np.abs(urdf_fk(text, "armcal_tool", q) - old.tool_positions_geometric(q)).max() < 1e-6
+    assert np.abs(urdf_points(text, "armcal_tool", q) - old.tool_positions_geometric(q)).max() < 1e-6
     assert export_summary(old)["source"] == "geometric part"
 
 

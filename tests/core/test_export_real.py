@@ -9,17 +9,10 @@ import pytest
 
 from calib_core.calibrate import RunOptions, run_calibration
 from calib_core.export import export
-from calib_core.io.dataset import Dataset
 from calib_core.model_file import CalibratedModel, model_document
 from calib_core.registration import register_frame
 from calib_core.robots import load_robot
-from tests.core.test_export import urdf_fk
-
-
-def held_out_rmse(urdf: str, train: Dataset, test: Dataset) -> float:
-    frame = register_frame(urdf_fk(urdf, "armcal_tool", train.joints), train.measurements)
-    e = np.linalg.norm(frame.apply(urdf_fk(urdf, "armcal_tool", test.joints)) - test.measurements, axis=1)
-    return float(np.sqrt(np.mean(e ** 2)))
+from tests.core.urdf_reference import first_rows_split, held_out_rmse
 
 
 @pytest.mark.parametrize("split", ["random", "rows"])
@@ -27,8 +20,7 @@ def test_phys_urdf_is_no_worse_than_lm_urdf_on_held_out_rows(real_position, spli
     if split == "random":
         data, options = real_position, RunOptions(seed=0)
     else:
-        data = Dataset(joints=real_position.joints, measurements=real_position.measurements, measurement="position",
-                       split=np.array(["train"] * 800 + ["test"] * (len(real_position) - 800)))
+        data = first_rows_split(real_position)
         options = RunOptions(test_fraction=None)
     scores = {}
     for key in ("lm", "phys"):

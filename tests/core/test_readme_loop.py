@@ -9,7 +9,7 @@ import numpy as np
 
 from calib_core.kinematics import Chain, forward
 from calib_core.robots import load_robot
-from tests.core.test_export import urdf_fk
+from tests.core.urdf_reference import urdf_points
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 
@@ -36,7 +36,7 @@ def test_the_readme_loop_runs_and_its_urdf_is_calibrated(tmp_path):
     robot = load_robot("irb120")
     q = np.radians(np.random.default_rng(0).uniform(-60, 60, size=(30, 6)))
     nominal = forward(Chain.from_robot(robot), robot.parameter_vector, q, np.array([0.0, 0.0, 118.0]))
-    assert np.sqrt(np.mean(np.sum((urdf_fk(urdf, "armcal_tool", q) - nominal) ** 2, axis=1))) > 0.5
+    assert np.sqrt(np.mean(np.sum((urdf_points(urdf, "armcal_tool", q) - nominal) ** 2, axis=1))) > 0.5
     assert "URDF and DH table hold" in err["calibrate"]
     # real nominal solutions: nothing to flag, nothing far from nominal
     assert "0 change more than 1 deg, 0 nominal solutions miss their target" in err["compensate"]
