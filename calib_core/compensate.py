@@ -35,7 +35,9 @@ import numpy as np
 from .io.errors import DatasetError
 from .io.table import read_number_table
 from .kinematics import forward, forward_jacobian
+from .measurement import CalibrationModel, joint_columns
 from .model_file import CalibratedModel
+from .pose_solver import damped_step
 
 ANGLE_SCALES = {"deg": np.pi / 180.0, "rad": 1.0}
 LENGTH_SCALES = {"mm": 1.0, "m": 1000.0}
@@ -212,15 +214,11 @@ class Compensation:
                                                                self.row_flags())]}
 
 
-def _joint_jacobian(model: CalibratedModel, joints: np.ndarray, tool=None) -> np.ndarray:
-    """d tool point / d q (N, 3, nj) of the calibrated geometry (at ``tool`` when given), analytic."""
-    return _chain_joint_jacobian(model.geometry.chain, model.kinematics, model.tool if tool is None else tool, joints)
-
-
-def _chain_joint_jacobian(chain, kin, tool, joints) -> np.ndarray:
-    _, J, _ = forward_jacobian(chain, kin, joints, tool)
-    cols = {joint: p for p, joint, _, _ in chain.steps if joint >= 0}
-    return J[:, :, [cols[j] for j in range(len(cols))]]
+def _joint_jacobian(geometry: CalibrationModel, kin: np.ndarray, tool: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """d tool point / d q (N, 3, nj) of ``geometry``'s chain with kinematics ``kin`` and ``tool`` (3,) mm,
+    analytic."""
+    _, J, _ = forward_jacobian(geometry.chain, kin, joints, tool)
+    return J[:, :, joint_columns(geometry)]
 
 
 def _dls(points, jacobian, targets, q0, lo, hi, *, damping, max_iter, tol, max_step):
@@ -230,7 +228,7 @@ def _dls(points, jacobian, targets, q0, lo, hi, *, damping, max_iter, tol, max_s
     the iterations of the slowest target.
     """
     q = q0.copy()
-    lam2 = damping ** 2
+    lam2 = damping ** 2 * np.eye(3)
     active = np.arange(len(targets))
     it = 0
     while len(active) and it < max_iter:
@@ -241,12 +239,7 @@ def _dls(points, jacobian, targets, q0, lo, hi, *, damping, max_iter, tol, max_s
         if not len(active):
             break
         it += 1
-        J = jacobian(qa)
-        A = J @ np.swapaxes(J, 1, 2) + lam2 * np.eye(3)
-        dq = np.einsum("nij,ni->nj", J, np.linalg.solve(A, e[:, :, None])[:, :, 0])
-        big = np.abs(dq).max(axis=1, keepdims=True)
-        dq *= np.minimum(1.0, max_step / np.maximum(big, 1e-300))
-        q[active] = np.clip(qa + dq, lo, hi)
+        q[active] = np.clip(qa + damped_step(jacobian(qa), e, lam2, max_step), lo, hi)
     return q, np.linalg.norm(targets - points(q), axis=1), it
 
 
@@ -281,7 +274,7 @@ def nominal_solutions(model: CalibratedModel, targets: np.ndarray, start_pose: n
     nearest = np.argsort(np.linalg.norm(targets[:, None, :] - seed_points[None], axis=2), axis=1)[:, :N_NEAREST]
     starts = np.concatenate([np.broadcast_to(ref, (len(targets), 1, nj)), seeds[nearest]], axis=1)
     k = starts.shape[1]
-    q, err, _ = _dls(lambda x: forward(chain, kin, x, tool), lambda x: _chain_joint_jacobian(chain, kin, tool, x),
+    q, err, _ = _dls(lambda x: forward(chain, kin, x, tool), lambda x: _joint_jacobian(model.geometry, kin, tool, x),
                      np.repeat(targets, k, axis=0), starts.reshape(-1, nj), lo, hi, damping=damping,
                      max_iter=max_iter, tol=tol, max_step=max_step)
     q, err = q.reshape(len(targets), k, nj), err.reshape(len(targets), k)
@@ -357,7 +350,8 @@ def compensate(model: CalibratedModel, targets: np.ndarray, start: np.ndarray | 
             raise ValueError(f"row {i + 1}, column q{j + 1}: nominal solution {np.degrees(q0[i, j]):.3f} deg is "
                              f"outside the joint limits [{np.degrees(lo[j]):.1f}, {np.degrees(hi[j]):.1f}]")
         nominal_error, source = nominal_errors(model, targets, q0, tool), "given"
-    q, error, it = _dls(lambda x: model.tool_positions(x, tool), lambda x: _joint_jacobian(model, x, tool), targets,
+    q, error, it = _dls(lambda x: model.tool_positions(x, tool), lambda x: _joint_jacobian(model.geometry, model.kinematics, model.tool if tool is None else tool, x),
+                        targets,
                         q0, lo, hi, damping=damping, max_iter=max_iter, tol=tol, max_step=max_step)
     at_limit = np.any((q <= lo + 1e-9) | (q >= hi - 1e-9), axis=1)
     return Compensation(targets, q0, q, model.tool_positions(q, tool), error, at_limit, it, model.tool_prediction,

@@ -54,6 +54,18 @@ def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(R_target @ np.swapaxes(R, 1, 2)).as_rotvec()
 
 
+def damped_step(J: np.ndarray, e: np.ndarray, lam2: np.ndarray, max_step: float) -> np.ndarray:
+    """The damped least-squares joint step ``J^T (J J^T + lam2)^-1 e`` (M, nj) rad, shortened so
+    that no joint moves more than ``max_step`` rad.
+
+    ``J`` (M, k, nj) and ``e`` (M, k) in the error's units (mm), ``lam2`` (k, k) the damping
+    ``lambda^2 I`` (mm^2)."""
+    A = J @ np.swapaxes(J, 1, 2) + lam2
+    dq = np.einsum("mij,mi->mj", J, np.linalg.solve(A, e[:, :, None])[:, :, 0])
+    big = np.abs(dq).max(axis=1, keepdims=True)
+    return dq * np.minimum(1.0, max_step / np.maximum(big, 1e-300))
+
+
 def _errors(pose: PoseFunction, q, R_t, p_t, scale):
     R, p, J = pose(q)
     e = np.concatenate([p_t - p, scale * rotation_error(R_t, R)], axis=1)
@@ -111,16 +123,11 @@ def solve_poses(pose: PoseFunction, R_target: np.ndarray, p_target: np.ndarray, 
         if not len(active):
             break
         it += 1
-        Js = J * scale[None, :, None]
-        A = Js @ np.swapaxes(Js, 1, 2) + lam2
-        dq = np.einsum("mij,mi->mj", Js, np.linalg.solve(A, e[:, :, None])[:, :, 0])
-        big = np.abs(dq).max(axis=1, keepdims=True)
-        dq *= np.minimum(1.0, max_step / np.maximum(big, 1e-300))
-        q[active] = np.clip(q[active] + dq, lo, hi)
+        q[active] = np.clip(q[active] + damped_step(J * scale[None, :, None], e, lam2, max_step), lo, hi)
     R, p, _ = pose(q)
     dp = np.linalg.norm(p_target - p, axis=1)
     dr = np.linalg.norm(rotation_error(R_target, R), axis=1)
     return PoseSolution(q, dp, dr, (dp < tol_mm) & (dr < tol_rad), it)
 
 
-__all__ = ["PoseSolution", "PoseFunction", "rotation_error", "solve_poses"]
+__all__ = ["PoseSolution", "PoseFunction", "damped_step", "rotation_error", "solve_poses"]
