@@ -44,7 +44,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .calibrate import jsonable
+from .json_values import jsonable
 from .io.dataset import Dataset
 from .identifiability import analyse
 from .kinematics import Chain, forward

@@ -26,7 +26,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import metrics
-from .calibrate import jsonable
+from .json_values import jsonable
 from .io.checks import check_dataset
 from .io.dataset import Dataset
 from .io.errors import DatasetError

@@ -10,8 +10,8 @@ from fastapi import APIRouter, HTTPException
 from calib_core.algorithms import BASE_METHODS, REGISTRY, calibrator_class
 from calib_core.algorithms.constraints import Choice
 from calib_core.algorithms.constraints import describe as describe_constraints
+from calib_core.json_values import jsonable
 
-from ...crud import jsonable
 from ...plots import method_color
 
 router = APIRouter(prefix="/algorithms", tags=["algorithms"])
