@@ -34,16 +34,16 @@ import numpy as np
 
 from .io.errors import DatasetError
 from .io.table import read_number_table
+from .io.units import UNIT_SCALES
 from .kinematics import forward, forward_jacobian
 from .measurement import CalibrationModel, joint_columns
 from .model_file import CalibratedModel
 from .pose_solver import damped_step
 
-ANGLE_SCALES = {"deg": np.pi / 180.0, "rad": 1.0}
-LENGTH_SCALES = {"mm": 1.0, "m": 1000.0}
 
-
-def _scale(table: dict, unit: str, name: str) -> float:
+def _scale(name: str, unit: str) -> float:
+    """The factor from ``unit`` to rad or mm; ``name`` is 'angle_unit' or 'length_unit'."""
+    table = UNIT_SCALES[name]
     if unit not in table:
         raise ValueError(f"{name}: expected one of {', '.join(table)}, got {unit!r}")
     return table[unit]
@@ -56,7 +56,7 @@ def read_table(text: str, n_joints: int, *, targets: bool, angle_unit: str = "de
     Poses (``targets=False``) need ``q1..qn``; targets need ``x, y, z`` and may give ``q1..qn``.
     Errors name the line and the column.
     """
-    a, s = _scale(ANGLE_SCALES, angle_unit, "angle_unit"), _scale(LENGTH_SCALES, length_unit, "length_unit")
+    a, s = _scale("angle_unit", angle_unit), _scale("length_unit", length_unit)
     table = read_number_table(text)
     header = table.header
     qcols = [f"q{j + 1}" for j in range(n_joints)]
