@@ -28,8 +28,6 @@ from datetime import datetime, timedelta
 from sqlalchemy import select as sql_select
 from sqlalchemy.exc import OperationalError
 
-from calib_core.algorithms.base import set_stop_check
-
 from . import lifecycle
 from .core.config import get_settings
 from .core.db import get_engine, session_factory
@@ -131,8 +129,9 @@ class ProgressWriter:
             raise stop
 
     def check(self) -> None:
-        """The stop check of inner loops that report no progress: the deadline at once, the
-        job's row at most every ``min_interval``."""
+        """The stop check of inner loops that report no progress (the fit reaches it through
+        ``calib_core.algorithms.base.check_stop``): the deadline at once, the job's row at most
+        every ``min_interval``."""
         now = time.monotonic()
         self._past_deadline(now)
         if now - self.last_check < self.min_interval:
@@ -175,7 +174,6 @@ def _run_in_child(table: JobTable, job_id: int, owner: Owner, work: Work, write_
         get_engine().dispose(close=False)        # the parent's connections are not ours to use
         progress = ProgressWriter(table, job_id, owner, deadline=time.monotonic() + work.limit,
                                   limit_seconds=work.limit)
-        set_stop_check(progress.check)
         outcome = Outcome("succeeded", "done", None, work.run(progress))
     except TimeLimit as exc:
         outcome = Outcome("failed", "failed", str(exc))

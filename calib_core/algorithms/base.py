@@ -8,9 +8,16 @@ into a Generator once per ``fit``.
 
 Every method declares ``_parameter_constraints`` (see :mod:`.constraints`) for each
 of its public options; :func:`check_options` checks a user's options against them
-at the edge (CLI, ``POST /jobs``). Hybrids name their stages in ``stages``
-(``{stage: method key}``) and take a stage's option as ``stage__option``, the
-one way to reach it; ``_stage_route`` says where each lands in the hybrid.
+at the edge (CLI, ``POST /jobs``). A hybrid is a nested estimator: each of its stages
+(``stages``: ``{stage: method key}``) is an estimator object held in the ``__init__``
+option of that name, and a stage's option is ``stage__option`` through deep
+``get_params`` / ``set_params`` (scikit-learn's convention). The names hybrids took before
+(``ekf_n_passes``, ``geometric_options``, ...) are translated by each hybrid's
+``legacy_names`` table, so stored rows and scripts keep working.
+
+``progress(fraction, message)`` is the one callback of a fit; when it also has ``check()``
+(the service's job: cancel and time limit), loops that report nothing call it through
+:func:`check_stop`; :func:`share` keeps it for a part of the work.
 """
 from __future__ import annotations
 
@@ -28,7 +35,7 @@ from ..region import Region
 from .constraints import OptionError, check_options, check_value
 from .registry import REGISTRY, calibrator_class
 
-Progress = Callable[[float, str], None]
+Progress = Callable[[float, str], None]   # progress(fraction, message); optionally .check()
 
 
 class NotFittedError(ValueError, AttributeError):
@@ -110,20 +117,12 @@ def weighted_problem(model: CalibrationModel, train: Dataset, weight: np.ndarray
     return fun_jac
 
 
-_stop_check: Callable[[], None] | None = None
-
-
-def set_stop_check(check: Callable[[], None] | None) -> None:
-    """Install the process's stop check (the service's worker: cancel and time limit); None removes it."""
-    global _stop_check
-    _stop_check = check
-
-
-def check_stop() -> None:
-    """Raise (the installed check's exception) when the run must stop; inner loops without a
-    progress report call it, so a cancel stops them too. A no-op without a check."""
-    if _stop_check is not None:
-        _stop_check()
+def check_stop(progress: Progress | None) -> None:
+    """Raise (``progress.check()``'s exception) when the run must stop; loops that report no
+    progress call it, so a cancel stops them too. A no-op for a callback without ``check``."""
+    check = getattr(progress, "check", None)
+    if check is not None:
+        check()
 
 
 def notify(progress: Progress | None, fraction: float, message: str) -> None:
@@ -131,22 +130,60 @@ def notify(progress: Progress | None, fraction: float, message: str) -> None:
         progress(float(min(max(fraction, 0.0), 1.0)), message)
 
 
-def share(progress: Progress | None, lo: float, hi: float, prefix: str) -> Callable | None:
-    """The ``progress`` of one part of the work: ``f`` in [0, 1] is reported as ``lo + (hi - lo) f``,
-    the message after ``prefix`` (``message`` optional); None without ``progress``."""
-    if progress is None:
-        return None
-    return lambda f, message="": notify(progress, lo + (hi - lo) * f, f"{prefix}{message}")
+@dataclass(frozen=True)
+class Share:
+    """The progress of one part of the work: ``f`` in [0, 1] is reported to ``progress`` as
+    ``lo + (hi - lo) f``, the message after ``prefix``; its ``check`` is ``progress``'s."""
+
+    progress: Progress
+    lo: float
+    hi: float
+    prefix: str = ""
+
+    def __call__(self, fraction: float, message: str = "") -> None:
+        notify(self.progress, self.lo + (self.hi - self.lo) * fraction, f"{self.prefix}{message}")
+
+    def check(self) -> None:
+        check_stop(self.progress)
+
+
+@dataclass(frozen=True)
+class Silent:
+    """A part of the work that reports nothing but stops when ``progress`` says so."""
+
+    progress: Progress | None
+
+    def __call__(self, fraction: float, message: str = "") -> None:
+        pass
+
+    def check(self) -> None:
+        check_stop(self.progress)
+
+
+def share(progress: Progress | None, lo: float, hi: float, prefix: str = "") -> Share | None:
+    """The :class:`Share` ``[lo, hi]`` of ``progress`` (``message`` optional); None without ``progress``."""
+    return None if progress is None else Share(progress, lo, hi, prefix)
 
 
 class Calibrator:
     """Base of all methods; subclasses define ``key``, ``kind``, ``__init__``, ``_fit`` and
     ``_parameter_constraints`` (own public options; a hybrid's ``stage__option`` ones come
-    from its stages' methods)."""
+    from its stages' methods).
+
+    A hybrid declares ``stages`` (``{stage: method key}``: the ``__init__`` option holding that
+    stage's estimator), ``stage_defaults`` (``{stage: {option: value}}`` where its default stage
+    differs from the method's defaults), ``stage_options`` (``{stage: options}`` when only some
+    of a stage's options are public; all of them otherwise) and ``legacy_names`` (its option
+    names from before nested stages: ``{old name: "stage__option"}``, or ``{old dict option:
+    stage}`` for a dict of that stage's options).
+    """
 
     key: str = ""
     kind: str = "geometric"
     stages: dict[str, str] = {}
+    stage_defaults: dict[str, dict] = {}
+    stage_options: dict[str, tuple] = {}
+    legacy_names: dict[str, str] = {}
     # What carries over to another tool point (predict_for_tool): 'full' or 'partial', and how.
     transfer: str = "full"
     transfer_note: str = "the calibrated geometry: the new tool point on the calibrated kinematics"
@@ -157,75 +194,94 @@ class Calibrator:
         return [p for p in sig.parameters if p != "self"]
 
     @classmethod
-    def _stage_route(cls, stage: str, option: str):
-        """Where ``stage__option`` lands: an own option's name (str), or ``(dict option, key)``
-        for a stage that takes its options as one dict; None: not reachable."""
-        return None
+    def default_stage(cls, stage: str) -> "Calibrator":
+        """A new estimator of ``stage`` with this hybrid's defaults for it."""
+        return calibrator_class(cls.stages[stage])(**cls.stage_defaults.get(stage, {}))
 
     @classmethod
-    def _routes(cls) -> dict[str, object]:
-        """``{"stage__option": route}`` for every stage option this hybrid exposes."""
-        own = set(cls._option_names())
-        out = {}
-        for stage, key in cls.stages.items():
-            for option in calibrator_class(key).option_names():
-                route = cls._stage_route(stage, option)
-                if (isinstance(route, str) and route in own) or isinstance(route, tuple):
-                    out[f"{stage}__{option}"] = route
-        return out
+    def _public_stage_options(cls, stage: str, method) -> list[str]:
+        """The options of ``stage`` (an estimator of class ``method``) reachable as ``stage__option``."""
+        public = cls.stage_options.get(stage)
+        return [n for n in method.option_names() if public is None or n in public]
 
     @classmethod
     def option_names(cls) -> list[str]:
         """The public options (``random_state`` is the run's seed; stage options as ``stage__option``)."""
-        routes = cls._routes()
-        routed = {r if isinstance(r, str) else r[0] for r in routes.values()}
-        return [n for n in cls._option_names() if n != "random_state" and n not in routed] + list(routes)
+        own = [n for n in cls._option_names() if n != "random_state" and n not in cls.stages]
+        return own + [f"{stage}__{option}" for stage, key in cls.stages.items()
+                      for option in cls._public_stage_options(stage, calibrator_class(key))]
 
     @classmethod
     def option_constraints(cls) -> dict[str, list]:
         """``{public option: [constraint, ...]}``; an option without a declared constraint is absent."""
-        own = getattr(cls, "_parameter_constraints", {})
-        out = {n: own[n] for n in cls.option_names() if n in own}
-        for name in cls._routes():
-            stage, option = name.split("__", 1)
-            stage_constraints = calibrator_class(cls.stages[stage]).option_constraints()
-            if option in stage_constraints:
-                out[name] = stage_constraints[option]
+        out = dict(getattr(cls, "_parameter_constraints", {}))
+        out = {n: out[n] for n in cls.option_names() if n in out}
+        for stage, key in cls.stages.items():
+            stage_constraints = calibrator_class(key).option_constraints()
+            out.update({f"{stage}__{o}": stage_constraints[o] for o in cls._public_stage_options(
+                stage, calibrator_class(key)) if o in stage_constraints})
         return out
 
     @classmethod
     def option_defaults(cls) -> dict:
-        """``{public option: default}`` (a stage option's default is the hybrid's, else its method's)."""
-        sig = inspect.signature(cls.__init__).parameters
+        """``{public option: default}`` (a stage option's default is its default stage's)."""
+        params = cls().get_params()
+        return {name: params[name] for name in cls.option_names()}
+
+    def get_params(self, deep: bool = True) -> dict:
+        """Options as given to ``__init__`` (JSON-able for the scalar ones); ``deep``: each stage
+        as its public ``stage__option`` values instead of the stage's estimator."""
         out = {}
-        for name in cls.option_names():
-            if "__" not in name:
-                out[name] = sig[name].default
-                continue
-            route = cls._routes()[name]
-            stage, option = name.split("__", 1)
-            out[name] = sig[route].default if isinstance(route, str) else \
-                calibrator_class(cls.stages[stage]).option_defaults()[option]
+        for name in self._option_names():
+            value = getattr(self, name)
+            if deep and name in self.stages:
+                params = value.get_params()
+                out.update({f"{name}__{o}": params[o] for o in self._public_stage_options(name, type(value))})
+            else:
+                out[name] = value
         return out
 
-    def get_params(self) -> dict:
-        """Options as given to ``__init__`` (JSON-able for the scalar ones)."""
-        return {name: getattr(self, name) for name in self._option_names()}
+    @classmethod
+    def translate_legacy(cls, options: dict) -> dict:
+        """``{new name: (value, the name the user gave)}``: ``legacy_names`` applied to ``options``."""
+        out = {}
+        for name, value in options.items():
+            new = cls.legacy_names.get(name)
+            if new in cls.stages:                 # a dict of that stage's options
+                out.update({f"{new}__{k}": (v, f"{name}.{k}") for k, v in (value or {}).items()})
+            else:
+                out[new or name] = (value, name)
+        return out
 
     def set_params(self, **options) -> "Calibrator":
-        """Set options by ``__init__`` name or, for a stage of a hybrid, ``stage__option``."""
-        routes = self._routes()
-        unknown = set(options) - set(self._option_names()) - set(routes)
+        """Set options by ``__init__`` name, a stage's estimator by the stage's name, a stage's
+        option as ``stage__option``, or by a name the hybrid took before (``legacy_names``).
+
+        Raises ValueError naming each unknown option as it was given; nothing is set then.
+        """
+        given = self.translate_legacy(options)
+        own = set(self._option_names())
+        stages = {**{s: getattr(self, s) for s in self.stages}, **{n: v for n, (v, _) in given.items()
+                                                                    if n in self.stages}}
+        unknown = []
+        for name, (_, label) in given.items():
+            stage, _, option = name.partition("__")
+            if option and stage in self.stages:
+                reachable = isinstance(stages[stage], Calibrator) and \
+                    option in self._public_stage_options(stage, type(stages[stage]))
+            else:
+                reachable = name in own
+            if not reachable:
+                unknown.append(label)
         if unknown:
             raise ValueError(f"{self.key}: unknown option(s) {sorted(unknown)}; "
                              f"known: {self.option_names()}")
-        for k, v in options.items():
-            route = routes.get(k, k)
-            if isinstance(route, tuple):
-                attr, option = route
-                setattr(self, attr, {**(getattr(self, attr) or {}), option: v})
+        for name, (value, _) in given.items():
+            stage, _, option = name.partition("__")
+            if option and stage in self.stages:
+                stages[stage].set_params(**{option: value})
             else:
-                setattr(self, route, v)
+                setattr(self, name, value)
         return self
 
     def __getattr__(self, name: str):
@@ -240,24 +296,19 @@ class Calibrator:
 
         The same check as at the edge (:func:`check_options`), run by ``fit`` so that a
         calibrator built in Python with ``n_passes=0`` or ``max_iter="many"`` fails before any
-        work. Classes outside the registry (internal stages) declare no constraints and skip it.
+        work; a stage must be an estimator (of its method, for a registered hybrid). Classes
+        outside the registry (internal stages) declare no constraints and skip the option check.
         """
         cls = type(self)
-        if REGISTRY.get(cls.key, (None, None))[1] != cls.__name__:
-            return
-        routes = cls._routes()
-        values = {}
-        for name in cls.option_names():
-            route = routes.get(name, name)
-            if isinstance(route, tuple):
-                attr, option = route
-                given = getattr(self, attr) or {}
-                if option not in given:
-                    continue
-                values[name] = given[option]
-            else:
-                values[name] = getattr(self, route)
-        check_options(cls, values)
+        registered = REGISTRY.get(cls.key, (None, None))[1] == cls.__name__
+        for stage, key in cls.stages.items():
+            expected = calibrator_class(key) if registered else Calibrator
+            if not isinstance(getattr(self, stage), expected):
+                raise OptionError(f"options.{stage}: expected {expected.__name__} (the {stage} stage), "
+                                  f"got {type(getattr(self, stage)).__name__}")
+        if registered:
+            params = self.get_params()
+            check_options(cls, {name: params[name] for name in cls.option_names()})
 
     def fit(self, train: Dataset, model: CalibrationModel, sample_weight=None,
             progress: Progress | None = None) -> "Calibrator":
@@ -298,3 +349,11 @@ class Calibrator:
         self.model_ = model
         self.result_ = CalibrationResult(algorithm=self.key, kind=self.kind, values=model.values.copy(),
                                          std=full_std, residuals=np.empty((0, model.dim)), **info)
+
+
+def clone(estimator: Calibrator, **options) -> Calibrator:
+    """A new unfitted estimator with ``estimator``'s options (its stages cloned too), then
+    ``options`` set (``set_params`` names)."""
+    params = {name: clone(value) if name in estimator.stages else value
+              for name, value in estimator.get_params(deep=False).items()}
+    return type(estimator)(**params).set_params(**options)

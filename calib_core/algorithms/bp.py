@@ -127,11 +127,11 @@ class JointErrorNetwork(Calibrator):
             half = 0.5 if self.refit else 1.0
             theta, report = train_network(self.net_, theta0, X, self._loss(q, target, w_fit), penalty,
                                           self.max_iter, self._loss(q, target, w_val), basis=basis,
-                                          progress=training and (lambda f: training(half * f)))
+                                          progress=share(training, 0.0, half))
             if self.refit:
                 theta, _ = train_network(self.net_, theta0, X, self._loss(q, target, weight), penalty,
                                          max(report.best_iter, 1), basis=basis,
-                                         progress=training and (lambda f: training(0.5 + f / 2, ", refit")))
+                                         progress=share(training, 0.5, 1.0, ", refit"))
         else:
             theta, report = train_network(self.net_, theta0, X, self._loss(q, target, weight), penalty,
                                           self.max_iter, basis=basis, progress=training)

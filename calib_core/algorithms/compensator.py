@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..measurement import CalibrationModel, joint_jacobian
-from .base import Calibrator, check_stop, notify, share
+from .base import Calibrator, check_stop, clone, notify, share
 from .registry import make_calibrator
 
 FEATURES = ("angles", "trig", "trig2", "kernel", "kernel_trig")
@@ -265,7 +265,6 @@ def lbfgs(fun, x0: np.ndarray, max_iter: int, callback=None, memory: int = 10,
             pairs = pairs[-memory:]
         x, f, g = x + s_k, f_new, g_new
         nit += 1
-        check_stop()                        # a cancel or time limit stops the network's training
         if callback is not None:
             callback(x)
     return x, nit
@@ -303,7 +302,8 @@ def train_network(net: Network, theta0: np.ndarray, X: np.ndarray, loss, penalty
     basis : ndarray, shape (N, dim, m), optional
         Linear features with coefficients beta (m,).
     progress : callable, optional
-        ``progress(fraction)`` after every iteration, ``fraction`` = iterations / ``max_iter``.
+        ``progress(fraction)`` after every iteration, ``fraction`` = iterations / ``max_iter``;
+        its ``check()``, when it has one, before (see :func:`~.base.check_stop`).
     """
     best = {"theta": theta0.copy(), "val": np.inf, "iter": 0}
     state, evaluated = {"iter": 0}, {"theta": None}
@@ -326,6 +326,7 @@ def train_network(net: Network, theta0: np.ndarray, X: np.ndarray, loss, penalty
         return fun(net.forward(theta[:k], X), lin(theta), grad=False)
 
     def watch(theta):
+        check_stop(progress)               # a cancel or time limit stops the network's training
         state["iter"] += 1
         if progress is not None:
             progress(state["iter"] / max_iter)
@@ -477,11 +478,11 @@ class NetworkResidual(ResidualModel):
                 half = 0.5 if self.refit else 1.0        # the early-stopped training, then the refit
                 theta, report = train_network(self.net_, theta0, X, squared_loss(Y, w_fit), penalty,
                                               self.max_iter, squared_loss(Y, w_val), basis=B,
-                                              progress=part and (lambda f: part(half * f)))
+                                              progress=share(part, 0.0, half))
                 if self.refit:
                     theta, _ = train_network(self.net_, theta0, X, squared_loss(Y, weight), penalty,
                                              max(report.best_iter, 1), basis=B,
-                                             progress=part and (lambda f: part(0.5 + f / 2, ", refit")))
+                                             progress=share(part, 0.5, 1.0, ", refit"))
             else:
                 theta, report = train_network(self.net_, theta0, X, squared_loss(Y, weight), penalty,
                                               self.max_iter, basis=B, progress=part)
@@ -631,25 +632,31 @@ def compensate(base: Calibrator, train, compensator: str = "svm", sample_weight=
     ResidualCompensator
         Fitted; ``predict(joints)`` = ``base.predict(joints)`` + learned residual.
     """
-    comp = make_calibrator(compensator, **options)
-    if not isinstance(comp, ResidualCompensator):
-        raise ValueError(f"compensator: {compensator!r} is not a residual method")
-    return comp.fit(train, base.model_, sample_weight=sample_weight, progress=progress, base=base)
+    return fit_on(make_calibrator(compensator, **options), base, train, sample_weight, progress)
+
+
+def fit_on(compensator: Calibrator, base: Calibrator, train, sample_weight=None, progress=None
+           ) -> ResidualCompensator:
+    """``compensator`` (an unfitted residual method) fitted on what the fitted ``base`` leaves."""
+    if not isinstance(compensator, ResidualCompensator):
+        raise ValueError(f"compensator: {compensator.key!r} is not a residual method")
+    return compensator.fit(train, base.model_, sample_weight=sample_weight, progress=progress, base=base)
 
 
 class Compensated(Calibrator):
     """A geometric method, then a residual model on what it leaves (a hybrid).
 
+    The first of ``stages`` is the geometric stage, the second the residual one; each is
+    cloned and fitted in ``fit`` (``geometric_`` and ``compensator_``).
+
     Parameters
     ----------
-    geometric : str
-        Registry key of the geometric stage (default ``'lm'``).
-    compensator : str
-        Registry key of the residual stage: ``'svm'`` (default), ``'ann'`` or ``'rbf'``.
-    geometric_options, compensator_options : dict or None
-        Options of each stage (``random_state`` is set from this one's).
+    geometric : Calibrator or None
+        The geometric stage (default: ``lm`` with its defaults).
+    compensator : ResidualCompensator or None
+        The residual stage: ``svm`` (default), ``ann``, ``rbf`` or ``bp``.
     random_state : int or Generator
-        Seeds both stages (each gets its own integer seed drawn from it).
+        Seeds both stages (each gets its own integer seed drawn from it, in stage order).
 
     ``result_.values/std`` are the geometric stage's; ``result_.extra`` holds the
     geometric stage's figures and the residual model's.
@@ -657,37 +664,26 @@ class Compensated(Calibrator):
 
     key = "compensated"
     kind = "hybrid"
+    stages = {"geometric": "lm", "compensator": "svm"}
 
-    def __init__(self, geometric: str = "lm", compensator: str = "svm", geometric_options=None,
-                 compensator_options=None, random_state=0):
-        self.geometric = geometric
-        self.compensator = compensator
-        self.geometric_options = geometric_options
-        self.compensator_options = compensator_options
+    def __init__(self, geometric=None, compensator=None, random_state=0):
+        self.geometric = self.default_stage("geometric") if geometric is None else geometric
+        self.compensator = self.default_stage("compensator") if compensator is None else compensator
         self.random_state = random_state
 
-    def _stages(self):
-        return self.geometric, self.compensator
-
     def _fit(self, train, model, weight, rng, progress):
-        geometric_key, compensator_key = self._stages()
+        geometric_stage, compensator_stage = self.stages
         seeds = rng.integers(0, 2 ** 31, size=2)
-
-        def stage(lo, hi, name):
-            return lambda f, msg: notify(progress, lo + (hi - lo) * f, f"{self.key} ({name}): {msg}")
-
-        geo = make_calibrator(geometric_key, **{**(self.geometric_options or {}),
-                                                "random_state": int(seeds[0])})
-        geo.fit(train, model, sample_weight=weight, progress=stage(0.0, 0.6, geometric_key))
+        geo = clone(getattr(self, geometric_stage), random_state=int(seeds[0]))
+        geo.fit(train, model, sample_weight=weight, progress=share(progress, 0.0, 0.6, f"{self.key} ({geo.key}): "))
         self.geometric_ = geo
-        self.compensator_ = compensate(geo, train, compensator_key, sample_weight=weight,
-                                       progress=stage(0.6, 1.0, compensator_key),
-                                       **{**(self.compensator_options or {}), "random_state": int(seeds[1])})
+        comp = clone(getattr(self, compensator_stage), random_state=int(seeds[1]))
+        self.compensator_ = fit_on(comp, geo, train, weight, share(progress, 0.6, 1.0, f"{self.key} ({comp.key}): "))
         self._geometric_result(geo.model_, n_iter=geo.result_.n_iter, history=geo.result_.history,
                                success=geo.result_.success, message=geo.result_.message,
                                nfev=geo.result_.nfev, cost=geo.result_.cost)
         self.result_.std = geo.result_.std.copy()
-        self.result_.extra = {"geometric": geometric_key, "compensator": compensator_key,
+        self.result_.extra = {"geometric": geo.key, "compensator": comp.key,
                               "geometric_fit_seconds": geo.result_.fit_seconds,
                               "compensator_fit_seconds": self.compensator_.result_.fit_seconds,
                               **self.compensator_.result_.extra}
@@ -700,5 +696,5 @@ class Compensated(Calibrator):
 
 
 __all__ = ["joint_features", "Standardizer", "inner_split", "cv_folds", "Network", "train_network", "squared_loss",
-           "geometric_basis", "ResidualModel", "NetworkResidual", "ResidualCompensator", "compensate", "Compensated", "weighted_mse",
+           "geometric_basis", "ResidualModel", "NetworkResidual", "ResidualCompensator", "compensate", "fit_on", "Compensated", "weighted_mse",
            "lbfgs"]

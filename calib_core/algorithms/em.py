@@ -59,7 +59,7 @@ from .. import metrics
 from ..identifiability import same_setup_model
 from ..robots import load_robot
 from .registry import BASE_METHODS, make_calibrator
-from .base import Calibrator, CalibrationResult, notify, share
+from .base import Calibrator, CalibrationResult, Silent, notify, share
 from .combiner import choose, joint_blocks
 from .compensator import compensate, cv_folds, inner_split, weighted_mse
 
@@ -381,18 +381,14 @@ class BoostingEnsemble(Calibrator):
         self.estimators_, self.members_, votes, rounds = [], [], [], []
         for t, key in enumerate(self.methods):
             seed = int(rng.integers(2 ** 31))
-            share = (t / len(self.methods), (t + 1) / len(self.methods))
-
-            def sub(fraction, message, share=share):
-                notify(progress, share[0] + fraction * (share[1] - share[0]), f"em round {t + 1}: {message}")
-
+            sub = share(progress, t / len(self.methods), (t + 1) / len(self.methods), f"em round {t + 1}: ")
             cal = make_calibrator(key, **options.get(key, {}), random_state=seed)
             cal.fit(train, model, sample_weight=w * active.sum(), progress=sub)
             member = cal
             if self.member_compensator and cal.kind == "geometric":
                 member = make_calibrator(self.member_compensator, random_state=seed,
                                          **options.get(self.member_compensator, {}))
-                member.fit(train, cal.model_, sample_weight=w * active.sum())
+                member.fit(train, cal.model_, sample_weight=w * active.sum(), progress=Silent(progress))
             e = np.abs(metrics.point_errors(train.measurements, member.predict(train.joints)))
             rel = e / max(e[active].max(), 1e-300)
             average = float(np.sum(w * loss(rel)))

@@ -12,7 +12,7 @@ import numpy as np
 from .constraints import Interval
 from .base import Calibrator
 from .ekf import ekf_estimate, kept_samples
-from .pf import particle_filter, pf_options
+from .pf import PF_OPTIONS, particle_filter, pf_options
 
 
 class EKFParticleFilter(Calibrator):
@@ -20,16 +20,19 @@ class EKFParticleFilter(Calibrator):
 
     Parameters
     ----------
-    ekf_n_passes, ekf_noise_sd, ekf_prior_scale, ekf_process_noise, ekf_linearize_every
-        The EKF stage's ``n_passes``, ``noise_sd`` (mm), ``prior_scale``,
-        ``process_noise`` and ``linearize_every``, as in
+    ekf : ExtendedKalmanFilter or None
+        The EKF stage's options (``ekf__n_passes``, ...; default: the EKF's defaults), as in
         :class:`~calib_core.algorithms.ekf.ExtendedKalmanFilter`.
+    pf : ParticleFilter or None
+        The particle stage's options (``pf__n_particles``, ...; default: the particle filter's
+        defaults with 500 particles and 4 passes), as in
+        :class:`~calib_core.algorithms.pf.ParticleFilter`; its ``prior_scale`` is not used
+        (the EKF's covariance sets the initial cloud).
     inflation : float
         Initial cloud covariance = inflation * the EKF's covariance (variance factor).
-    n_particles, n_passes, batch_size, noise_sd, ess_target, resample_threshold, move_scale, move_decay
-        The particle stage's options, as in :class:`~calib_core.algorithms.pf.ParticleFilter`.
     random_state : int or Generator
-        One generator for both stages (EKF shuffles first, then the particle draws).
+        One generator for both stages (EKF shuffles first, then the particle draws); the
+        stages' own ``random_state`` is not used.
 
     Notes
     -----
@@ -40,49 +43,36 @@ class EKFParticleFilter(Calibrator):
     key = "epf"
     kind = "geometric"
     stages = {"ekf": "ekf", "pf": "pf"}
+    stage_defaults = {"pf": {"n_particles": 500, "n_passes": 4}}
+    stage_options = {"pf": PF_OPTIONS}
+    legacy_names = {   # the flattened names epf took before its stages were estimators
+        "ekf_n_passes": "ekf__n_passes", "ekf_noise_sd": "ekf__noise_sd", "ekf_prior_scale": "ekf__prior_scale",
+        "ekf_process_noise": "ekf__process_noise", "ekf_linearize_every": "ekf__linearize_every",
+        "n_particles": "pf__n_particles", "n_passes": "pf__n_passes", "batch_size": "pf__batch_size",
+        "noise_sd": "pf__noise_sd", "ess_target": "pf__ess_target", "resample_threshold": "pf__resample_threshold",
+        "move_scale": "pf__move_scale", "move_decay": "pf__move_decay",
+    }
     _parameter_constraints = {
         "inflation": [Interval(float, 0, 1e4, closed="right")],
     }
 
-    @classmethod
-    def _stage_route(cls, stage, option):
-        return f"ekf_{option}" if stage == "ekf" else option
-
-    def __init__(self, ekf_n_passes: int = 4, ekf_noise_sd: float = 0.3, ekf_prior_scale: float = 10.0,
-                 ekf_process_noise: float = 1e-3, ekf_linearize_every: int = 8, inflation: float = 4.0,
-                 n_particles: int = 500, n_passes: int = 4, batch_size: int = 16, noise_sd: float = 0.3,
-                 ess_target: float = 0.5, resample_threshold: float = 0.6, move_scale: float = 0.9,
-                 move_decay: float = 0.95, random_state=0):
-        self.ekf_n_passes = ekf_n_passes
-        self.ekf_noise_sd = ekf_noise_sd
-        self.ekf_prior_scale = ekf_prior_scale
-        self.ekf_process_noise = ekf_process_noise
-        self.ekf_linearize_every = ekf_linearize_every
+    def __init__(self, ekf=None, pf=None, inflation: float = 4.0, random_state=0):
+        self.ekf = self.default_stage("ekf") if ekf is None else ekf
+        self.pf = self.default_stage("pf") if pf is None else pf
         self.inflation = inflation
-        self.n_particles = n_particles
-        self.n_passes = n_passes
-        self.batch_size = batch_size
-        self.noise_sd = noise_sd
-        self.ess_target = ess_target
-        self.resample_threshold = resample_threshold
-        self.move_scale = move_scale
-        self.move_decay = move_decay
         self.random_state = random_state
 
     def _fit(self, train, model, weight, rng, progress):
         joints, y, w = kept_samples(train, weight)
-        ekf = ekf_estimate(model, joints, y, w, rng, n_passes=self.ekf_n_passes,
-                           noise_sd=self.ekf_noise_sd, prior_scale=self.ekf_prior_scale,
-                           process_noise=self.ekf_process_noise,
-                           linearize_every=self.ekf_linearize_every, progress=progress,
-                           span=(0.0, 0.3), label="epf (ekf)")
+        ekf = ekf_estimate(model, joints, y, w, rng, progress=progress, span=(0.0, 0.3), label="epf (ekf)",
+                           **self.ekf.ekf_options())
         scale = model.scale
         mean = (ekf.x - model.x0) / scale
         cov = self.inflation * ekf.cov / np.outer(scale, scale)
         est = particle_filter(model, joints, y, w, rng, mean, cov, progress=progress, span=(0.3, 1.0),
-                              label="epf (pf)", **pf_options(self))
+                              label="epf (pf)", **pf_options(self.pf))
         history = [dict(h, stage="ekf") for h in ekf.history] + [dict(h, stage="pf") for h in est.history]
-        self._geometric_result(model.with_x(est.x), est.std, n_iter=self.ekf_n_passes + est.n_steps,
+        self._geometric_result(model.with_x(est.x), est.std, n_iter=self.ekf.n_passes + est.n_steps,
                                history=history, success=bool(np.all(np.isfinite(est.x))),
                                message=f"ekf {ekf.n_updates} updates; pf {est.n_steps} steps, "
                                        f"{est.n_resample} resamplings",

@@ -1,8 +1,9 @@
 """SGA (paper section III-H): GA geometric identification, then the "SVM" kernel network
 compensates the non-geometric residual the GA model leaves.
 
-The two stages are :class:`calib_core.algorithms.compensator.Compensated` with
-``geometric='ga'`` and ``compensator='svm'``; ``result_.values/std`` are the GA's.
+The two stages are :class:`calib_core.algorithms.compensator.Compensated`'s with a ``ga``
+estimator as the geometric stage and an ``svm`` one as the residual stage; ``result_.values/std``
+are the GA's.
 """
 from __future__ import annotations
 
@@ -14,10 +15,10 @@ class SVMGA(Compensated):
 
     Parameters
     ----------
-    geometric_options : dict or None
-        Options of the ``ga`` stage (default: the GA's defaults).
-    compensator_options : dict or None
-        Options of the ``svm`` stage (default: the kernel network's defaults).
+    ga : GeneticAlgorithm or None
+        The ``ga`` stage (``ga__generations``, ...; default: the GA's defaults).
+    svm : KernelNetwork or None
+        The ``svm`` stage (``svm__n_networks``, ...; default: the kernel network's defaults).
     random_state : int or Generator
         Seeds both stages (each gets its own integer seed drawn from it).
     """
@@ -25,16 +26,11 @@ class SVMGA(Compensated):
     key = "sga"
     kind = "hybrid"
     stages = {"ga": "ga", "svm": "svm"}
+    # the dicts of stage options sga took before its stages were estimators
+    legacy_names = {"geometric_options": "ga", "compensator_options": "svm"}
     _parameter_constraints = {}
 
-    @classmethod
-    def _stage_route(cls, stage, option):
-        return ("geometric_options" if stage == "ga" else "compensator_options", option)
-
-    def __init__(self, geometric_options=None, compensator_options=None, random_state=0):
-        self.geometric_options = geometric_options
-        self.compensator_options = compensator_options
+    def __init__(self, ga=None, svm=None, random_state=0):
+        self.ga = self.default_stage("ga") if ga is None else ga
+        self.svm = self.default_stage("svm") if svm is None else svm
         self.random_state = random_state
-
-    def _stages(self):
-        return "ga", "svm"

@@ -116,7 +116,7 @@ def test_joint_jacobian_matches_finite_differences(paper):
 
 def test_compensated_reports_the_geometric_stage(paper):
     p = paper[0]
-    cal = Compensated(geometric="lm", compensator="rbf").fit(p.train, p.model)
+    cal = Compensated(geometric=make_calibrator("lm"), compensator=make_calibrator("rbf")).fit(p.train, p.model)
     assert cal.kind == "hybrid"
     assert np.array_equal(cal.result_.values, cal.geometric_.result_.values)
     assert _test_rmse(p, cal)[1] < _test_rmse(p, cal.geometric_)[1] * 1.5

@@ -79,11 +79,11 @@ def test_lmga_matches_lm(problems):
                                           (LMGA, {"ga_generations": 30})])
 def test_same_seed_same_result_and_other_seed_differs(problems, cls, options):
     p = problems[0]
-    a = cls(random_state=3, **options).fit(p.train, p.model).result_.values
-    b = cls(random_state=3, **options).fit(p.train, p.model).result_.values
+    a = cls(random_state=3).set_params(**options).fit(p.train, p.model).result_.values
+    b = cls(random_state=3).set_params(**options).fit(p.train, p.model).result_.values
     np.testing.assert_array_equal(a, b)
     if cls is GeneticAlgorithm:  # LM converges both to the same optimum
-        c = cls(random_state=4, **options).fit(p.train, p.model).result_.values
+        c = cls(random_state=4).set_params(**options).fit(p.train, p.model).result_.values
         assert not np.array_equal(a, c)
 
 
@@ -95,11 +95,11 @@ def test_zero_weight_equals_removed_sample(problems, cls, options):
     weight = np.ones(n)
     weight[[3, 17]] = 0.0
     keep = weight > 0
-    zero = cls(**options).fit(p.train, p.model, sample_weight=weight).result_.values
-    removed = cls(**options).fit(p.train.subset(keep), p.model).result_.values
+    zero = cls().set_params(**options).fit(p.train, p.model, sample_weight=weight).result_.values
+    removed = cls().set_params(**options).fit(p.train.subset(keep), p.model).result_.values
     np.testing.assert_array_equal(zero, removed)
     weight[[3, 17]] = 5.0
-    heavier = cls(**options).fit(p.train, p.model, sample_weight=weight).result_.values
+    heavier = cls().set_params(**options).fit(p.train, p.model, sample_weight=weight).result_.values
     assert not np.array_equal(heavier, removed)
 
 
@@ -126,7 +126,7 @@ def test_elitism_keeps_the_best_and_restarts_fire(problems):
 def test_progress_is_reported(problems):
     p = problems[0]
     seen = []
-    LMGA(ga_generations=20).fit(p.train, p.model, progress=lambda f, m: seen.append((f, m)))
+    LMGA().set_params(ga_generations=20).fit(p.train, p.model, progress=lambda f, m: seen.append((f, m)))
     fractions = [f for f, _ in seen]
     assert fractions == sorted(fractions) and fractions[0] == 0.0 and fractions[-1] == 1.0
     assert any(m.startswith("ga: generation") for _, m in seen)

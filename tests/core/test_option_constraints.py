@@ -27,14 +27,15 @@ def test_defaults_satisfy_the_constraints(key):
 
 
 @pytest.mark.parametrize("key, stage_option, attribute, value", [
-    ("epf", "ekf__n_passes", "ekf_n_passes", 2),
-    ("epf", "pf__n_particles", "n_particles", 300),
-    ("lmga", "ga__generations", "ga_generations", 30),
-    ("lmga", "lm__max_iter", "lm_max_iter", 20),
+    ("epf", "ekf__n_passes", ("ekf", "n_passes"), 2),
+    ("epf", "pf__n_particles", ("pf", "n_particles"), 300),
+    ("lmga", "ga__generations", ("ga", "generations"), 30),
+    ("lmga", "lm__max_iter", ("lm", "max_iter"), 20),
 ])
 def test_stage_options_reach_the_stage(key, stage_option, attribute, value):
     cal = make_calibrator(key, **check_options(key, {stage_option: value}))
-    assert getattr(cal, attribute) == value
+    stage, option = attribute
+    assert getattr(getattr(cal, stage), option) == value
 
 
 def test_ensemble_members_and_variant_options_pass():
@@ -47,7 +48,7 @@ def test_ensemble_members_and_variant_options_pass():
 
 def test_dict_stage_options_merge():
     cal = make_calibrator("sga", **check_options("sga", {"ga__generations": 40, "svm__n_networks": 2}))
-    assert cal.geometric_options == {"generations": 40} and cal.compensator_options == {"n_networks": 2}
+    assert cal.ga.generations == 40 and cal.svm.n_networks == 2
 
 
 @pytest.mark.parametrize("key, options, message", [
