@@ -8,7 +8,7 @@ import numpy as np
 from sqlalchemy import delete, func, insert, select, update
 from sqlalchemy.orm import Session, joinedload
 
-from calib_core.calibrate import jsonable
+from calib_core.jsonable import jsonable
 from calib_core.data import Dataset
 from calib_core.model_file import CalibratedModel
 from calib_core.robots import RobotModel, list_robots, load_robot, parse_robot

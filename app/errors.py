@@ -20,7 +20,7 @@ from fastapi.responses import JSONResponse
 from sqlalchemy.exc import DatabaseError, OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 
-from calib_core.calibrate import jsonable
+from calib_core.jsonable import jsonable
 
 from .core.integrity import GUARD, StorageFault
 from .core.storage import StorageFull

@@ -14,6 +14,7 @@ from sqlalchemy import update
 from sqlalchemy.orm import Session
 
 from calib_core.calibrate import RunOptions, run_calibration
+from calib_core.jsonable import jsonable
 from calib_core.model_file import ModelFileError, model_document
 from calib_core.parameters import to_display
 from calib_core.planning import PlanSetup, plan_poses
@@ -60,7 +61,7 @@ def parameter_table(run) -> list[dict]:
         estimate, _ = to_display(result.values[i], params.units[i])
         std = to_display(result.std[i], params.units[i])[0]
         rows.append({"name": name, "group": params.groups[i], "unit": unit, "nominal": float(nominal),
-                     "estimate": float(estimate), "std": crud.jsonable(float(std)),
+                     "estimate": float(estimate), "std": jsonable(float(std)),
                      "identified": bool(mask[i])})
     return rows
 
@@ -89,9 +90,9 @@ def calibration_work(db: Session, job_id: int) -> Work:
     def run(progress: Progress) -> dict:
         done = run_calibration(dataset, robot, key, options, algorithm_options=method_options, progress=progress)
         after = done.metrics["after"]
-        return {"result": {"data": crud.jsonable(done.to_dict(points=True)), "model_table": parameter_table(done),
-                           "test_rmse": crud.jsonable(after["test"]["rmse"]),
-                           "train_rmse": crud.jsonable(after["train"]["rmse"]),
+        return {"result": {"data": jsonable(done.to_dict(points=True)), "model_table": parameter_table(done),
+                           "test_rmse": jsonable(after["test"]["rmse"]),
+                           "train_rmse": jsonable(after["train"]["rmse"]),
                            "fit_seconds": float(done.calibrator.result_.fit_seconds)},
                 "model": stored_model(done)}
 

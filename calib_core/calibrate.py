@@ -17,6 +17,7 @@ from .algorithms.base import Calibrator, Progress, notify
 from .algorithms.lm import LevenbergMarquardt
 from .data import Dataset, DatasetError, check_dataset, split_indices
 from .identifiability import IdentifiabilityReport, analyse
+from .jsonable import jsonable
 from .measurement import CalibrationModel, build_model
 from .observability import diagnose
 from .parameters import to_display
@@ -205,21 +206,6 @@ class CalibrationRun:
                     row.update(dx=float(diff[k, 0]), dy=float(diff[k, 1]), dz=float(diff[k, 2]))
                 rows.append(row)
         return sorted(rows, key=lambda r: r["index"])
-
-
-def jsonable(value):
-    """Plain JSON data: numpy scalars and arrays to Python, NaN and infinities to None."""
-    if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    return value
 
 
 def start_sources(model: CalibrationModel, options: RunOptions) -> list[str]:

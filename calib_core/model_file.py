@@ -82,7 +82,7 @@ from .algorithms.em import weighted_median
 from .algorithms.lm import LevenbergMarquardt
 from .algorithms.physical import JointErrorTerm, joint_error_basis
 from .algorithms.rbf import RBFResidual
-from .calibrate import jsonable
+from .jsonable import jsonable
 from .kinematics import forward, forward_frames
 from .measurement import CalibrationModel, build_model, tracker_rotation
 from .parameters import to_display

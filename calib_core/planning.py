@@ -44,7 +44,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .calibrate import jsonable
+from .jsonable import jsonable
 from .data import Dataset
 from .identifiability import analyse
 from .kinematics import Chain, forward

@@ -26,7 +26,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import metrics
-from .calibrate import jsonable
+from .jsonable import jsonable
 from .data import Dataset, DatasetError, check_dataset
 from .kinematics import forward
 from .model_file import CalibratedModel

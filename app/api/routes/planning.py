@@ -14,6 +14,7 @@ from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 from sqlalchemy import func, select
 
+from calib_core.jsonable import jsonable
 from calib_core.plan_cli import poses_csv
 from calib_core.planning import DEFAULT_CABLE_RANGE, plan_poses
 from calib_core.simulate import find_simulation, truth_comparison
@@ -228,7 +229,7 @@ def job_truth(db: SessionDep, job_id: IdPath) -> JSONResponse:
     """For a simulated session: each comparable parameter's estimate against the truth, and the
     tool-point distance of the nominal and calibrated geometry from the true one (mm)."""
     _, comparison = _truth(db, job_id)
-    return JSONResponse(crud.jsonable(comparison))
+    return JSONResponse(jsonable(comparison))
 
 
 @router.get("/jobs/{job_id}/truth/plot")
