@@ -16,6 +16,7 @@ from calib_core.runspec import RunSpec, Setup
 
 from .models import (CalibratedModelFile, CalibrationJob, JobEvent, MeasurementSession, Robot, Sample, WorkerProcess,
                      utcnow)
+from .spec_rows import job_columns, setup_columns
 
 # --- robots ----------------------------------------------------------------------------------
 
@@ -59,10 +60,7 @@ def create_session(db: Session, *, name: str, robot: Robot, dataset: Dataset, fi
     ms = MeasurementSession(name=name, robot_id=robot.id, measurement=dataset.measurement,
                             n_samples=len(dataset), n_joints=dataset.n_joints,
                             has_split=dataset.split is not None, n_test=n_test, n_parameters=n_parameters,
-                            filename=filename,
-                            anchor=None if setup.anchor is None else [float(v) for v in setup.anchor],
-                            tool=None if setup.tool is None else [float(v) for v in setup.tool],
-                            fix_anchor=setup.fix_anchor, fix_tool=setup.fix_tool, fit_offset=setup.fit_offset)
+                            filename=filename, **setup_columns(setup))
     db.add(ms)
     db.flush()
     split = [None] * len(dataset) if dataset.split is None else dataset.split.tolist()
@@ -117,23 +115,13 @@ def add_event(db: Session, *, job: CalibrationJob, kind: str, message: str) -> J
     return event
 
 
-def session_setup(session: MeasurementSession) -> Setup:
-    """The session's stored setup as the run specification's ``Setup``."""
-    return Setup(anchor=None if session.anchor is None else tuple(session.anchor), fix_anchor=session.fix_anchor,
-                 tool=None if session.tool is None else tuple(session.tool), fix_tool=session.fix_tool,
-                 fit_offset=session.fit_offset)
-
-
 def create_jobs(db: Session, *, session: MeasurementSession, specs: list[RunSpec],
                 time_limit_seconds: float | None = None) -> list[CalibrationJob]:
     """Queued jobs, one per run specification, each with its 'queued' state event (committed here).
 
-    The columns ``algorithm``, ``options``, ``seed``, ``test_fraction`` mirror the stored ``spec``
-    (the test fraction the split actually uses: 0.2 by default, the file's when it has a split).
+    The row holds the spec and its mirror columns (:func:`spec_rows.job_columns`).
     """
-    jobs = [CalibrationJob(session_id=session.id, algorithm=spec.method.key, options=jsonable(spec.method.options),
-                           spec=jsonable(spec.to_dict()), seed=spec.split.seed,
-                           test_fraction=spec.split.fraction_for(session.has_split),
+    jobs = [CalibrationJob(session_id=session.id, **job_columns(spec, session.has_split),
                            time_limit_seconds=time_limit_seconds, status="queued", progress=0.0,
                            message="queued") for spec in specs]
     db.add_all(jobs)

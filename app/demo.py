@@ -4,7 +4,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from calib_core.algorithms import algorithm_keys
-from calib_core.runspec import Method, RunSpec, Setup, Split
+from calib_core.runspec import Method, RunSpec
 from calib_core.simulate import simulate
 
 from sqlalchemy import select
@@ -12,6 +12,7 @@ from sqlalchemy import select
 from . import crud
 from .core.db import session_factory
 from .models import MeasurementSession
+from .spec_rows import session_setup
 
 
 def load_demo(enqueue: Callable[[str, int], None], seed: int = 0) -> list[int]:
@@ -22,15 +23,12 @@ def load_demo(enqueue: Callable[[str, int], None], seed: int = 0) -> list[int]:
         if db.scalar(select(MeasurementSession.id).where(MeasurementSession.name == name)) is not None:
             return []
     dataset, truth = simulate("paper", seed=seed)
-    opts = truth.run_options
+    spec = truth.run_spec
     with session_factory()() as db:
         crud.sync_builtin_robots(db)
         robot = crud.get_robot(db, ref=truth.robot.key)
-        setup = Setup(anchor=opts.anchor, fix_anchor=opts.fix_anchor, tool=opts.tool, fix_tool=opts.fix_tool,
-                      fit_offset=opts.fit_offset)
-        ms = crud.create_session(db, name=name, robot=robot, dataset=dataset, filename=None, setup=setup)
-        split = Split(seed=seed, test_fraction=None if dataset.split is not None else opts.test_fraction)
-        jobs = crud.create_jobs(db, session=ms, specs=[RunSpec(crud.session_setup(ms), split, Method(key))
+        ms = crud.create_session(db, name=name, robot=robot, dataset=dataset, filename=None, setup=spec.setup)
+        jobs = crud.create_jobs(db, session=ms, specs=[RunSpec(session_setup(ms), spec.split, Method(key))
                                                        for key in algorithm_keys()])
         ids = [job.id for job in jobs]
     for job_id in ids:

@@ -13,17 +13,17 @@ from dataclasses import dataclass
 from sqlalchemy import update
 from sqlalchemy.orm import Session
 
-from calib_core.calibrate import RunOptions, run_calibration
+from calib_core.calibrate import run_calibration
 from calib_core.jsonable import jsonable
 from calib_core.model_file import ModelFileError, model_document
 from calib_core.parameters import to_display
 from calib_core.planning import PlanSetup, plan_poses
-from calib_core.runspec import Method, RunSpec, Split
 
 from . import crud
 from .core.config import get_settings
 from .lifecycle import JobTable
 from .models import CalibratedModelFile, CalibrationJob, CalibrationResult, MeasurementSession, PlanJob
+from .spec_rows import job_spec, session_setup
 
 Progress = Callable[[float, str], None]
 
@@ -78,17 +78,11 @@ def calibration_work(db: Session, job_id: int) -> Work:
     """The job's run specification, data and robot (raises on a specification this version refuses)."""
     job = db.get(CalibrationJob, job_id)
     ms = job.session
-    if job.spec is not None:
-        spec = RunSpec.parse(job.spec)
-    else:                       # a row from before run specifications were stored
-        spec = RunSpec(crud.session_setup(ms), Split(seed=job.seed, test_fraction=job.test_fraction),
-                       Method(job.algorithm, dict(job.options)))
-    options = RunOptions.from_spec(spec, ms.has_split and job.spec is not None)
+    spec = job_spec(job)
     dataset, robot = crud.dataset_of(db, session=ms), crud.robot_model(ms.robot)
-    key, method_options = spec.method.key, dict(spec.method.options)
 
     def run(progress: Progress) -> dict:
-        done = run_calibration(dataset, robot, key, options, algorithm_options=method_options, progress=progress)
+        done = run_calibration(dataset, robot, spec, progress=progress)
         after = done.metrics["after"]
         return {"result": {"data": jsonable(done.to_dict(points=True)), "model_table": parameter_table(done),
                            "test_rmse": jsonable(after["test"]["rmse"]),
@@ -105,10 +99,8 @@ def calibration_work(db: Session, job_id: int) -> Work:
 
 def plan_setup(ms: MeasurementSession, request: dict) -> PlanSetup:
     """The session's setup with the plan request's floor, cable range, limits and model."""
-    return PlanSetup(measurement=ms.measurement, anchor=None if ms.anchor is None else tuple(ms.anchor),
-                     tool=None if ms.tool is None else tuple(ms.tool), floor=request["floor"],
+    return PlanSetup(measurement=ms.measurement, setup=session_setup(ms), floor=request["floor"],
                      cable_range=tuple(request["cable_range"]), limit_share=request["limit_share"],
-                     fit_anchor=not ms.fix_anchor, fit_tool=not ms.fix_tool, fit_offset=ms.fit_offset,
                      model=request["model"])
 
 

@@ -46,10 +46,11 @@ import numpy as np
 
 from calib_core.algorithms import algorithm_keys, make_calibrator
 from calib_core.benchmark import benchmark, cv_units, format_table
-from calib_core.calibrate import RunOptions, prepare
+from calib_core.calibrate import prepare
 from calib_core.lasertracker import read_lasertracker, to_cable
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate
+from calib_core.runspec import RunSpec, Split
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "irb120-lasertracker"
 # the real-data CV compares the methods that are not slower variants of these (the GA and
@@ -66,7 +67,7 @@ def real_cable():
 
 def paper_session(seed):
     data, truth = simulate("paper", seed=seed)
-    return data, truth.robot, truth.run_options
+    return data, truth.robot, truth.run_spec
 
 
 def _timed(fn, repeats):
@@ -83,7 +84,7 @@ def _timed(fn, repeats):
 def speed(repeats: int) -> dict:
     p96 = prepare(*paper_session(0))
     robot = load_robot("irb120")
-    p785 = prepare(read_lasertracker(REAL), robot, RunOptions(seed=0))
+    p785 = prepare(read_lasertracker(REAL), robot, RunSpec(split=Split(seed=0)))
     cases = {
         "em, 96 cable points [s] (target 3)": lambda: make_calibrator("em").fit(p96.train, p96.model),
         "ga, 96 cable points [s] (target 0.3)": lambda: make_calibrator("ga").fit(p96.train, p96.model),
@@ -108,7 +109,7 @@ def range_units(data):
             train = data.joints[:, j] > median if above else data.joints[:, j] <= median
             yield (f"q{j + 1} {'above' if above else 'below'}", replace(data, split=np.where(train, "train", "test")
                                                                          .astype(object)),
-                   load_robot("irb120"), RunOptions())
+                   load_robot("irb120"), RunSpec())
 
 
 def accuracy(which: str, first_seed: int | None = None, seeds: int = 10) -> dict:
@@ -119,14 +120,14 @@ def accuracy(which: str, first_seed: int | None = None, seeds: int = 10) -> dict
                            design="independent")
     elif which == "real":
         data, robot = read_lasertracker(REAL), load_robot("irb120")
-        report = benchmark(lambda seed: (data, robot, RunOptions(seed=seed)), REAL_METHODS, seeds=seeds,
+        report = benchmark(lambda seed: (data, robot, RunSpec(split=Split(seed=seed))), REAL_METHODS, seeds=seeds,
                            first_seed=first, progress=say, design="splits")
     elif which == "realcv":
-        units = cv_units(read_lasertracker(REAL), load_robot("irb120"), RunOptions(), 5, 3, 0)
+        units = cv_units(read_lasertracker(REAL), load_robot("irb120"), RunSpec(), 5, 3, 0)
         report = benchmark(units=units, methods=REAL_METHODS, progress=say, design="cv")
     elif which == "cable":
         data, robot = real_cable(), load_robot("irb120")
-        report = benchmark(lambda seed: (data, robot, RunOptions(seed=seed)), algorithm_keys(), seeds=seeds,
+        report = benchmark(lambda seed: (data, robot, RunSpec(split=Split(seed=seed))), algorithm_keys(), seeds=seeds,
                            first_seed=first, progress=say, design="splits")
     elif which == "range":
         return joint_range(say)
@@ -164,7 +165,7 @@ def mdh() -> dict:
     data = read_lasertracker(REAL)
     scores = {}
     for key in ("irb120", "irb120_mdh"):
-        report = benchmark(units=cv_units(data, load_robot(key), RunOptions(), 5, 3, 0), methods=["lm", "phys"],
+        report = benchmark(units=cv_units(data, load_robot(key), RunSpec(), 5, 3, 0), methods=["lm", "phys"],
                            baseline=None, design="cv")
         scores[key] = {r["method"]: r["test_rmse"] for r in report["rows"]}
     out = {}

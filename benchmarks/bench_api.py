@@ -45,8 +45,8 @@ def _store_sessions(data_dir: Path, n: int) -> None:
         robot = crud.get_robot(db, ref="irb120")
         for i in range(n):
             crud.create_session(db, name=f"bench {i}", robot=robot, dataset=dataset, filename=None,
-                                setup=Setup(anchor=tuple(truth.run_options.anchor),
-                                            tool=tuple(truth.run_options.tool)))
+                                setup=Setup(anchor=tuple(truth.run_spec.setup.anchor),
+                                            tool=tuple(truth.run_spec.setup.tool)))
 
 
 def _percentiles(client: httpx.Client, path: str, n: int) -> tuple[float, float]:

@@ -17,12 +17,13 @@ from dataclasses import replace
 
 import numpy as np
 
-from calib_core.calibrate import RunOptions, run_calibration
+from calib_core.calibrate import run_calibration
 from calib_core.compensate import compensate
 from calib_core.data import Dataset
 from calib_core.kinematics import forward
 from calib_core.model_file import CalibratedModel, model_document
 from calib_core.simulate import PRESETS, NonGeometric, joint_errors, simulate
+from calib_core.runspec import RunSpec, Setup, Split
 
 SIZES = replace(NonGeometric(), backlash=0.0)
 
@@ -38,8 +39,7 @@ def one(seed: int, key: str) -> dict:
     lo, hi = truth.robot.joint_limits.T * 0.8
     q = rng.uniform(lo, hi, size=(300, 6))
     y = truth.predict(q + dq(q)) + rng.normal(0, 0.02, size=(300, 3))
-    run = run_calibration(Dataset(joints=q, measurements=y, measurement="position"), truth.robot, key,
-                          RunOptions(tool=(0, 0, 118), seed=seed))
+    run = run_calibration(Dataset(joints=q, measurements=y, measurement="position"), truth.robot, RunSpec(setup=Setup(tool=(0, 0, 118)), split=Split(seed=seed)).with_method(key))
     model = CalibratedModel(model_document(run))
     q0 = rng.uniform(lo * 0.9, hi * 0.9, size=(80, 6))
     targets = forward(model.geometry.chain, truth.robot.parameter_vector, q0, model.tool)
@@ -69,7 +69,7 @@ def main() -> None:
               f"   largest predicted error {max(r['predicted_max'] for r in rows):.1e} mm")
     _, truth = simulate("laser-tracker", seed=0)
     data, _ = simulate("laser-tracker", seed=0)
-    model = CalibratedModel(model_document(run_calibration(data, truth.robot, "lm", truth.run_options)))
+    model = CalibratedModel(model_document(run_calibration(data, truth.robot, truth.run_spec.with_method("lm"))))
     rng = np.random.default_rng(0)
     lo, hi = truth.robot.joint_limits.T * 0.8
     q0 = rng.uniform(lo, hi, size=(1000, 6))

@@ -20,13 +20,14 @@ from pathlib import Path
 
 import numpy as np
 
-from calib_core.calibrate import RunOptions, run_calibration
+from calib_core.calibrate import run_calibration
 from calib_core.data import Dataset
 from calib_core.export import export
 from calib_core.lasertracker import read_lasertracker
 from calib_core.model_file import CalibratedModel, model_document
 from calib_core.registration import register_frame
 from calib_core.robots import load_robot
+from calib_core.runspec import RunSpec, Split
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "irb120-lasertracker"
 
@@ -76,15 +77,15 @@ def urdf_test_rmse(text: str, train: Dataset, test: Dataset) -> float:
 
 def splits(seed: int):
     data = read_lasertracker(DATA, smr=1)
-    yield f"(a) random 785/197, seed {seed}", data, RunOptions(seed=seed)
+    yield f"(a) random 785/197, seed {seed}", data, RunSpec(split=Split(seed=seed))
     rows = Dataset(joints=data.joints, measurements=data.measurements, measurement="position",
                    split=np.array(["train"] * 800 + ["test"] * (len(data) - 800)))
-    yield "(b) rows 1-800 train / 801-982 test", rows, RunOptions(test_fraction=None)
+    yield "(b) rows 1-800 train / 801-982 test", rows, RunSpec(split=Split(test_fraction=None))
 
 
 def one(data: Dataset, options: RunOptions, method: str) -> dict:
     start = time.perf_counter()
-    run = run_calibration(data, load_robot("irb120"), method, options)
+    run = run_calibration(data, load_robot("irb120"), options.with_method(method))
     doc = model_document(run)
     model = CalibratedModel(doc)
     urdf = export(model, "urdf")

@@ -18,24 +18,25 @@ from dataclasses import replace
 from pathlib import Path
 
 from calib_core.algorithms import make_calibrator
-from calib_core.calibrate import RunOptions, prepare
+from calib_core.calibrate import prepare
 from calib_core.lasertracker import read_lasertracker
 from calib_core.robots import load_robot
 from calib_core.simulate import PRESETS, simulate
+from calib_core.runspec import RunSpec, Setup, Split
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "irb120-lasertracker"
 
 
 def cases():
     data, truth = simulate("paper", seed=0)
-    yield "paper preset, cable", data, truth.robot, truth.run_options, 30.0
+    yield "paper preset, cable", data, truth.robot, truth.run_spec, 30.0
     if (REAL / "joints_deg.txt").is_file():
         yield "real IRB120, position", read_lasertracker(REAL), load_robot("irb120"), \
-            RunOptions(tool=(0, 0, 118), seed=0), 100.0
+            RunSpec(setup=Setup(tool=(0, 0, 118)), split=Split(seed=0)), 100.0
     for n in (10_000, 100_000):
         preset = replace(PRESETS["laser-tracker"], n_poses=n)
         data, truth = simulate(preset, seed=0)
-        yield f"simulated {n // 1000}k, position", data, truth.robot, truth.run_options, None
+        yield f"simulated {n // 1000}k, position", data, truth.robot, truth.run_spec, None
 
 
 def measure(data, robot, options, repeats):

@@ -159,9 +159,9 @@ def main() -> int:
         dataset, truth = simulate("paper", seed=args.seed)
         csv_path = data_dir / "paper.csv"
         write_csv(dataset, csv_path)
-        opts = truth.run_options
-        state = {"csv": csv_path.read_bytes(), "anchor": ",".join(str(float(v)) for v in opts.anchor),
-                 "tool": ",".join(str(float(v)) for v in opts.tool), "jobs": [], "submitted": [],
+        opts = truth.run_spec
+        state = {"csv": csv_path.read_bytes(), "anchor": ",".join(str(float(v)) for v in opts.setup.anchor),
+                 "tool": ",".join(str(float(v)) for v in opts.setup.tool), "jobs": [], "submitted": [],
                  "in_flight": 0, "lock": threading.Lock()}
         r = httpx.post(url + "/api/v1/sessions", files={"file": ("paper.csv", state["csv"])},
                        data={"robot": "irb120", "name": "load", "anchor": state["anchor"], "tool": state["tool"]})

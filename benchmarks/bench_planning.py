@@ -33,6 +33,7 @@ from calib_core.calibrate import run_calibration
 from calib_core.data import Dataset
 from calib_core.planning import PlanSetup, plan_poses, random_poses
 from calib_core.simulate import PRESETS, sample_poses, simulate
+from calib_core.runspec import Identify
 
 
 def _seeds(text: str) -> list[int]:
@@ -47,7 +48,7 @@ def _fit(truth, train_q, test_q, test_y, rng, drop, method, options):
     data = Dataset(joints=np.vstack([train_q, test_q]), measurements=np.vstack([y, test_y]),
                    measurement=truth.model.measurement,
                    split=np.array(["train"] * len(train_q) + ["test"] * len(test_q)))
-    run = run_calibration(data, truth.robot, method, replace(options, drop_near_degenerate=drop))
+    run = run_calibration(data, truth.robot, replace(options, identify=Identify(drop)).with_method(method))
     model, result = run.prepared.model, run.calibrator.result_
     idx = np.flatnonzero(model.mask)
     rel = result.std[idx] / model.params.scale[idx]
@@ -62,12 +63,12 @@ def run_seed(preset: str, seed: int, n: int, drop="auto", criterion: str = "D", 
              refine: bool = True) -> dict:
     spec = PRESETS[preset]
     _, truth = simulate(preset, seed=seed)
-    opts = truth.run_options
+    opts = truth.run_spec
     # a run needs a training row per candidate (31 for cable with the offset): below that, the
     # user zeroes the sensor (the preset's true offset is 0) and both arms fit without it
-    opts = replace(opts, fit_offset=opts.fit_offset and not (spec.measurement == "cable" and n < 31))
-    setup = PlanSetup(spec.measurement, anchor=opts.anchor, tool=opts.tool, floor=spec.min_height,
-                      cable_range=spec.cable_range, fit_offset=opts.fit_offset,
+    fit_offset = opts.setup.fit_offset and not (spec.measurement == "cable" and n < 31)
+    opts = replace(opts, setup=replace(opts.setup, fit_offset=fit_offset))
+    setup = PlanSetup(spec.measurement, opts.setup, floor=spec.min_height, cable_range=spec.cable_range,
                       model="physical" if method == "phys" else "geometric")
     t0 = time.perf_counter()
     planned = plan_poses(truth.robot, setup, n, seed=seed, criterion=criterion, refine=refine).joints
@@ -85,7 +86,7 @@ def run_seed(preset: str, seed: int, n: int, drop="auto", criterion: str = "D", 
     return {"seed": seed, "plan_rel": float(np.mean(pick(a))), "random_rel": float(np.mean(pick(b))),
             "plan_mm": a["mm"], "random_mm": b["mm"], "plan_deg": a["deg"], "random_deg": b["deg"],
             "plan_rmse": a["test_rmse"], "random_rmse": b["test_rmse"], "plan_seconds": plan_seconds,
-            "n_params": len(common), "fit_offset": opts.fit_offset}
+            "n_params": len(common), "fit_offset": opts.setup.fit_offset}
 
 
 def main(argv=None) -> int:

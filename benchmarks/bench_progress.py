@@ -21,10 +21,11 @@ from pathlib import Path
 import numpy as np
 
 from calib_core.algorithms import algorithm_keys
-from calib_core.calibrate import RunOptions, run_calibration
+from calib_core.calibrate import run_calibration
 from calib_core.lasertracker import read_lasertracker
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate
+from calib_core.runspec import RunSpec, Split
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "irb120-lasertracker"
 
@@ -33,10 +34,10 @@ def data_sets(which: str) -> dict:
     """{name: (dataset, robot, options)}: the real positions (random 785/197 split) and the paper preset."""
     out = {}
     if which in ("real", "both"):
-        out["real 785"] = (read_lasertracker(REAL), load_robot("irb120"), RunOptions(seed=0))
+        out["real 785"] = (read_lasertracker(REAL), load_robot("irb120"), RunSpec(split=Split(seed=0)))
     if which in ("paper", "both"):
         data, truth = simulate("paper", seed=0)
-        out["paper 96"] = (data, truth.robot, truth.run_options)
+        out["paper 96"] = (data, truth.robot, truth.run_spec)
     return out
 
 
@@ -44,8 +45,7 @@ def gaps_of(dataset, robot, options, method: str) -> dict:
     """Run one method; the times (s after the start) and messages of its progress reports."""
     reports = []
     start = time.perf_counter()
-    run_calibration(dataset, robot, method, options,
-                    progress=lambda f, m: reports.append((time.perf_counter() - start, f, m)))
+    run_calibration(dataset, robot, options.with_method(method), progress=lambda f, m: reports.append((time.perf_counter() - start, f, m)))
     end = time.perf_counter() - start
     times = np.array([0.0, *(t for t, _, _ in reports), end])
     gaps = np.diff(times)

@@ -37,6 +37,7 @@ from calib_core.program_filter import filter_program  # noqa: E402
 from calib_core.robot_programs import LANGUAGES, rapid  # noqa: E402
 from calib_core.simulate import simulate  # noqa: E402
 from calib_core.simulated_robot import SimulatedRobot  # noqa: E402
+from calib_core.runspec import Identify
 from tests.core.robot_side_truth import filter_on_truth, iso_campaign, program_text, rms, taught_path  # noqa: E402
 
 METHODS = {"phys3": ("phys", {"harmonics": [1, 2, 3]}), "phys": ("phys", {}), "lm": ("lm", {})}
@@ -45,8 +46,7 @@ METHODS = {"phys3": ("phys", {"harmonics": [1, 2, 3]}), "phys": ("phys", {}), "l
 def model_for(preset: str, seed: int, method: str):
     data, truth = simulate(preset, seed=seed)
     key, options = METHODS[method]
-    run = run_calibration(data, truth.robot, key, replace(truth.run_options, drop_near_degenerate="auto"),
-                          algorithm_options=options)
+    run = run_calibration(data, truth.robot, replace(truth.run_spec, identify=Identify("auto")).with_method(key, options))
     return CalibratedModel(model_document(run)), SimulatedRobot(truth)
 
 

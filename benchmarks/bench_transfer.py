@@ -28,11 +28,12 @@ import numpy as np
 
 from calib_core import metrics, stats
 from calib_core.algorithms import algorithm_keys, calibrator_class, make_calibrator
-from calib_core.calibrate import RunOptions, prepare
+from calib_core.calibrate import prepare
 from calib_core.data import split_indices
 from calib_core.lasertracker import read_lasertracker
 from calib_core.robots import load_robot
 from calib_core.transfer import fit_tool
+from calib_core.runspec import RunSpec, Setup, Split
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "irb120-lasertracker"
 START = {3: (150.0, 0.0, 120.0), 2: (75.0, 90.0, 215.0)}     # rough offsets of SMR3, SMR2 (mm)
@@ -44,7 +45,7 @@ def unit(seed: int, methods: list[str], poses: int, data: dict) -> dict:
     train, test = split_indices(n, test_fraction=0.5, seed=seed)
     split = np.full(n, "train", dtype=object)
     split[test] = "test"
-    p = prepare(replace(data[1], split=split), load_robot("irb120"), RunOptions(seed=seed, tool=(0, 0, 118)))
+    p = prepare(replace(data[1], split=split), load_robot("irb120"), RunSpec(setup=Setup(tool=(0, 0, 118)), split=Split(seed=seed)))
     few = np.sort(np.random.default_rng(seed).permutation(train)[:poses])
     out = {}
     for method in ["before"] + methods:

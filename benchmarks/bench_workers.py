@@ -62,10 +62,10 @@ def _run(data_dir: Path, backend: dict, processes: int, n_jobs: int, tag: str) -
     write_csv(dataset, csv)
     svc = Service(data_dir, **settings)
     try:
-        opts = truth.run_options
+        opts = truth.run_spec
         ms = svc.upload(csv.read_bytes(), name="bench",
-                        anchor=",".join(str(float(v)) for v in opts.anchor),
-                        tool=",".join(str(float(v)) for v in opts.tool)).json()
+                        anchor=",".join(str(float(v)) for v in opts.setup.anchor),
+                        tool=",".join(str(float(v)) for v in opts.setup.tool)).json()
         ids = [svc.client.post("/jobs", json={"session_id": ms["id"], "algorithm": "lm", "seed": s}).json()[0]["id"]
                for s in range(n_jobs)]
         start = time.perf_counter()

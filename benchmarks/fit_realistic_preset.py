@@ -17,13 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-from calib_core.calibrate import RunOptions, run_calibration
+from calib_core.calibrate import run_calibration
 from calib_core.data import Dataset
 from calib_core.kinematics import forward_jacobian
 from calib_core.lasertracker import read_lasertracker
 from calib_core.measurement import tracker_rotation
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate
+from calib_core.runspec import RunSpec, Setup, Split
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "irb120-lasertracker"
 SEEDS = range(5)
@@ -37,7 +38,7 @@ def _summary(label, before, after):
 def _lm(data, robot, tool, anchor=None):
     before, after = [], []
     for seed in SEEDS:
-        m = run_calibration(data, robot, "lm", RunOptions(tool=tool, anchor=anchor, seed=seed)).metrics
+        m = run_calibration(data, robot, RunSpec(setup=Setup(tool=tool, anchor=anchor), split=Split(seed=seed)).with_method("lm")).metrics
         before.append(m["before"]["test"]["rmse"])
         after.append(m["after"]["test"]["rmse"])
     return before, after
@@ -45,7 +46,7 @@ def _lm(data, robot, tool, anchor=None):
 
 def nongeometric_sizes(data: Dataset, robot) -> dict:
     """Least-squares compliance and harmonic sizes (deg) of the residual after an LM fit."""
-    run = run_calibration(data, robot, "lm", RunOptions(tool=(0, 0, 118), test_fraction=0.0))
+    run = run_calibration(data, robot, RunSpec(setup=Setup(tool=(0, 0, 118)), split=Split(test_fraction=0.0)).with_method("lm"))
     model = run.prepared.model.with_values(run.calibrator.result_.values)
     q = data.joints
     _, Jg = model.jacobian(None, q)
@@ -88,14 +89,14 @@ def main(argv=None) -> int:
         _, truth = simulate("realistic-tracker", seed=seed)
         y = truth.measure(real.joints, np.random.default_rng(100 + seed))
         sim = Dataset(joints=real.joints, measurements=y, measurement="position")
-        b, a = _lm(sim, robot, truth.run_options.tool)
+        b, a = _lm(sim, robot, truth.run_spec.setup.tool)
         before.append(np.mean(b))
         after.append(np.mean(a))
     _summary("realistic-tracker read at the real poses", before, after)
     before, after = [], []
     for seed in SEEDS:
         data, truth = simulate("realistic", seed=seed)
-        m = run_calibration(data, truth.robot, "lm", truth.run_options).metrics
+        m = run_calibration(data, truth.robot, truth.run_spec.with_method("lm")).metrics
         before.append(m["before"]["test"]["rmse"])
         after.append(m["after"]["test"]["rmse"])
     _summary("realistic (cable, 120 poses)", before, after)

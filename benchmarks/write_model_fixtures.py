@@ -28,7 +28,7 @@ def main(out_dir: str) -> None:
     for measurement, preset in (("cable", "paper"), ("position", "laser-tracker")):
         data, truth = simulate(replace(PRESETS[preset], n_poses=60), seed=7)
         for key in algorithm_keys():
-            run = run_calibration(data, truth.robot, key, truth.run_options, algorithm_options=FAST.get(key, {}))
+            run = run_calibration(data, truth.robot, truth.run_spec.with_method(key, FAST.get(key, {})))
             doc = model_document(run)
             check = {"joints_rad": q.tolist(), "predict": run.calibrator.predict(q).tolist()}
             (out / f"{key}-{measurement}.json").write_text(json.dumps(doc))

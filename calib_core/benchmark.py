@@ -30,17 +30,19 @@ import numpy as np
 
 from . import metrics, stats
 from .algorithms import algorithm_keys, make_calibrator
-from .calibrate import RunOptions, evaluate, plausibility_warnings, prepare
+from .calibrate import evaluate, plausibility_warnings, prepare
 from .data import Dataset
 from .robots import RobotModel
+from .runspec import RunSpec, Split
 
 METRICS = ("rmse", "mean_abs", "max")
 DESIGNS = ("independent", "splits", "cv")
 
 
-def cv_units(dataset: Dataset, robot: RobotModel, options: RunOptions, k: int, repeats: int,
+def cv_units(dataset: Dataset, robot: RobotModel, spec: RunSpec, k: int, repeats: int,
              first_seed: int = 0):
-    """``(label, dataset with a train/test split, robot, options)`` per fold of repeated K-fold CV."""
+    """``(label, dataset with a train/test split, robot, spec)`` per fold of repeated K-fold CV
+    (the fold is the split; the spec's split is only the method's seed)."""
     n = len(dataset)
     if not 2 <= k <= n:
         raise ValueError(f"--cv: expected 2 <= K <= {n} (rows), got {k}")
@@ -51,7 +53,7 @@ def cv_units(dataset: Dataset, robot: RobotModel, options: RunOptions, k: int, r
             split = np.full(n, "train", dtype=object)
             split[fold] = "test"
             yield (f"repeat {seed} fold {f + 1}", replace(dataset, split=split), robot,
-                   replace(options, seed=seed * 100 + f))
+                   replace(spec, split=Split(seed=seed * 100 + f)))
 
 
 def member_test_rmse(calibrator, test: Dataset) -> dict | None:
@@ -75,7 +77,7 @@ def check_design(design: str | None, test: str) -> None:
                          "use the corrected t test ('t')")
 
 
-def benchmark(sessions: Callable[[int], tuple[Dataset, RobotModel, RunOptions]] | None = None,
+def benchmark(sessions: Callable[[int], tuple[Dataset, RobotModel, RunSpec]] | None = None,
               methods=None, seeds: int = 1, first_seed: int = 0, baseline: str | None = "lm",
               test: str = "t", units=None, progress: Callable[[str], None] | None = None,
               design: str | None = None) -> dict:
@@ -84,10 +86,10 @@ def benchmark(sessions: Callable[[int], tuple[Dataset, RobotModel, RunOptions]] 
     Parameters
     ----------
     sessions : callable, optional
-        ``sessions(seed) -> (dataset, robot, options)`` for seeds
+        ``sessions(seed) -> (dataset, robot, spec)`` for seeds (the spec's method is not used)
         ``first_seed .. first_seed + seeds - 1``.
     units : iterable, optional
-        Instead of ``sessions``: ``(label, dataset, robot, options)`` per unit (e.g. :func:`cv_units`).
+        Instead of ``sessions``: ``(label, dataset, robot, spec)`` per unit (e.g. :func:`cv_units`).
     baseline : str or None
         Method the others are compared with (added to ``methods`` when missing).
     test : {'t', 'wilcoxon'}
@@ -121,12 +123,12 @@ def benchmark(sessions: Callable[[int], tuple[Dataset, RobotModel, RunOptions]] 
     collected = {m: {k: [] for k in METRICS + ("fit_seconds",)} for m in ["before"] + methods}
     warned = {m: 0 for m in methods}
     members, rounds, labels, ratios = {}, [], [], []
-    for label, dataset, robot, options in units:
-        prepared = prepare(dataset, robot, options)
+    for label, dataset, robot, spec in units:
+        prepared = prepare(dataset, robot, spec)
         labels.append(label)
         ratios.append(len(prepared.test) / len(prepared.train))
         for method in methods:
-            cal = make_calibrator(method, random_state=options.seed).fit(prepared.train, prepared.model)
+            cal = make_calibrator(method, random_state=spec.split.seed).fit(prepared.train, prepared.model)
             run = evaluate(prepared, cal, robot.key)
             warned[method] += bool(plausibility_warnings(run))
             for k in METRICS:

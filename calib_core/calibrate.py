@@ -23,64 +23,7 @@ from .observability import diagnose
 from .parameters import to_display
 from .robots import RobotModel
 from .plausibility import judge
-from .runspec import Checks, RunSpec, Setup, Split, parse_noise
-
-
-@dataclass(frozen=True)
-class RunOptions:
-    """What a run fits; lengths mm (edges and inside), in the robot base/flange frames.
-
-    Attributes
-    ----------
-    anchor : tuple (3,) or None
-        Cable exit point guess in the base frame; None: multilateration guess.
-    fix_anchor : bool
-        Use ``anchor`` as exact.
-    tool : tuple (3,) or None
-        Tool point in the flange frame; None: the robot file's.
-    fix_tool : bool
-        Use ``tool`` as exact.
-    fit_offset : bool
-        Fit the cable's zero offset L0.
-    test_fraction, seed : float, int
-        Random split when the data has no split column; seed of the method too.
-    drop_near_degenerate : float, 'auto' or 'off'
-        Reading noise (mm) at which near-degenerate parameters are dropped too (see
-        :mod:`identifiability`); 'auto' (default): the RMS residual per reading of an LM fit of
-        the exactly identifiable set; 'off' (or None): only exact dependencies are dropped.
-    checks : Checks
-        Plausibility limits of the estimates (:mod:`plausibility`).
-
-    Built from a validated :class:`~calib_core.runspec.RunSpec` by :meth:`from_spec`;
-    :func:`prepare` checks the setup fields the same way for any other caller.
-    """
-
-    anchor: tuple | None = None
-    fix_anchor: bool = False
-    tool: tuple | None = None
-    fix_tool: bool = False
-    fit_offset: bool = True
-    test_fraction: float = 0.2
-    seed: int = 0
-    drop_near_degenerate: float | str | None = "auto"
-    checks: Checks = Checks()
-
-    @classmethod
-    def from_spec(cls, spec: RunSpec, has_split_column: bool) -> "RunOptions":
-        """The run's options; a test_fraction given for data with a split column is refused."""
-        s = spec.setup
-        return cls(anchor=s.anchor, fix_anchor=s.fix_anchor, tool=s.tool, fix_tool=s.fix_tool,
-                   fit_offset=s.fit_offset, test_fraction=spec.split.fraction_for(has_split_column),
-                   seed=spec.split.seed, drop_near_degenerate=spec.identify.drop_near_degenerate,
-                   checks=spec.checks)
-
-    def check(self) -> None:
-        """SpecError naming the field (anchor, tool, fix_anchor, seed, test_fraction,
-        drop_near_degenerate)."""
-        Setup.parse({"anchor": self.anchor, "fix_anchor": self.fix_anchor, "tool": self.tool,
-                     "fix_tool": self.fix_tool, "fit_offset": self.fit_offset})
-        Split.parse({"seed": int(self.seed), "test_fraction": self.test_fraction})
-        parse_noise("drop_near_degenerate", self.drop_near_degenerate)
+from .runspec import RunSpec, Setup
 
 
 @dataclass
@@ -93,7 +36,8 @@ class Prepared:
     test_index: np.ndarray
     model: CalibrationModel          # the "before" model with the identified mask
     identifiability: IdentifiabilityReport
-    options: RunOptions
+    spec: RunSpec                    # what the run was asked for
+    test_fraction: float             # the random split's held-out share (ignored for a split column)
 
 
 @dataclass
@@ -126,7 +70,7 @@ class CalibrationRun:
         kinematics with the setup fitted).
         """
         model, result = self.prepared.model, self.calibrator.result_
-        sources = start_sources(model, self.prepared.options)
+        sources = start_sources(model, self.prepared.spec.setup)
         rows = []
         for i in np.flatnonzero(model.mask):
             unit = model.params.units[i]
@@ -166,7 +110,7 @@ class CalibrationRun:
             "test_rmse_interval": stats.bootstrap_rmse(self.errors["after"]["test"]),
             "parameters": self.parameters(),
             "dropped": list(p.identifiability.dropped),
-            "seed": p.options.seed,
+            "seed": p.spec.split.seed,
             "condition_number": p.identifiability.condition_number,
             "iterations": result.n_iter,
             "status": self.status,
@@ -208,7 +152,7 @@ class CalibrationRun:
         return sorted(rows, key=lambda r: r["index"])
 
 
-def start_sources(model: CalibrationModel, options: RunOptions) -> list[str]:
+def start_sources(model: CalibrationModel, setup: Setup) -> list[str]:
     """Per parameter of ``model.params``: 'nominal' (robot file), 'guess' (given by the user)
     or 'fitted start' (initialised from the data: multilateration, mean offset, Kabsch)."""
     out = []
@@ -216,43 +160,50 @@ def start_sources(model: CalibrationModel, options: RunOptions) -> list[str]:
         if group in ("cable", "tracker_rotation", "tracker_translation"):
             out.append("fitted start")
         elif group == "anchor":
-            out.append("fitted start" if options.anchor is None else "guess")
+            out.append("fitted start" if setup.anchor is None else "guess")
         elif group == "tool":
-            out.append("nominal" if options.tool is None else "guess")
+            out.append("nominal" if setup.tool is None else "guess")
         else:
             out.append("nominal")
     return out
 
 
-def prepare(dataset: Dataset, robot: RobotModel, options: RunOptions = RunOptions(),
+def prepare(dataset: Dataset, robot: RobotModel, spec: RunSpec = RunSpec(),
             progress: Progress | None = None) -> Prepared:
-    """Split, initialise the setup, fit it on nominal kinematics, check identifiability."""
-    options.check()
+    """Split, initialise the setup, fit it on nominal kinematics, check identifiability.
+
+    ``spec``'s setup, split, identify and checks are used (its method is :func:`run_calibration`'s);
+    SpecError naming the field for a bad one, or for a test fraction given for data with a split
+    column.
+    """
+    spec.check()
+    test_fraction = spec.split.fraction_for(dataset.split is not None)
     check_dataset(dataset, joint_limits=robot.joint_limits)
     if dataset.n_joints != robot.n_joints:
         raise DatasetError(f"the data has {dataset.n_joints} joint columns but {robot.key} has "
                            f"{robot.n_joints} joints")
-    train_index, test_index = split_indices(len(dataset), test_fraction=options.test_fraction,
-                                            seed=options.seed, split=dataset.split)
+    train_index, test_index = split_indices(len(dataset), test_fraction=test_fraction,
+                                            seed=spec.split.seed, split=dataset.split)
     train, test = dataset.subset(train_index), dataset.subset(test_index)
+    setup = spec.setup
     start = build_model(robot, dataset.measurement, train.joints, train.measurements,
-                        tool=options.tool, fit_tool=not options.fix_tool, anchor=options.anchor,
-                        fix_anchor=options.fix_anchor, fit_offset=options.fit_offset)
+                        tool=setup.tool, fit_tool=not setup.fix_tool, anchor=setup.anchor,
+                        fix_anchor=setup.fix_anchor, fit_offset=setup.fit_offset)
     # Fewer rows than candidates would make the rank test drop parameters for want of data.
     check_dataset(train, n_parameters=int(start.mask.sum()))
     notify(progress, 0.0, "fitting the setup unknowns on the nominal model")
     setup_mask = start.mask & ~start.params.group_mask("kinematic")
     before = LevenbergMarquardt().fit(train, start.with_mask(setup_mask)).model_
     report = analyse(before.with_mask(start.mask), train.joints)
-    noise = None if options.drop_near_degenerate in (None, "off") else options.drop_near_degenerate
-    if noise == "auto":          # (options.check() refused any other text)
+    noise = None if spec.identify.drop_near_degenerate in (None, "off") else spec.identify.drop_near_degenerate
+    if noise == "auto":          # (spec.check() refused any other text)
         # the residual per reading of an LM fit of the exactly identifiable set
         residual = LevenbergMarquardt().fit(train, before.with_mask(report.mask)).result_.residuals
         noise = float(np.sqrt(np.mean(residual ** 2)))
     if noise is not None:
         report = analyse(before.with_mask(start.mask), train.joints, noise_sd=noise)
     model = replace(before.with_mask(report.mask), identify_noise=noise)
-    return Prepared(train, test, train_index, test_index, model, report, options)
+    return Prepared(train, test, train_index, test_index, model, report, spec, test_fraction)
 
 
 def evaluate(prepared: Prepared, calibrator: Calibrator, robot_key: str) -> CalibrationRun:
@@ -315,22 +266,21 @@ def fitted_parts(calibrator: Calibrator) -> dict:
 
 def plausibility_warnings(run: CalibrationRun) -> list[dict]:
     """:func:`plausibility.judge` over :func:`fitted_parts` (each in its own parameter layout)."""
-    options = run.prepared.options
+    spec = run.prepared.spec
     out = []
     for label, part in fitted_parts(run.calibrator).items():
         model, result = part.model_, part.result_
-        out += judge(model, result.values, result.std, start_sources(model, options), bool(result.success),
-                     result.message, options.checks, label)
+        out += judge(model, result.values, result.std, start_sources(model, spec.setup), bool(result.success),
+                     result.message, spec.checks, label)
     return out
 
 
-def run_calibration(dataset: Dataset, robot: RobotModel, algorithm: str = "lm",
-                    options: RunOptions = RunOptions(), algorithm_options: dict | None = None,
+def run_calibration(dataset: Dataset, robot: RobotModel, spec: RunSpec = RunSpec(),
                     progress: Progress | None = None) -> CalibrationRun:
-    """Calibrate ``dataset`` with one method; the method's seed is ``options.seed``."""
-    prepared = prepare(dataset, robot, options, progress)
-    calibrator = make_calibrator(algorithm, **(algorithm_options or {}))
-    calibrator.set_params(random_state=options.seed)
+    """Calibrate ``dataset`` as ``spec`` says: its method (key and options), seeded with its split's seed."""
+    prepared = prepare(dataset, robot, spec, progress)
+    calibrator = make_calibrator(spec.method.key, **spec.method.options)
+    calibrator.set_params(random_state=spec.split.seed)
     calibrator.fit(prepared.train, prepared.model, progress=progress)
     run = evaluate(prepared, calibrator, robot.key)
     check_run(run)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .algorithms import algorithm_keys
-from .calibrate import RunOptions, run_calibration
+from .calibrate import run_calibration
 from .cli_help import ROBOT_HELP, CommandParser
 from .data import DatasetError, read_dataset
 from .lasertracker import read_lasertracker
@@ -128,17 +128,12 @@ def run_spec(args, seed: int, algorithm: str = "lm") -> RunSpec:
                    "max_guess_change_mm": getattr(args, "max_guess_change_mm", None)}})
 
 
-def run_options(args, seed: int, dataset, spec: RunSpec | None = None) -> RunOptions:
-    return RunOptions.from_spec(spec or run_spec(args, seed), dataset.split is not None)
-
-
 def cmd_calibrate(args) -> int:
     spec = run_spec(args, args.seed, args.algorithm)      # flags checked before the file is read
     robot = load_robot(args.robot)
     dataset = load_data(args, robot)
     with ProgressBar(1, spec.method.key, enabled=not args.quiet) as bar:
-        run = run_calibration(dataset, robot, spec.method.key, run_options(args, args.seed, dataset, spec),
-                              algorithm_options=spec.method.options, progress=bar.step(0, ""))
+        run = run_calibration(dataset, robot, spec, progress=bar.step(0, ""))
     report = run.to_dict()
     if args.save_model:
         from .export import export_line
@@ -159,7 +154,7 @@ def cmd_simulate(args) -> int:
     csv_path, truth_path = write_simulation(dataset, truth, args.out)
     print(f"wrote {csv_path} ({len(dataset)} poses, {dataset.measurement}) and {truth_path}")
     if args.calibrate:
-        run = run_calibration(dataset, truth.robot, args.algorithm, truth.run_options)
+        run = run_calibration(dataset, truth.robot, truth.run_spec.with_method(args.algorithm))
         print(format_report(run.to_dict()))
     return 0
 
@@ -183,18 +178,19 @@ def cmd_benchmark(args) -> int:
             raise ValueError("--cv: cross-validates a data file or folder, not a --preset")
         robot = load_robot(args.robot)
         dataset = load_data(args, robot)
-        units = list(cv_units(dataset, robot, run_options(args, 0, dataset), args.cv, args.repeats,
-                              args.first_seed))
+        spec = run_spec(args, 0)
+        spec.split.fraction_for(dataset.split is not None)    # --test-fraction refused for a split column
+        units = list(cv_units(dataset, robot, spec, args.cv, args.repeats, args.first_seed))
     elif args.preset:
         def sessions(seed):
             data, truth = simulate(args.preset, seed=seed)
-            return data, truth.robot, truth.run_options
+            return data, truth.robot, truth.run_spec
     else:
         robot = load_robot(args.robot)
         dataset = load_data(args, robot)
 
         def sessions(seed):
-            return dataset, robot, run_options(args, seed, dataset)
+            return dataset, robot, run_spec(args, seed)
     fits = (len(units) if units is not None else args.seeds) * len(methods)
     with ProgressBar(fits, "benchmark", enabled=not args.quiet) as bar:
         say = line_printer(bar, quiet=args.quiet or (args.json and not bar.shown))

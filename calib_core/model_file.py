@@ -929,7 +929,7 @@ def model_document(run) -> dict:
                     metrics={"after": run.metrics["after"], "before": run.metrics["before"],
                              "geometric": geometric},
                     training={"n_train": len(prepared.train), "n_test": len(prepared.test),
-                              "seed": prepared.options.seed, "test_fraction": prepared.options.test_fraction},
+                              "seed": prepared.spec.split.seed, "test_fraction": prepared.test_fraction},
                     extra={"region": region, "baseline": {"name": "nominal robot, set-up fitted on the "
                                                                   "training rows", "values": prepared.model.values}})
     loaded = CalibratedModel(doc)

@@ -11,6 +11,7 @@ from .data import read_dataset
 from .planning import CRITERIA, DEFAULT_CABLE_RANGE, MODELS, PlanSetup, format_plan, plan_poses
 from .cli_help import ROBOT_HELP
 from .robots import list_robots, load_robot
+from .runspec import Setup
 
 
 def _pair(text: str) -> tuple:
@@ -36,10 +37,10 @@ def cmd_plan(args) -> int:
     if args.existing:
         existing = read_dataset(args.existing, measurement=args.measurement, angle_unit=args.angle_unit,
                                 n_joints=robot.n_joints)
-    setup = PlanSetup(measurement=args.measurement, anchor=args.anchor, tool=args.tool, floor=args.floor,
-                      cable_range=args.cable_range, limit_share=args.limit_share,
-                      fit_anchor=not args.fix_anchor, fit_tool=not args.fix_tool,
-                      fit_offset=not args.no_cable_offset, model=args.model)
+    given = Setup(anchor=args.anchor, fix_anchor=args.fix_anchor, tool=args.tool, fix_tool=args.fix_tool,
+                  fit_offset=not args.no_cable_offset)
+    setup = PlanSetup(measurement=args.measurement, setup=given, floor=args.floor, cable_range=args.cable_range,
+                      limit_share=args.limit_share, model=args.model)
     plan = plan_poses(robot, setup, args.n, existing=existing, seed=args.seed,
                       n_candidates=args.candidates, criterion=args.criterion, refine=not args.no_refine)
     if args.out:

@@ -51,6 +51,7 @@ from .kinematics import Chain, forward
 from .measurement import CalibrationModel, build_model
 from .observability import indices
 from .robots import RobotModel
+from .runspec import Setup
 from .measurement import joint_columns
 from .algorithms.physical import joint_error_basis, joint_error_terms
 from .simulate import feasible, pose_bounds, sample_poses
@@ -71,38 +72,33 @@ class PlanSetup:
     Attributes
     ----------
     measurement : {'cable', 'position'}
-    anchor : (3,) or None
-        Cable exit point in the base frame (required for cable).
-    tool : (3,) or None
-        Tool point in the flange frame; None: the robot file's.
+    setup : Setup
+        The run's setup (:class:`~calib_core.runspec.Setup`): ``anchor``, the cable exit point in
+        the base frame (required for cable, or multilaterated from existing cable data), ``tool``
+        in the flange frame (None: the robot file's), and which of them, with the cable offset,
+        are identified with the kinematics (as in a run).
     floor : float
         The tool point stays above this base-frame height.
     cable_range : (2,)
         Shortest and longest cable length the sensor reads.
     limit_share : float
         Share of each joint's range used (the last joint also within +-180 deg).
-    fit_anchor, fit_tool, fit_offset : bool
-        Setup unknowns identified with the kinematics (as in a run).
     model : {'geometric', 'physical'}
         The model the data will be fitted with: the geometry and setup (``lm`` and the other
         geometric methods) or also ``phys``'s gravity compliance and joint harmonics.
     """
 
     measurement: str = "cable"
-    anchor: tuple | None = None
-    tool: tuple | None = None
+    setup: Setup = Setup()
     floor: float = 80.0
     cable_range: tuple = DEFAULT_CABLE_RANGE
     limit_share: float = 0.9
-    fit_anchor: bool = True
-    fit_tool: bool = True
-    fit_offset: bool = True
     model: str = "physical"
 
     def check(self) -> "PlanSetup":
         if self.measurement not in ("cable", "position"):
             raise ValueError(f"measurement: expected 'cable' or 'position', got {self.measurement!r}")
-        if self.measurement == "cable" and self.anchor is None:
+        if self.measurement == "cable" and self.setup.anchor is None:
             raise ValueError("anchor: cable planning needs the cable exit point (--anchor X,Y,Z)")
         lo, hi = self.cable_range
         if not 0 <= lo < hi:
@@ -391,11 +387,12 @@ def refine_poses(rows, joints: np.ndarray, M_fixed: np.ndarray, bounds: np.ndarr
 
 
 def _tool(robot: RobotModel, setup: PlanSetup) -> np.ndarray:
-    return robot.tool if setup.tool is None else np.asarray(setup.tool, dtype=float)
+    tool = setup.setup.tool
+    return robot.tool if tool is None else np.asarray(tool, dtype=float)
 
 
 def _anchor(setup: PlanSetup):
-    return setup.anchor if setup.measurement == "cable" else None
+    return setup.setup.anchor if setup.measurement == "cable" else None
 
 
 def planning_model(robot: RobotModel, setup: PlanSetup, joints: np.ndarray,
@@ -411,10 +408,11 @@ def planning_model(robot: RobotModel, setup: PlanSetup, joints: np.ndarray,
     else:
         data_q = joints
         p = forward(Chain.from_robot(robot), robot.parameter_vector, joints, tool)
-        data_y = (np.linalg.norm(p - np.asarray(setup.anchor), axis=1)[:, None]
+        data_y = (np.linalg.norm(p - np.asarray(setup.setup.anchor), axis=1)[:, None]
                   if setup.measurement == "cable" else p)
-    model = build_model(robot, setup.measurement, data_q, data_y, tool=tool, fit_tool=setup.fit_tool,
-                        anchor=setup.anchor, fix_anchor=not setup.fit_anchor, fit_offset=setup.fit_offset)
+    given = setup.setup
+    model = build_model(robot, setup.measurement, data_q, data_y, tool=tool, fit_tool=not given.fix_tool,
+                        anchor=given.anchor, fix_anchor=given.fix_anchor, fit_offset=given.fit_offset)
     return model.with_mask(analyse(model, joints).mask)
 
 
@@ -437,9 +435,10 @@ def plan_poses(robot: RobotModel, setup: PlanSetup, n: int, existing: Dataset | 
     called after each phase (candidates, selection, refinement), as a method's progress is.
     """
     report = progress or (lambda fraction, message: None)
-    if setup.measurement == "cable" and setup.anchor is None and existing is not None and len(existing) >= 4:
-        guess = build_model(robot, "cable", existing.joints, existing.measurements, tool=setup.tool)
-        setup = replace(setup, anchor=tuple(guess.values[guess.params.group_mask("anchor")]))
+    if setup.measurement == "cable" and setup.setup.anchor is None and existing is not None and len(existing) >= 4:
+        guess = build_model(robot, "cable", existing.joints, existing.measurements, tool=setup.setup.tool)
+        anchor = tuple(guess.values[guess.params.group_mask("anchor")])
+        setup = replace(setup, setup=replace(setup.setup, anchor=anchor))
     setup.check()
     rng = np.random.default_rng(seed)
     tool, anchor = _tool(robot, setup), _anchor(setup)

@@ -1,7 +1,9 @@
 """One validated run specification: setup, split, method (with checked options).
 
 The CLI flags, the upload form (setup), the ``POST /jobs`` body (split, method) and the
-stored job row all parse into :class:`RunSpec`; adding a setup field is one edit here.
+stored job row all parse into :class:`RunSpec`, which :func:`calibrate.prepare` and
+:func:`calibrate.run_calibration` take as it is; a pose plan (:class:`planning.PlanSetup`)
+carries the run's :class:`Setup`.
 Every parse error is a :class:`SpecError` whose text starts with the field's name
 (``anchor``, ``test_fraction``, ``options.max_iter``), the same on every surface.
 Lengths are mm in the robot base frame (anchor) and the flange frame (tool).
@@ -9,7 +11,7 @@ Lengths are mm in the robot base frame (anchor) and the flange frame (tool).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 from .algorithms import algorithm_keys
 from .algorithms.base import check_options
@@ -241,6 +243,17 @@ class RunSpec:
                 raise SpecError(f"{name}: expected an object, got {_short(value)}")
             parts[name] = part.parse(value)
         return cls(**parts)
+
+    def check(self) -> None:
+        """The checks of :meth:`parse` on a spec built in code: SpecError naming the setup, split
+        or identify field (the method's options are checked when the calibrator is made)."""
+        Setup.parse(asdict(self.setup))
+        Split.parse({"seed": int(self.split.seed), "test_fraction": self.split.test_fraction})
+        Identify.parse(asdict(self.identify))
+
+    def with_method(self, key: str, options: dict | None = None) -> "RunSpec":
+        """The same run with method ``key`` and its ``options`` (the calibrator checks them)."""
+        return replace(self, method=Method(key, dict(options or {})))
 
     def to_dict(self) -> dict:
         out = asdict(self)

@@ -65,12 +65,12 @@ from pathlib import Path
 import numpy as np
 
 from .algorithms.lm import LevenbergMarquardt
-from .calibrate import RunOptions
 from .data import Dataset
 from .identifiability import analyse
 from .kinematics import Chain, forward
 from .measurement import CalibrationModel, build_model, kabsch, tracker_rotation
 from .robots import RobotModel, load_robot
+from .runspec import RunSpec, Setup, Split
 
 DEG = np.pi / 180.0
 
@@ -174,15 +174,16 @@ class SimulationTruth:
     model : CalibrationModel
         The true geometric measurement model (``model.predict(None, q)``), on the
         truth's own robot model (``model.robot``; modified DH for ``realistic``).
-    run_options : RunOptions
-        The guesses a user would give (anchor/tool off by a few mm) and the split.
+    run_spec : RunSpec
+        The guesses a user would give (anchor/tool off by a few mm) and the seed (the data
+        carry their split), method ``lm``.
     """
 
     preset: str
     seed: int
     robot: RobotModel
     model: CalibrationModel
-    run_options: RunOptions
+    run_spec: RunSpec
     nongeometric: NonGeometric | None
     noise_sd: float
     joint_errors: np.ndarray = field(repr=False, default=None)   # (N, nj) rad
@@ -222,6 +223,13 @@ class SimulationTruth:
         reading = sensor.read(length, diff / length[:, None], self.exit_axis, self.sensor_phase, rng)
         return (reading + rest[3])[:, None]
 
+    def _run_options(self) -> dict:
+        """The truth file's flat ``run_options``: the setup, the preset's test fraction, the seed,
+        ``drop_near_degenerate`` and the checks."""
+        spec = self.run_spec
+        return {**vars(spec.setup), "test_fraction": self.spec.test_fraction, "seed": spec.split.seed,
+                "drop_near_degenerate": spec.identify.drop_near_degenerate, "checks": vars(spec.checks)}
+
     def to_dict(self) -> dict:
         p = self.model.params
         params = [{"name": n, "unit": "deg" if u == "rad" else u,
@@ -233,7 +241,7 @@ class SimulationTruth:
                "measurement": self.model.measurement, "noise_sd_mm": self.noise_sd,
                "nongeometric_deg": None if self.nongeometric is None else vars(self.nongeometric),
                "parameters": params,
-               "run_options": {k: vars(v) if k == "checks" else v for k, v in vars(self.run_options).items()}}
+               "run_options": self._run_options()}
         if self.spec is not None and self.spec.cable_sensor is not None:
             out["cable_sensor_mm"] = vars(self.spec.cable_sensor)
         if self.model.measurement == "position":
@@ -319,17 +327,17 @@ def _true_model(robot, preset, q) -> CalibrationModel:
     return build_model(robot, "position", q, p @ R.T + np.asarray(preset.tracker_translation), tool=tool)
 
 
-def _before_rmse(truth: CalibrationModel, q: np.ndarray, options: RunOptions, in_3d: bool = False) -> float:
+def _before_rmse(truth: CalibrationModel, q: np.ndarray, setup: Setup, in_3d: bool = False) -> float:
     """RMSE of the nominal model with only the setup fitted to the true geometry; ``in_3d``:
     of 3-D points (tracker frame and tool fitted), whatever the preset's sensor."""
     if in_3d and truth.measurement != "position":
         kin, tool, _ = truth._split(truth.values)
         y = forward(truth.chain, kin, q, tool)
-        start = build_model(truth.robot, "position", q, y, tool=options.tool)
+        start = build_model(truth.robot, "position", q, y, tool=setup.tool)
         data = Dataset(joints=q, measurements=y, measurement="position")
     else:
         y = truth.predict(None, q)
-        start = build_model(truth.robot, truth.measurement, q, y, tool=options.tool, anchor=options.anchor)
+        start = build_model(truth.robot, truth.measurement, q, y, tool=setup.tool, anchor=setup.anchor)
         data = Dataset(joints=q, measurements=y, measurement=truth.measurement)
     setup = start.mask & ~start.params.group_mask("kinematic")
     fitted = LevenbergMarquardt().fit(data, start.with_mask(setup))
@@ -366,8 +374,7 @@ def simulate(preset: str | Preset = "paper", seed: int = 0, nongeometric: bool =
     q = _sample_poses(robot, preset, rng)
     anchor_guess = tuple(np.add(preset.anchor, preset.anchor_guess_error)) \
         if preset.measurement == "cable" else None
-    options = RunOptions(anchor=anchor_guess, tool=tuple(preset.tool_guess),
-                         test_fraction=preset.test_fraction, seed=seed)
+    run_spec = RunSpec(Setup(anchor=anchor_guess, tool=tuple(preset.tool_guess)), Split(seed=seed))
     truth = _true_model(truth_robot, preset, q)
     kin = np.arange(truth.n_kin)
     units = np.array(truth.params.units[:truth.n_kin])
@@ -382,7 +389,7 @@ def simulate(preset: str | Preset = "paper", seed: int = 0, nongeometric: bool =
     scale = 1.0
     for _ in range(3):
         values[kin] = truth.params.nominal[kin] + scale * direction
-        scale *= preset.before_rmse / _before_rmse(truth.with_values(values), q, options, preset.before_in_3d)
+        scale *= preset.before_rmse / _before_rmse(truth.with_values(values), q, run_spec.setup, preset.before_in_3d)
     values[kin] = truth.params.nominal[kin] + scale * direction
     truth = truth.with_values(values)
     sizes = preset.nongeometric if nongeometric else None
@@ -392,7 +399,7 @@ def simulate(preset: str | Preset = "paper", seed: int = 0, nongeometric: bool =
         sensor_phase = rng.uniform(0, 2 * np.pi, size=2)
         centre = forward(truth.chain, truth.values[kin], q, np.asarray(preset.tool)).mean(axis=0)
         exit_axis = (centre - np.asarray(preset.anchor)) / np.linalg.norm(centre - np.asarray(preset.anchor))
-    result = SimulationTruth(name, seed, robot, truth, options, sizes, preset.noise_sd, None, preset,
+    result = SimulationTruth(name, seed, robot, truth, run_spec, sizes, preset.noise_sd, None, preset,
                              phases, sensor_phase, exit_axis)
     dq = joint_errors(q, sizes, rng, phases=phases, harmonic_joints=preset.harmonic_joints) \
         if nongeometric else np.zeros_like(q)
@@ -490,14 +497,14 @@ def truth_comparison(truth: SimulationTruth, robot: RobotModel, table: list[dict
         n in by_name for n in robot.parameter_names) else None
     kin_t, tool_t, _ = truth.model._split(truth.values)
     p_true = forward(truth.model.chain, kin_t, joints, tool_t)
-    tool_fit = np.array([by_name.get(f"tool_{a}", t) for a, t in zip("xyz", truth.run_options.tool)])
+    tool_fit = np.array([by_name.get(f"tool_{a}", t) for a, t in zip("xyz", truth.run_spec.setup.tool)])
     out = {"preset": truth.preset, "seed": truth.seed, "truth_robot": truth.model.robot.key,
            "fitted_robot": robot.key, "kinematics_comparable": bool(same_family), "parameters": rows,
            "tool_points": {}}
     for stage, kin in (("before", robot.parameter_vector), ("after", fitted)):
         if kin is None:
             continue
-        p = forward(chain, kin, joints, tool_fit if stage == "after" else np.asarray(truth.run_options.tool))
+        p = forward(chain, kin, joints, tool_fit if stage == "after" else np.asarray(truth.run_spec.setup.tool))
         R, t = kabsch(p_true, p)
         d = np.linalg.norm(p - (p_true @ R.T + t), axis=1)
         out["tool_points"][stage] = {"rmse": float(np.sqrt(np.mean(d ** 2))), "max": float(d.max())}

@@ -199,9 +199,9 @@ def paper_csv(paper, tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def setup_fields(paper) -> dict:
-    opts = paper[1].run_options
-    return {"anchor": ",".join(str(float(v)) for v in opts.anchor),
-            "tool": ",".join(str(float(v)) for v in opts.tool)}
+    opts = paper[1].run_spec
+    return {"anchor": ",".join(str(float(v)) for v in opts.setup.anchor),
+            "tool": ",".join(str(float(v)) for v in opts.setup.tool)}
 
 
 @pytest.fixture(scope="session")

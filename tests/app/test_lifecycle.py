@@ -16,7 +16,8 @@ from app import crud, jobs, lifecycle
 from app.core import config, db as core_db, migrate
 from app.lifecycle import Owner
 from app.models import CalibrationJob, CalibrationResult, JobEvent, MeasurementSession, utcnow
-from calib_core.runspec import Method, RunSpec, Setup, Split
+from app.spec_rows import session_setup
+from calib_core.runspec import Method, RunSpec, Split
 
 
 @pytest.fixture
@@ -28,19 +29,17 @@ def store(tmp_path, monkeypatch, paper):
         cached.cache_clear()
     migrate.upgrade()
     dataset, truth = paper
-    opts = truth.run_options
+    opts = truth.run_spec
     with core_db.session_factory()() as db:
         crud.sync_builtin_robots(db)
-        setup = Setup(anchor=opts.anchor, fix_anchor=opts.fix_anchor, tool=opts.tool, fix_tool=opts.fix_tool,
-                           fit_offset=opts.fit_offset)
         ms = crud.create_session(db, name="paper", robot=crud.get_robot(db, ref="irb120"), dataset=dataset,
-                                 filename=None, setup=setup)
+                                 filename=None, setup=opts.setup)
         session_id = ms.id
 
     def new_job(options=None) -> int:
         with core_db.session_factory()() as db:
             ms = db.get(MeasurementSession, session_id)
-            spec = RunSpec(crud.session_setup(ms), Split(seed=0), Method("lm", options or {"max_iter": 5}))
+            spec = RunSpec(session_setup(ms), Split(seed=0), Method("lm", options or {"max_iter": 5}))
             return crud.create_jobs(db, session=ms, specs=[spec])[0].id
 
     yield new_job

@@ -21,9 +21,9 @@ def realistic(tmp_path_factory):
 @pytest.fixture(scope="module")
 def realistic_session(service, realistic):
     csv_path, truth = realistic
-    opts = truth.run_options
+    opts = truth.run_spec
     r = service.upload(csv_path.read_bytes(), filename=csv_path.name, name="realistic 3",
-                       anchor=",".join(map(str, opts.anchor)), tool=",".join(map(str, opts.tool)))
+                       anchor=",".join(map(str, opts.setup.anchor)), tool=",".join(map(str, opts.setup.tool)))
     assert r.status_code == 201, r.text
     return r.json()
 
@@ -48,9 +48,9 @@ def test_plan_json_poses_are_feasible_and_beat_random(service, realistic_session
     robot = load_robot("irb120")
     lo, hi = robot.joint_limits.T
     assert np.all((q >= lo) & (q <= hi))
-    p = forward(Chain.from_robot(robot), robot.parameter_vector, q, np.asarray(truth.run_options.tool))
+    p = forward(Chain.from_robot(robot), robot.parameter_vector, q, np.asarray(truth.run_spec.setup.tool))
     assert np.all(p[:, 2] > 100)
-    length = np.linalg.norm(p - np.asarray(truth.run_options.anchor), axis=1)
+    length = np.linalg.norm(p - np.asarray(truth.run_spec.setup.anchor), axis=1)
     assert np.all((length > 200) & (length < 1100))
     assert body["plan"]["log_det"] > body["random"]["log_det"]
     assert body["plan"]["mean_relative_sd"] < body["random"]["mean_relative_sd"]

@@ -15,7 +15,7 @@ def test_upload_stores_session_and_samples(service, paper_session, paper):
     dataset = paper[0]
     assert paper_session["n_samples"] == len(dataset) == 120
     assert paper_session["measurement"] == "cable" and paper_session["robot_key"] == "irb120"
-    assert paper_session["has_split"] and paper_session["anchor"] == [float(v) for v in paper[1].run_options.anchor]
+    assert paper_session["has_split"] and paper_session["anchor"] == [float(v) for v in paper[1].run_spec.setup.anchor]
     samples = service.client.get(f"/sessions/{paper_session['id']}/samples", params={"limit": 5}).json()
     assert samples["count"] == 120 and len(samples["data"]) == 5
     first = samples["data"][0]

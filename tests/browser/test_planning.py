@@ -14,9 +14,9 @@ def realistic_session(web, tmp_path_factory):
     from calib_core.simulate import simulate, write_simulation
     data, truth = simulate("realistic", seed=4)
     csv_path, _ = write_simulation(data, truth, tmp_path_factory.mktemp("realistic-web"))
-    opts = truth.run_options
+    opts = truth.run_spec
     r = web.upload(csv_path.read_bytes(), filename=csv_path.name, name="realistic seed 4",
-                   anchor=",".join(map(str, opts.anchor)), tool=",".join(map(str, opts.tool)))
+                   anchor=",".join(map(str, opts.setup.anchor)), tool=",".join(map(str, opts.setup.tool)))
     assert r.status_code == 201, r.text
     return r.json()
 

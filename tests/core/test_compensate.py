@@ -4,12 +4,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from calib_core.calibrate import RunOptions, run_calibration
+from calib_core.calibrate import run_calibration
 from calib_core.compensate import compensate, nominal_errors, nominal_solutions, predict_table, read_table
 from calib_core.data import Dataset, DatasetError
 from calib_core.kinematics import forward
 from calib_core.model_file import CalibratedModel, model_document
 from calib_core.simulate import PRESETS, NonGeometric, joint_errors, simulate
+from calib_core.runspec import RunSpec, Setup, Split
 
 SIZES = replace(NonGeometric(), backlash=0.0)   # a function of q alone, so it can be re-evaluated
 
@@ -35,7 +36,7 @@ def world():
 @pytest.mark.parametrize("key", ["lm", "ann"])
 def test_compensated_joints_reach_targets_on_the_true_robot(world, key):
     truth, data, q_nominal = world
-    run = run_calibration(data, truth.robot, key, RunOptions(tool=(0, 0, 118), seed=0))
+    run = run_calibration(data, truth.robot, RunSpec(setup=Setup(tool=(0, 0, 118)), split=Split(seed=0)).with_method(key))
     model = CalibratedModel(model_document(run))
     # what the programmer wants: the nominal model's tool points of nominal joint solutions,
     # in the calibrated base frame; physically, the tracker point the calibrated frame names
@@ -63,7 +64,7 @@ def test_compensated_joints_reach_targets_on_the_true_robot(world, key):
 
 def test_joint_limits_are_kept_and_reported(world):
     truth, data, _ = world
-    model = CalibratedModel(model_document(run_calibration(data, truth.robot, "lm", RunOptions(tool=(0, 0, 118)))))
+    model = CalibratedModel(model_document(run_calibration(data, truth.robot, RunSpec(setup=Setup(tool=(0, 0, 118))).with_method("lm"))))
     lo, hi = model.robot.joint_limits.T
     q = np.zeros((2, 6))
     q[:, 1] = hi[1]                                 # joint 2 on its upper limit
@@ -77,7 +78,7 @@ def test_joint_limits_are_kept_and_reported(world):
 
 def test_tables_read_and_name_bad_cells(world):
     truth, data, _ = world
-    model = CalibratedModel(model_document(run_calibration(data, truth.robot, "lm", RunOptions(tool=(0, 0, 118)))))
+    model = CalibratedModel(model_document(run_calibration(data, truth.robot, RunSpec(setup=Setup(tool=(0, 0, 118))).with_method("lm"))))
     q, _ = read_table("q1,q2,q3,q4,q5,q6\n10,20,30,0,45,0\n", 6, targets=False)
     text = predict_table(model, q)
     joints, points = read_table(text, 6, targets=True)
@@ -96,7 +97,7 @@ def test_tables_read_and_name_bad_cells(world):
 @pytest.fixture(scope="module")
 def lm_model(world):
     truth, data, _ = world
-    return CalibratedModel(model_document(run_calibration(data, truth.robot, "lm", RunOptions(tool=(0, 0, 118)))))
+    return CalibratedModel(model_document(run_calibration(data, truth.robot, RunSpec(setup=Setup(tool=(0, 0, 118))).with_method("lm"))))
 
 
 def nominal_points(model, q):

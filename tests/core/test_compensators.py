@@ -5,9 +5,10 @@ import pytest
 from calib_core.algorithms import make_calibrator
 from calib_core.algorithms.bp import joint_jacobian
 from calib_core.algorithms.compensator import Compensated, compensate
-from calib_core.calibrate import RunOptions, evaluate, prepare
+from calib_core.calibrate import evaluate, prepare
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate
+from calib_core.runspec import RunSpec, Setup, Split
 
 FAST = {"svm": {"max_iter": 60, "n_networks": 1}, "ann": {"max_iter": 60, "n_networks": 1},
         "rbf": {}, "bp": {"max_iter": 40}}
@@ -18,13 +19,13 @@ def paper():
     out = []
     for seed in (0, 1):
         dataset, truth = simulate("paper", seed=seed)
-        out.append(prepare(dataset, truth.robot, truth.run_options))
+        out.append(prepare(dataset, truth.robot, truth.run_spec))
     return out
 
 
 @pytest.fixture(scope="module")
 def real(real_position):
-    return prepare(real_position, load_robot("irb120"), RunOptions(tool=(0, 0, 118), seed=0))
+    return prepare(real_position, load_robot("irb120"), RunSpec(setup=Setup(tool=(0, 0, 118)), split=Split(seed=0)))
 
 
 def _test_rmse(prepared, cal):
@@ -56,7 +57,7 @@ def test_svm_cross_validation_drops_the_kernel_products_where_they_extrapolate_b
     """Paper preset seed 2 (96 training poses): the q_i q_j products double the test error;
     'auto' sees that on the training set alone and takes the trig map."""
     dataset, truth = simulate("paper", seed=2)
-    p = prepare(dataset, truth.robot, truth.run_options)
+    p = prepare(dataset, truth.robot, truth.run_spec)
     auto = make_calibrator("svm", random_state=2).fit(p.train, p.model)
     kernel = make_calibrator("svm", random_state=2, features="kernel_trig").fit(p.train, p.model)
     assert auto.result_.extra["features"] == "trig"
@@ -94,7 +95,7 @@ def test_zero_weight_is_a_removed_sample(paper, key):
 @pytest.mark.parametrize("key", ["svm", "ann", "rbf", "bp"])
 def test_predict_shapes_cable_and_position(paper, key):
     dataset, truth = simulate("laser-tracker", seed=0)
-    position = prepare(dataset, truth.robot, truth.run_options)
+    position = prepare(dataset, truth.robot, truth.run_spec)
     for p, dim in ((paper[0], 1), (position, 3)):
         cal = make_calibrator(key, **FAST[key]).fit(p.train, p.model)
         assert cal.predict(p.test.joints).shape == (len(p.test), dim)

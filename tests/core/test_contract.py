@@ -35,7 +35,7 @@ KEYS = algorithm_keys()
 def problem(request):
     preset = "paper" if request.param == "cable" else "laser-tracker"
     data, truth = simulate(replace(PRESETS[preset], n_poses=60), seed=7)
-    return data, truth, prepare(data, truth.robot, truth.run_options)
+    return data, truth, prepare(data, truth.robot, truth.run_spec)
 
 
 def fit(key, p, seed=0, **kw):
@@ -97,8 +97,8 @@ def test_test_split_never_enters_fitting(key, problem):
     corrupted[data.split == "test"] += 50.0
     spoiled = Dataset(joints=data.joints, measurements=corrupted, measurement=data.measurement,
                       split=data.split)
-    a = run_calibration(data, truth.robot, key, truth.run_options, algorithm_options=FAST.get(key))
-    b = run_calibration(spoiled, truth.robot, key, truth.run_options, algorithm_options=FAST.get(key))
+    a = run_calibration(data, truth.robot, truth.run_spec.with_method(key, FAST.get(key)))
+    b = run_calibration(spoiled, truth.robot, truth.run_spec.with_method(key, FAST.get(key)))
     test = a.prepared.test
     np.testing.assert_array_equal(a.calibrator.predict(test.joints), b.calibrator.predict(test.joints))
     assert a.metrics["after"]["train"] == b.metrics["after"]["train"]

@@ -99,7 +99,7 @@ def test_the_margin_is_a_paired_rule_on_the_cross_validated_losses():
 @pytest.fixture(scope="module")
 def paper():
     data, truth = simulate("paper", seed=0)
-    return prepare(data, truth.robot, truth.run_options)
+    return prepare(data, truth.robot, truth.run_spec)
 
 
 @pytest.fixture(scope="module")

@@ -116,8 +116,7 @@ def test_dh_table_rebuilds_the_same_robot():
 @pytest.fixture(scope="module")
 def network_model():
     data, truth = simulate(replace(PRESETS["laser-tracker"], n_poses=60), seed=7)
-    run = run_calibration(data, truth.robot, "ann", truth.run_options,
-                          algorithm_options={"n_networks": 1, "max_iter": 60})
+    run = run_calibration(data, truth.robot, truth.run_spec.with_method("ann", {"n_networks": 1, "max_iter": 60}))
     return CalibratedModel(model_document(run)), run
 
 
@@ -162,7 +161,7 @@ def test_a_file_written_before_the_export_geometry_exports_as_then(network_model
 
 def test_physical_export_note_names_compliance_and_harmonics():
     data, truth = simulate(replace(PRESETS["paper"], n_poses=60), seed=7)
-    run = run_calibration(data, truth.robot, "phys", truth.run_options)
+    run = run_calibration(data, truth.robot, truth.run_spec.with_method("phys"))
     model = CalibratedModel(model_document(run))
     for fmt in ("urdf", "dh-csv"):
         text = export(model, fmt)
@@ -175,7 +174,7 @@ def test_physical_export_note_names_compliance_and_harmonics():
 def test_the_fitted_geometry_recovers_a_geometric_truth():
     """Fitted to a geometric model's own predictions, the geometry is that model (1e-6 mm over the region)."""
     data, truth = simulate(replace(PRESETS["laser-tracker"], n_poses=80), seed=3, nongeometric=False)
-    run = run_calibration(data, truth.robot, "lm", truth.run_options)
+    run = run_calibration(data, truth.robot, truth.run_spec.with_method("lm"))
     start = run.prepared.model                       # nominal kinematics: the fit has mm to travel
     target = start.with_values(run.calibrator.result_.values)
     values = fit_to_predictions(start, lambda q: target.predict(None, q), run.prepared.train.joints, n_dense=500)

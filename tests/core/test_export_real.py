@@ -7,12 +7,13 @@ benchmarks/bench_export.py (random 785/197, and rows 1-800 / 801-982).
 import numpy as np
 import pytest
 
-from calib_core.calibrate import RunOptions, run_calibration
+from calib_core.calibrate import run_calibration
 from calib_core.data import Dataset
 from calib_core.export import export
 from calib_core.model_file import CalibratedModel, model_document
 from calib_core.registration import register_frame
 from calib_core.robots import load_robot
+from calib_core.runspec import RunSpec, Split
 from tests.core.test_export import urdf_fk
 
 
@@ -25,14 +26,14 @@ def held_out_rmse(urdf: str, train: Dataset, test: Dataset) -> float:
 @pytest.mark.parametrize("split", ["random", "rows"])
 def test_phys_urdf_is_no_worse_than_lm_urdf_on_held_out_rows(real_position, split):
     if split == "random":
-        data, options = real_position, RunOptions(seed=0)
+        data, options = real_position, RunSpec(split=Split(seed=0))
     else:
         data = Dataset(joints=real_position.joints, measurements=real_position.measurements, measurement="position",
                        split=np.array(["train"] * 800 + ["test"] * (len(real_position) - 800)))
-        options = RunOptions(test_fraction=None)
+        options = RunSpec(split=Split(test_fraction=None))
     scores = {}
     for key in ("lm", "phys"):
-        run = run_calibration(data, load_robot("irb120"), key, options)
+        run = run_calibration(data, load_robot("irb120"), options.with_method(key))
         model = CalibratedModel(model_document(run))
         scores[key] = held_out_rmse(export(model, "urdf"), run.prepared.train, run.prepared.test)
         if key == "phys":

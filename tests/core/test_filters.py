@@ -21,7 +21,7 @@ def paper():
     out = {}
     for seed in (0, 1):
         dataset, truth = simulate("paper", seed=seed)
-        prepared = prepare(dataset, truth.robot, truth.run_options)
+        prepared = prepare(dataset, truth.robot, truth.run_spec)
         lm = make_calibrator("lm").fit(prepared.train, prepared.model)
         before = evaluate(prepared, lm, "irb120").metrics["before"]["test"]["rmse"]
         out[seed] = (prepared, before, _test_rmse(prepared, lm))

@@ -20,7 +20,7 @@ def problems():
     out = {}
     for seed in SEEDS:
         dataset, truth = simulate("paper", seed=seed)
-        out[seed] = prepare(dataset, truth.robot, truth.run_options)
+        out[seed] = prepare(dataset, truth.robot, truth.run_spec)
     return out
 
 

@@ -8,6 +8,7 @@ from calib_core.identifiability import analyse
 from calib_core.measurement import build_model
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate
+from calib_core.runspec import Identify
 
 
 def _truth_setup(truth):
@@ -18,7 +19,7 @@ def _truth_setup(truth):
 
 def test_free_anchor_cannot_separate_joint1_offset_from_anchor_azimuth():
     data, truth = simulate("paper", seed=0)
-    report = prepare(data, truth.robot, truth.run_options).identifiability
+    report = prepare(data, truth.robot, truth.run_spec).identifiability
     reasons = {d["name"]: d["reason"] for d in report.dropped}
     assert "anchor_x" in reasons["theta1"] and "anchor_y" in reasons["theta1"]
     assert "anchor_z" in reasons["d1"]
@@ -31,8 +32,7 @@ def test_fixed_anchor_identifies_all_but_the_structural_redundancies():
     point with only three degrees of freedom."""
     data, truth = simulate("paper", seed=0)
     anchor, tool = _truth_setup(truth)
-    options = replace(truth.run_options, anchor=anchor, fix_anchor=True, tool=tool, fix_tool=True,
-                      drop_near_degenerate="off")
+    options = replace(truth.run_spec, setup=replace(truth.run_spec.setup, anchor=anchor, fix_anchor=True, tool=tool, fix_tool=True), identify=Identify("off"))
     report = prepare(data, truth.robot, options).identifiability
     kinematic = np.asarray(truth.model.params.groups) == "kinematic"
     assert report.mask[kinematic].sum() == 22
@@ -43,8 +43,7 @@ def test_fixed_anchor_identifies_all_but_the_structural_redundancies():
 def test_mdh_with_beta_drops_the_same_structural_pair():
     data, truth = simulate("paper", seed=0)
     anchor, tool = _truth_setup(truth)
-    options = replace(truth.run_options, anchor=anchor, fix_anchor=True, tool=tool, fix_tool=True,
-                      drop_near_degenerate="off")
+    options = replace(truth.run_spec, setup=replace(truth.run_spec.setup, anchor=anchor, fix_anchor=True, tool=tool, fix_tool=True), identify=Identify("off"))
     report = prepare(data, load_robot("irb120_mdh"), options).identifiability
     dropped = {d["name"] for d in report.dropped}
     assert "d3" in dropped and "beta3" not in dropped
@@ -52,7 +51,7 @@ def test_mdh_with_beta_drops_the_same_structural_pair():
 
 def test_tracker_frame_absorbs_the_base_parameters():
     data, truth = simulate("laser-tracker", seed=0)
-    report = prepare(data, truth.robot, truth.run_options).identifiability
+    report = prepare(data, truth.robot, truth.run_spec).identifiability
     reasons = {d["name"]: d["reason"] for d in report.dropped}
     assert "tracker_rz" in reasons["theta1"]
     assert "tracker_z" in reasons["d1"]

@@ -23,6 +23,7 @@ from calib_core.pose_compensate import compensate_poses, default_tcp
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate
 from calib_core.simulated_robot import SimulatedRobot
+from calib_core.runspec import Identify
 
 from .robot_side_truth import iso_campaign
 
@@ -134,8 +135,7 @@ def test_the_plan_table_has_thirty_cycles_in_the_iso_order(plan):
 
 def test_ap_before_and_after_compensation_on_simulated_truth():
     data, truth = simulate("laser-tracker", seed=3)
-    run = run_calibration(data, truth.robot, "phys", replace(truth.run_options, drop_near_degenerate="auto"),
-                          algorithm_options={"harmonics": [1, 2, 3]})
+    run = run_calibration(data, truth.robot, replace(truth.run_spec, identify=Identify("auto")).with_method("phys", {"harmonics": [1, 2, 3]}))
     model = CalibratedModel(model_document(run))
     robot = SimulatedRobot(truth)
     tcp = default_tcp(model)

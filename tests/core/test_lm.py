@@ -4,10 +4,11 @@ import pytest
 
 from calib_core import metrics
 from calib_core.algorithms import make_calibrator
-from calib_core.calibrate import RunOptions, prepare, run_calibration
+from calib_core.calibrate import prepare, run_calibration
 from calib_core.lasertracker import to_cable
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate
+from calib_core.runspec import RunSpec, Setup, Split
 
 SEEDS = range(5)
 
@@ -20,7 +21,7 @@ def _true_test_rmse(run, truth):
 def test_paper_preset_lm_within_1_3x_of_the_true_geometry():
     for seed in SEEDS:
         data, truth = simulate("paper", seed=seed)
-        run = run_calibration(data, truth.robot, "lm", truth.run_options)
+        run = run_calibration(data, truth.robot, truth.run_spec.with_method("lm"))
         m = run.metrics
         assert 1.8 < m["before"]["test"]["rmse"] < 2.6
         assert m["after"]["test"]["rmse"] <= 1.3 * _true_test_rmse(run, truth), seed
@@ -30,7 +31,7 @@ def test_geometry_and_noise_only_recovers_parameters_within_three_sd():
     ratios = []
     for seed in SEEDS:
         data, truth = simulate("paper", seed=seed, nongeometric=False, identifiable_only=True)
-        run = run_calibration(data, truth.robot, "lm", truth.run_options)
+        run = run_calibration(data, truth.robot, truth.run_spec.with_method("lm"))
         result, mask = run.calibrator.result_, run.prepared.model.mask
         z = (result.values[mask] - truth.values[mask]) / result.std[mask]
         assert np.all(np.abs(z) < 3.0), (seed, np.array(run.prepared.model.names)[np.abs(z) >= 3])
@@ -43,7 +44,7 @@ def test_real_laser_tracker_data(real_position):
     robot = load_robot("irb120")
     after, before = [], []
     for seed in SEEDS:
-        run = run_calibration(real_position, robot, "lm", RunOptions(tool=(0, 0, 118), seed=seed))
+        run = run_calibration(real_position, robot, RunSpec(setup=Setup(tool=(0, 0, 118)), split=Split(seed=seed)).with_method("lm"))
         assert (len(run.prepared.train), len(run.prepared.test)) == (785, 197)
         after.append(run.metrics["after"]["test"]["rmse"])
         before.append(run.metrics["before"]["test"]["rmse"])
@@ -53,21 +54,21 @@ def test_real_laser_tracker_data(real_position):
 
 def test_real_data_as_cable_with_free_anchor_5mm_off(real_position):
     robot = load_robot("irb120")
-    frame = prepare(real_position, robot, RunOptions(tool=(0, 0, 118))).model
+    frame = prepare(real_position, robot, RunSpec(setup=Setup(tool=(0, 0, 118)))).model
     anchor_tracker = real_position.measurements.mean(axis=0) + np.array([300.0, -400.0, -200.0])
     R, t = frame.base2tracker, frame.values[-3:]
     anchor_base = R.T @ (anchor_tracker - t)    # the anchor in the robot base frame (nominal)
     cable = to_cable(real_position, anchor_tracker)
     guess = tuple(anchor_base + np.array([3.0, -4.0, 0.0]))
     for seed in range(3):
-        run = run_calibration(cable, robot, "lm", RunOptions(anchor=guess, tool=(0, 0, 118), seed=seed))
+        run = run_calibration(cable, robot, RunSpec(setup=Setup(anchor=guess, tool=(0, 0, 118)), split=Split(seed=seed)).with_method("lm"))
         assert run.calibrator.result_.success
         assert run.metrics["after"]["test"]["rmse"] < 0.8 * run.metrics["before"]["test"]["rmse"]
 
 
 def test_same_seed_same_result_and_zero_weight_is_removal():
     data, truth = simulate("paper", seed=1)
-    p = prepare(data, truth.robot, truth.run_options)
+    p = prepare(data, truth.robot, truth.run_spec)
     a = make_calibrator("lm").fit(p.train, p.model).result_.values
     b = make_calibrator("lm").fit(p.train, p.model).result_.values
     np.testing.assert_array_equal(a, b)
@@ -82,7 +83,7 @@ def test_same_seed_same_result_and_zero_weight_is_removal():
 
 def test_progress_and_result_fields():
     data, truth = simulate("paper", seed=2)
-    p = prepare(data, truth.robot, truth.run_options)
+    p = prepare(data, truth.robot, truth.run_spec)
     seen = []
     cal = make_calibrator("lm").fit(p.train, p.model, progress=lambda f, m: seen.append((f, m)))
     assert seen[0][0] == 0.0 and seen[-1][0] == 1.0 and any("iteration" in m for _, m in seen)

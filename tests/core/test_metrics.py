@@ -42,7 +42,7 @@ def test_empty_split_gives_nan():
 def test_a_run_reports_these_figures_per_split():
     """The run's "after" test metrics are the summary of its per-point test errors."""
     data, truth = simulate("paper", seed=1)
-    p = prepare(data, truth.robot, truth.run_options)
+    p = prepare(data, truth.robot, truth.run_spec)
     run: CalibrationRun = evaluate(p, make_calibrator("lm").fit(p.train, p.model), "irb120")
     e = p.test.measurements[:, 0] - run.calibrator.predict(p.test.joints)[:, 0]
     after = run.metrics["after"]["test"]

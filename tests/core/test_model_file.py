@@ -22,7 +22,7 @@ def session(request):
 @pytest.mark.parametrize("key", algorithm_keys())
 def test_every_method_round_trips_through_json(key, session):
     data, truth = session
-    run = run_calibration(data, truth.robot, key, truth.run_options, algorithm_options=FAST.get(key, {}))
+    run = run_calibration(data, truth.robot, truth.run_spec.with_method(key, FAST.get(key, {})))
     text = json.dumps(model_document(run))          # plain JSON: no pickle, no numpy
     model = CalibratedModel(json.loads(text))
     q = np.random.default_rng(1).uniform(-1.0, 1.0, size=(50, 6))
@@ -43,7 +43,7 @@ def test_every_method_round_trips_through_json(key, session):
 
 def test_geometric_tool_points_are_the_forward_kinematics(session, tmp_path):
     data, truth = session
-    run = run_calibration(data, truth.robot, "lm", truth.run_options)
+    run = run_calibration(data, truth.robot, truth.run_spec.with_method("lm"))
     save_model(run, tmp_path / "m.json")
     model = CalibratedModel.load(tmp_path / "m.json")
     q = data.joints[:30]
@@ -58,7 +58,7 @@ def test_geometric_tool_points_are_the_forward_kinematics(session, tmp_path):
 
 def test_bad_files_are_named(session, tmp_path):
     data, truth = session
-    doc = model_document(run_calibration(data, truth.robot, "lm", truth.run_options))
+    doc = model_document(run_calibration(data, truth.robot, truth.run_spec.with_method("lm")))
     with pytest.raises(ModelFileError, match="format"):
         CalibratedModel({**doc, "format": "pickle"})
     with pytest.raises(ModelFileError, match="version"):
@@ -78,7 +78,7 @@ def test_bad_files_are_named(session, tmp_path):
 
 def test_the_file_keeps_region_baseline_and_export_geometry_within_version_1(session):
     data, truth = session
-    run = run_calibration(data, truth.robot, "ann", truth.run_options, algorithm_options=FAST.get("ann", {}))
+    run = run_calibration(data, truth.robot, truth.run_spec.with_method("ann", FAST.get("ann", {})))
     doc = json.loads(json.dumps(model_document(run)))
     assert doc["version"] == 1
     model = CalibratedModel(doc)
@@ -87,7 +87,7 @@ def test_the_file_keeps_region_baseline_and_export_geometry_within_version_1(ses
     np.testing.assert_allclose(model.nominal_model().values, run.prepared.model.values)   # the run's "before"
     assert doc["export_geometry"]["source"] in ("fitted", "lm")
     np.testing.assert_allclose(model.export_geometry.values, doc["export_geometry"]["values"])
-    lm = run_calibration(data, truth.robot, "lm", truth.run_options)
+    lm = run_calibration(data, truth.robot, truth.run_spec.with_method("lm"))
     assert doc["export_geometry"]["candidates"]["lm"]["train"]["rmse"] == \
         pytest.approx(lm.metrics["after"]["train"]["rmse"], abs=1e-3)      # lm's geometry, frame re-registered
     assert json.loads(json.dumps(model_document(lm)))["export_geometry"] == {"source": "method"}
@@ -109,7 +109,7 @@ def test_a_new_block_type_registers_without_touching_the_reader(session):
     """The physical method's hook: a calibrator with ``model_block`` and a registered block class."""
     from calib_core.model_file import KinematicBlock, encode, load_block, register_block
     data, truth = session
-    run = run_calibration(data, truth.robot, "lm", truth.run_options)
+    run = run_calibration(data, truth.robot, truth.run_spec.with_method("lm"))
 
     @register_block("test_offset")
     class Offset:
@@ -144,7 +144,7 @@ def test_a_new_block_type_registers_without_touching_the_reader(session):
 @pytest.fixture(scope="module")
 def phys_run(session):
     data, truth = session
-    return run_calibration(data, truth.robot, "phys", truth.run_options)
+    return run_calibration(data, truth.robot, truth.run_spec.with_method("phys"))
 
 
 def test_physical_terms_are_a_named_parameter_list_and_move_the_tool_points(phys_run):
@@ -195,7 +195,7 @@ def test_bad_physical_terms_are_named(phys_run):
 ], ids=["stack-networks", "select", "adaboost-all-rounds", "adaboost-early-stop"])
 def test_every_ensemble_variant_round_trips(options, session):
     data, truth = session
-    run = run_calibration(data, truth.robot, "em", truth.run_options, algorithm_options=options)
+    run = run_calibration(data, truth.robot, truth.run_spec.with_method("em", options))
     cal = run.calibrator
     doc = json.loads(json.dumps(model_document(run)))
     model = CalibratedModel(doc)

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 
 from calib_core import observability as obs
-from calib_core.calibrate import RunOptions, prepare, run_calibration
+from calib_core.calibrate import prepare, run_calibration
 from calib_core.identifiability import analyse
 from calib_core.lasertracker import to_cable
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate
+from calib_core.runspec import Identify, RunSpec, Setup
 
 
 def test_indices_of_a_hand_built_regressor():
@@ -61,7 +62,7 @@ def test_correlation_and_vif_against_regressions_of_each_column_on_the_others():
 
 def test_scaled_regressor_is_the_finite_difference_jacobian_times_the_scale():
     data, truth = simulate("paper", seed=0)
-    model = prepare(data, truth.robot, truth.run_options).model
+    model = prepare(data, truth.robot, truth.run_spec).model
     q = data.joints[:15]
     G = obs.scaled_regressor(model, q)
     idx = np.flatnonzero(model.mask)
@@ -76,7 +77,7 @@ def test_scaled_regressor_is_the_finite_difference_jacobian_times_the_scale():
 
 def test_diagnostics_in_every_result_and_fitted_starts_labelled():
     data, truth = simulate("paper", seed=0)
-    report = run_calibration(data, truth.robot, "lm", truth.run_options).to_dict()
+    report = run_calibration(data, truth.robot, truth.run_spec.with_method("lm")).to_dict()
     d = report["diagnostics"]
     n = len(report["parameters"])
     assert d["names"] == [p["name"] for p in report["parameters"]]
@@ -93,7 +94,7 @@ def real_cable(real_position):
     """The real tracker data as cable lengths to an anchor (reflector about 118 mm along the flange
     axis), the anchor given 5 mm off, 120 poses as in a cable session."""
     robot = load_robot("irb120")
-    frame = prepare(real_position, robot, RunOptions(tool=(0, 0, 118))).model
+    frame = prepare(real_position, robot, RunSpec(setup=Setup(tool=(0, 0, 118)))).model
     anchor_tracker = real_position.measurements.mean(axis=0) + np.array([300.0, -400.0, -200.0])
     anchor_base = frame.base2tracker.T @ (anchor_tracker - frame.values[-3:])
     cable = to_cable(real_position, anchor_tracker).subset(np.arange(120))
@@ -102,8 +103,7 @@ def real_cable(real_position):
 
 def test_real_cable_case_is_flagged_with_the_correlated_pairs(real_cable):
     cable, robot, guess = real_cable
-    report = run_calibration(cable, robot, "lm", RunOptions(anchor=guess, tool=(0, 0, 118),
-                                                            drop_near_degenerate="off")).to_dict()
+    report = run_calibration(cable, robot, RunSpec(setup=Setup(anchor=guess, tool=(0, 0, 118)), identify=Identify("off")).with_method("lm")).to_dict()
     d = report["diagnostics"]
     pairs = {frozenset((p["a"], p["b"])): p for p in d["correlated_pairs"]}
     assert frozenset(("d5", "alpha5")) in pairs and frozenset(("a5", "theta5")) in pairs
@@ -116,9 +116,8 @@ def test_real_cable_case_is_flagged_with_the_correlated_pairs(real_cable):
 
 def test_noise_tied_drop_removes_the_near_degenerate_wrist_pair(real_cable):
     cable, robot, guess = real_cable
-    kept = run_calibration(cable, robot, "lm", RunOptions(anchor=guess, tool=(0, 0, 118),
-                                                          drop_near_degenerate="off"))
-    dropped = run_calibration(cable, robot, "lm", RunOptions(anchor=guess, tool=(0, 0, 118)))   # the default
+    kept = run_calibration(cable, robot, RunSpec(setup=Setup(anchor=guess, tool=(0, 0, 118)), identify=Identify("off")).with_method("lm"))
+    dropped = run_calibration(cable, robot, RunSpec(setup=Setup(anchor=guess, tool=(0, 0, 118))).with_method("lm"))   # the default
     reasons = {d["name"]: d["reason"] for d in dropped.prepared.identifiability.dropped}
     near = {k for k, v in reasons.items() if v.startswith("near-degenerate")}
     assert near and near <= {"a5", "d5", "theta5", "alpha5"}
@@ -133,9 +132,9 @@ def test_noise_option_is_checked():
     data, truth = simulate("paper", seed=0)
     from dataclasses import replace
     with pytest.raises(ValueError, match="drop_near_degenerate"):
-        prepare(data, truth.robot, replace(truth.run_options, drop_near_degenerate="often"))
+        prepare(data, truth.robot, replace(truth.run_spec, identify=Identify("often")))
     with pytest.raises(ValueError, match="drop_near_degenerate: expected a reading noise in mm"):
-        prepare(data, truth.robot, replace(truth.run_options, drop_near_degenerate=-1.0))
+        prepare(data, truth.robot, replace(truth.run_spec, identify=Identify(-1.0)))
     with pytest.raises(ValueError, match="noise_sd"):
         analyse(truth.model, data.joints, noise_sd=-1.0)
 
@@ -146,9 +145,9 @@ def test_calibrate_command_drops_near_degenerate_parameters_and_labels_fitted_st
     from calib_core.simulate import write_simulation
     data, truth = simulate("realistic", seed=1)
     csv_path, _ = write_simulation(data, truth, tmp_path)
-    o = truth.run_options
-    args = [sys.executable, "-m", "calib_core", "calibrate", str(csv_path), "--anchor", ",".join(map(str, o.anchor)),
-            "--tool", ",".join(map(str, o.tool))]
+    o = truth.run_spec
+    args = [sys.executable, "-m", "calib_core", "calibrate", str(csv_path), "--anchor", ",".join(map(str, o.setup.anchor)),
+            "--tool", ",".join(map(str, o.setup.tool))]
     plain = subprocess.run(args + ["--drop-near-degenerate", "off"], capture_output=True, text=True, timeout=120)
     dropped = subprocess.run(args, capture_output=True, text=True, timeout=120)      # 'auto', the default
     fixed = subprocess.run(args + ["--drop-near-degenerate", "0.05", "--json"], capture_output=True, text=True,

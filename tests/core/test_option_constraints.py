@@ -120,7 +120,7 @@ def small():
     from calib_core.calibrate import prepare
     from calib_core.simulate import simulate
     data, truth = simulate("paper", seed=0)
-    return prepare(data, truth.robot, truth.run_options)
+    return prepare(data, truth.robot, truth.run_spec)
 
 
 @pytest.mark.parametrize("key, options, message", [

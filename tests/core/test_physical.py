@@ -13,7 +13,7 @@ from calib_core.simulate import simulate
 @pytest.fixture(scope="module")
 def session():
     data, truth = simulate("paper", seed=3, nongeometric=False)
-    return prepare(data, truth.robot, truth.run_options)
+    return prepare(data, truth.robot, truth.run_spec)
 
 
 def test_terms_cover_compliance_and_two_harmonics_without_duplicates():

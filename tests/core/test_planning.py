@@ -16,11 +16,11 @@ from calib_core.observability import indices
 from calib_core.planning import (PlanningRows, PlanSetup, _information, _value, criterion_gradient,
                                  plan_poses, planning_model, pose_rows, random_poses, select_poses)
 from calib_core.robots import load_robot
+from calib_core.runspec import Setup
 from calib_core.simulate import PRESETS, simulate
 
 ROBOT = load_robot("irb120")
-CABLE = PlanSetup("cable", anchor=(350.0, -450.0, 50.0), tool=(0.0, 0.0, 118.0), floor=100.0,
-                  cable_range=(200.0, 1050.0), model="geometric")
+CABLE = PlanSetup("cable", Setup(anchor=(350.0, -450.0, 50.0), tool=(0.0, 0.0, 118.0)), floor=100.0, cable_range=(200.0, 1050.0), model="geometric")
 
 
 def _brute(rows, n, criterion):
@@ -66,8 +66,8 @@ def test_plan_is_feasible_and_better_than_random_poses():
     q = plan.joints
     lo, hi = (ROBOT.joint_limits * 0.9).T
     assert q.shape == (30, 6) and np.all((q >= lo) & (q <= hi))
-    p = forward(Chain.from_robot(ROBOT), ROBOT.parameter_vector, q, np.asarray(CABLE.tool))
-    length = np.linalg.norm(p - np.asarray(CABLE.anchor), axis=1)
+    p = forward(Chain.from_robot(ROBOT), ROBOT.parameter_vector, q, np.asarray(CABLE.setup.tool))
+    length = np.linalg.norm(p - np.asarray(CABLE.setup.anchor), axis=1)
     assert np.all(p[:, 2] > 100.0) and np.all((length > 200) & (length < 1050))
     assert plan.plan_indices["log_det"] > plan.random_indices["log_det"]
     assert plan.plan_indices["O1"] > plan.random_indices["O1"]
@@ -83,7 +83,7 @@ def test_plan_is_feasible_and_better_than_random_poses():
 
 
 def test_default_plan_is_for_the_physical_model_and_beats_random_poses():
-    setup = PlanSetup("cable", anchor=CABLE.anchor, tool=CABLE.tool, floor=100.0, cable_range=(200.0, 1050.0))
+    setup = PlanSetup("cable", Setup(anchor=CABLE.setup.anchor, tool=CABLE.setup.tool), floor=100.0, cable_range=(200.0, 1050.0))
     assert setup.model == "physical"
     plan = plan_poses(ROBOT, setup, 40, seed=2, n_candidates=1500)
     assert plan.n_joint_terms > 0 and plan.names[-plan.n_joint_terms:] != plan.names[:plan.n_joint_terms]
@@ -93,8 +93,7 @@ def test_default_plan_is_for_the_physical_model_and_beats_random_poses():
 
 def test_adding_to_an_existing_session():
     data, truth = simulate("realistic", seed=5)
-    setup = PlanSetup("cable", anchor=None, tool=truth.run_options.tool, floor=80.0,
-                      cable_range=PRESETS["realistic"].cable_range)
+    setup = PlanSetup("cable", Setup(anchor=None, tool=truth.run_spec.setup.tool), floor=80.0, cable_range=PRESETS["realistic"].cable_range)
     plan = plan_poses(ROBOT, setup, 10, existing=data, seed=0, n_candidates=1000)
     assert plan.n_existing == 120 and len(plan.joints) == 10
     assert plan.plan_indices["log_det"] > plan.random_indices["log_det"]
@@ -106,9 +105,9 @@ def test_bad_setups_are_named():
     with pytest.raises(ValueError, match="anchor"):
         plan_poses(ROBOT, PlanSetup("cable"), 5)
     with pytest.raises(ValueError, match="cable_range"):
-        plan_poses(ROBOT, PlanSetup("cable", anchor=(0, 0, 0), cable_range=(500, 100)), 5)
+        plan_poses(ROBOT, PlanSetup("cable", Setup(anchor=(0, 0, 0)), cable_range=(500, 100)), 5)
     with pytest.raises(ValueError, match="floor height and cable range"):
-        plan_poses(ROBOT, PlanSetup("cable", anchor=(0, 0, 0), floor=5000.0), 5, n_candidates=200)
+        plan_poses(ROBOT, PlanSetup("cable", Setup(anchor=(0, 0, 0)), floor=5000.0), 5, n_candidates=200)
     with pytest.raises(ValueError, match="criterion"):
         select_poses(np.ones((5, 1, 2)), 2, criterion="E")
 
@@ -203,8 +202,7 @@ def test_physical_columns_are_the_effect_of_the_joint_errors():
 
 def test_physical_plan_adds_to_an_existing_session():
     data, truth = simulate("realistic", seed=5)
-    setup = PlanSetup("cable", tool=truth.run_options.tool, floor=80.0, model="physical",
-                      cable_range=PRESETS["realistic"].cable_range)
+    setup = PlanSetup("cable", Setup(tool=truth.run_spec.setup.tool), floor=80.0, model="physical", cable_range=PRESETS["realistic"].cable_range)
     plan = plan_poses(ROBOT, setup, 8, existing=data, seed=0, n_candidates=800)
     assert len(plan.joints) == 8 and any(name.startswith("compliance2") for name in plan.names)
     assert plan.plan_indices["log_det"] > plan.random_indices["log_det"]

@@ -21,6 +21,7 @@ from calib_core.program_filter import FilterOptions, decode, filter_program, for
 from calib_core.robot_programs import LANGUAGES, ProgramError, krl, rapid, urscript
 from calib_core.simulate import simulate
 from calib_core.simulated_robot import SimulatedRobot
+from calib_core.runspec import Identify
 
 from .robot_side_truth import filter_on_truth, perturbed_model, program_text, rms, taught_path
 from .test_robot_programs import text
@@ -29,8 +30,7 @@ from .test_robot_programs import text
 @pytest.fixture(scope="module")
 def world():
     data, truth = simulate("laser-tracker", seed=3)
-    run = run_calibration(data, truth.robot, "phys", replace(truth.run_options, drop_near_degenerate="auto"),
-                          algorithm_options={"harmonics": [1, 2, 3]})
+    run = run_calibration(data, truth.robot, replace(truth.run_spec, identify=Identify("auto")).with_method("phys", {"harmonics": [1, 2, 3]}))
     model = CalibratedModel(model_document(run))
     return model, SimulatedRobot(truth)
 

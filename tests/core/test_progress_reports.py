@@ -22,7 +22,7 @@ REPORT = re.compile(r"^em: (?:fold (\d) of 3|refitting on the training set), mem
 @pytest.fixture(scope="module")
 def paper():
     data, truth = simulate("paper", seed=0)
-    return prepare(data, truth.robot, truth.run_options)
+    return prepare(data, truth.robot, truth.run_spec)
 
 
 def recorded(calibrator, paper) -> list[tuple[float, str]]:

@@ -33,7 +33,7 @@ def test_ranges_distances_flags_and_fade_by_hand():
 @pytest.fixture(scope="module")
 def tracker():
     data, truth = simulate(replace(PRESETS["laser-tracker"], n_poses=120), seed=3)
-    p = prepare(data, truth.robot, truth.run_options)
+    p = prepare(data, truth.robot, truth.run_spec)
     q_out = p.test.joints.copy()
     q_out[:, 0] = p.train.joints[:, 0].max() + np.radians(15)          # 15 deg beyond joint 1's range
     return p, q_out
@@ -87,7 +87,7 @@ def test_the_model_file_predicts_like_the_method_outside_the_region(tracker, key
     data, truth = simulate(replace(PRESETS["laser-tracker"], n_poses=120), seed=3)
     options = {"svm": {"n_networks": 1, "max_iter": 40},
                "em": {"members": ["lm", "phys", "phys+rbf", "phys+bp"], "cv_folds": 2}}.get(key)
-    run = run_calibration(data, truth.robot, key, truth.run_options, algorithm_options=options)
+    run = run_calibration(data, truth.robot, truth.run_spec.with_method(key, options))
     loaded = CalibratedModel(model_document(run))
     np.testing.assert_allclose(loaded.predict(q_out), run.calibrator.predict(q_out), rtol=0, atol=1e-6)
 
@@ -99,7 +99,7 @@ def test_a_joint_range_split_flags_its_test_rows():
     median = np.median(data.joints[:, 0])
     split = np.where(data.joints[:, 0] > median, "train", "test").astype(object)
     for key, options in (("lm", None), ("em", {"members": ["lm", "phys"], "cv_folds": 2, "cv": "blocked"})):
-        run = run_calibration(replace(data, split=split), truth.robot, key, truth.run_options, algorithm_options=options)
+        run = run_calibration(replace(data, split=split), truth.robot, truth.run_spec.with_method(key, options))
         test = run.prepared.test
         beyond = run.calibrator.region_.excess(test.joints) > np.radians(1.0)
         assert beyond.sum() >= 0.9 * len(test)

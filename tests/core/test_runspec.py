@@ -1,11 +1,13 @@
 """The run specification: one parse for CLI flags, upload fields and POST bodies."""
 import json
+from dataclasses import replace
 
 import pytest
 
-from calib_core.calibrate import RunOptions
+from calib_core.calibrate import prepare
 from calib_core.cli import main
 from calib_core.runspec import Checks, Identify, RunSpec, Setup, SpecError, Split
+from calib_core.simulate import simulate
 
 
 def test_round_trip():
@@ -61,15 +63,16 @@ def test_test_fraction_with_split_column_refused():
     assert Split().fraction_for(True) == 0.2 and Split(test_fraction=0.1).fraction_for(False) == 0.1
 
 
-def test_run_options_from_spec_and_check():
-    spec = RunSpec(setup=Setup(anchor=(1.0, 2.0, 3.0)), split=Split(seed=4), identify=Identify(0.3))
-    opts = RunOptions.from_spec(spec, has_split_column=False)
-    assert opts.anchor == (1.0, 2.0, 3.0) and opts.seed == 4 and opts.test_fraction == 0.2
-    assert opts.drop_near_degenerate == 0.3
+def test_prepare_takes_the_spec_and_check():
+    data, truth = simulate("paper", seed=0)
+    spec = replace(truth.run_spec, split=Split(seed=4), identify=Identify(0.3))
+    prepared = prepare(replace(data, split=None), truth.robot, spec)
+    assert prepared.spec == spec and prepared.test_fraction == 0.2
+    assert len(prepared.test) == 24 and prepared.model.identify_noise == 0.3
     with pytest.raises(SpecError, match="fix_anchor"):
-        RunOptions(fix_anchor=True).check()
+        RunSpec(setup=Setup(fix_anchor=True)).check()
     with pytest.raises(SpecError, match="drop_near_degenerate"):
-        RunOptions(drop_near_degenerate="sometimes").check()
+        RunSpec(identify=Identify("sometimes")).check()
 
 
 @pytest.fixture(scope="module")

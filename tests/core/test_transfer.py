@@ -97,7 +97,7 @@ def test_the_model_file_predicts_another_tool_as_the_method_does(key):
     options = {"ann": {"n_networks": 1, "max_iter": 40},
                "em": {"members": ["lm", "phys", "phys+rbf", "phys+bp", "svm"], "cv_folds": 2,
                       "member_options": {"svm": {"n_networks": 1, "max_iter": 30}}}}.get(key)
-    run = run_calibration(data, truth.robot, key, truth.run_options, algorithm_options=options)
+    run = run_calibration(data, truth.robot, truth.run_spec.with_method(key, options))
     model = CalibratedModel(model_document(run))
     q = np.concatenate([data.joints[:10], data.joints[:3] + np.radians([25, 0, 0, 0, 0, 0])])
     M, t = model.base2tracker()

@@ -58,7 +58,7 @@ def test_predict_and_compensate_for_another_tool_say_what_transfers(tmp_path, ca
     (tmp_path / "q.csv").write_text("q1,q2,q3,q4,q5,q6\n" + "".join(",".join(map(str, r)) + "\n" for r in np.degrees(q)))
     for key in ("phys", "svm"):
         options = {"n_networks": 1, "max_iter": 40} if key == "svm" else None
-        run = run_calibration(data, truth.robot, key, truth.run_options, algorithm_options=options)
+        run = run_calibration(data, truth.robot, truth.run_spec.with_method(key, options))
         path = tmp_path / f"{key}.json"
         save_model(run, path)
         model = CalibratedModel.load(path)

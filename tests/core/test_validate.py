@@ -6,13 +6,14 @@ import re
 import numpy as np
 import pytest
 
-from calib_core.calibrate import RunOptions, run_calibration
+from calib_core.calibrate import run_calibration
 from calib_core.data import Dataset, DatasetError, read_dataset, write_csv
 from calib_core.lasertracker import to_cable
 from calib_core.model_file import CalibratedModel, model_document
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate
 from calib_core.validate import format_validation, validate
+from calib_core.runspec import RunSpec, Split
 
 PARTS = ("metrics", "geometric_metrics")
 
@@ -22,7 +23,7 @@ def test_validate_with_the_stored_setup_on_the_training_file_equals_calibrate(tm
     data, truth = simulate(preset, seed=2)
     write_csv(data, tmp_path / "s.csv")
     data = read_dataset(tmp_path / "s.csv")
-    run = run_calibration(data, truth.robot, key, truth.run_options)
+    run = run_calibration(data, truth.robot, truth.run_spec.with_method(key))
     model = CalibratedModel(model_document(run))
     report = validate(model, data, keep_frame=True)        # cable data keeps its anchor by default
     for split in ("train", "test"):
@@ -44,7 +45,7 @@ def test_validate_with_the_stored_setup_on_the_training_file_equals_calibrate(tm
 def test_validate_refuses_other_data():
     cable, truth = simulate("paper", seed=0)
     position, _ = simulate("laser-tracker", seed=0)
-    model = CalibratedModel(model_document(run_calibration(cable, truth.robot, "lm", truth.run_options)))
+    model = CalibratedModel(model_document(run_calibration(cable, truth.robot, truth.run_spec.with_method("lm"))))
     with pytest.raises(DatasetError, match="calibrated on cable data"):
         validate(model, position)
     with pytest.raises(DatasetError, match="the session has 3 point.s.; registering the cable anchor"):
@@ -63,7 +64,7 @@ def rigid(data: Dataset, degrees: float, shift) -> Dataset:
 def real_phys(real_position):
     """phys on the real rows 1-800 (all training)."""
     train = real_position.subset(np.arange(800))
-    run = run_calibration(train, load_robot("irb120"), "phys", RunOptions(test_fraction=0.0))
+    run = run_calibration(train, load_robot("irb120"), RunSpec(split=Split(test_fraction=0.0)).with_method("phys"))
     return CalibratedModel(model_document(run))
 
 
@@ -124,8 +125,7 @@ def test_a_moved_cable_sensor_is_registered_when_the_session_says_so(real_positi
     """Real poses as cable lengths from an exit point, then from one moved by (60, -40, 25) mm."""
     anchor = real_position.measurements.mean(axis=0) + np.array([300.0, -400.0, 50.0])
     train = to_cable(real_position.subset(np.arange(800)), anchor)
-    model = CalibratedModel(model_document(run_calibration(train, load_robot("irb120"), "phys",
-                                                           RunOptions(test_fraction=0.0))))
+    model = CalibratedModel(model_document(run_calibration(train, load_robot("irb120"), RunSpec(split=Split(test_fraction=0.0)).with_method("phys"))))
     day2 = real_position.subset(np.arange(800, 982))
     same = validate(model, to_cable(day2, anchor))
     moved = to_cable(day2, anchor + np.array([60.0, -40.0, 25.0]))

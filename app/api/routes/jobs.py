@@ -25,6 +25,7 @@ from ...core.storage import check_free_space
 from ...core.db import session_factory
 from ...models import FINAL_STATES, CalibrationJob, JobEvent, MeasurementSession
 from ...schemas import JobCreate, JobPublic, JobsPublic
+from ...spec_rows import session_setup
 from ..deps import MAX_ID, IdPath, QueueDep, SessionDep, SettingsDep
 from .models import model_export_response
 
@@ -80,7 +81,7 @@ def run_specs(job_in: JobCreate, ms: MeasurementSession, keys: list[str]) -> lis
     """One validated run specification per algorithm: the session's setup, the body's split and
     method; 422 naming the field (``options.lm.max_iter: expected an int in [1, 100000] ...``)."""
     options = _options(job_in, keys)
-    setup = crud.session_setup(ms)
+    setup = session_setup(ms)
     try:
         identify = Identify.parse({"drop_near_degenerate": job_in.drop_near_degenerate})
         checks = Checks.parse(job_in.checks or {})

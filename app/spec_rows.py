@@ -1,0 +1,48 @@
+"""The run specification and the rows that store it: one function each way.
+
+A session row carries the :class:`~calib_core.runspec.Setup` its runs use (columns ``anchor``,
+``tool``, ``fix_anchor``, ``fix_tool``, ``fit_offset``; lengths mm); a job row the whole
+:class:`~calib_core.runspec.RunSpec` (``spec``) and, for lists and comparisons, the columns
+``algorithm``, ``options``, ``seed`` and ``test_fraction`` that mirror it.
+"""
+from __future__ import annotations
+
+from calib_core.jsonable import jsonable
+from calib_core.runspec import Method, RunSpec, Setup, Split
+
+from .models import CalibrationJob, MeasurementSession
+
+
+def setup_columns(setup: Setup) -> dict:
+    """The session row's setup columns of ``setup`` (tuples as lists of floats)."""
+    return {"anchor": None if setup.anchor is None else [float(v) for v in setup.anchor],
+            "tool": None if setup.tool is None else [float(v) for v in setup.tool],
+            "fix_anchor": setup.fix_anchor, "fix_tool": setup.fix_tool, "fit_offset": setup.fit_offset}
+
+
+def session_setup(session: MeasurementSession) -> Setup:
+    """The session's stored setup as the run specification's ``Setup``."""
+    return Setup(anchor=None if session.anchor is None else tuple(session.anchor), fix_anchor=session.fix_anchor,
+                 tool=None if session.tool is None else tuple(session.tool), fix_tool=session.fix_tool,
+                 fit_offset=session.fit_offset)
+
+
+def job_columns(spec: RunSpec, has_split: bool) -> dict:
+    """The job row's ``spec`` and its mirror columns (``test_fraction``: the share the split
+    actually uses, 0.2 by default; for a file with a split column the default, unused)."""
+    return {"algorithm": spec.method.key, "options": jsonable(spec.method.options), "spec": jsonable(spec.to_dict()),
+            "seed": spec.split.seed, "test_fraction": spec.split.fraction_for(has_split)}
+
+
+def job_spec(job: CalibrationJob) -> RunSpec:
+    """The run specification a job row runs (SpecError for a stored one this version refuses).
+
+    A row from before specifications were stored (null ``spec``) runs its session's setup, its
+    seed and test fraction (none for a session with a split column, which fixes the test rows)
+    and its method.
+    """
+    if job.spec is not None:
+        return RunSpec.parse(job.spec)
+    ms = job.session
+    return RunSpec(session_setup(ms), Split(seed=job.seed, test_fraction=None if ms.has_split else job.test_fraction),
+                   Method(job.algorithm, dict(job.options)))
