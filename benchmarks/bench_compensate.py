@@ -39,7 +39,8 @@ def one(seed: int, key: str) -> dict:
     lo, hi = truth.robot.joint_limits.T * 0.8
     q = rng.uniform(lo, hi, size=(300, 6))
     y = truth.predict(q + dq(q)) + rng.normal(0, 0.02, size=(300, 3))
-    run = run_calibration(Dataset(joints=q, measurements=y, measurement="position"), truth.robot, RunSpec(setup=Setup(tool=(0, 0, 118)), split=Split(seed=seed)).with_method(key))
+    run = run_calibration(Dataset(joints=q, measurements=y, measurement="position"), truth.robot,
+                          RunSpec(setup=Setup(tool=(0, 0, 118)), split=Split(seed=seed)).with_method(key))
     model = CalibratedModel(model_document(run))
     q0 = rng.uniform(lo * 0.9, hi * 0.9, size=(80, 6))
     targets = forward(model.geometry.chain, truth.robot.parameter_vector, q0, model.tool)
@@ -69,7 +70,7 @@ def main() -> None:
               f"   largest predicted error {max(r['predicted_max'] for r in rows):.1e} mm")
     _, truth = simulate("laser-tracker", seed=0)
     data, _ = simulate("laser-tracker", seed=0)
-    model = CalibratedModel(model_document(run_calibration(data, truth.robot, truth.run_spec.with_method("lm"))))
+    model = CalibratedModel(model_document(run_calibration(data, truth.robot, truth.run_spec)))
     rng = np.random.default_rng(0)
     lo, hi = truth.robot.joint_limits.T * 0.8
     q0 = rng.uniform(lo, hi, size=(1000, 6))

@@ -83,7 +83,7 @@ def splits(seed: int):
     yield "(b) rows 1-800 train / 801-982 test", rows, RunSpec(split=Split(test_fraction=None))
 
 
-def one(data: Dataset, options: RunOptions, method: str) -> dict:
+def one(data: Dataset, options: RunSpec, method: str) -> dict:
     start = time.perf_counter()
     run = run_calibration(data, load_robot("irb120"), options.with_method(method))
     doc = model_document(run)

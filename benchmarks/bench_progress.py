@@ -45,7 +45,8 @@ def gaps_of(dataset, robot, options, method: str) -> dict:
     """Run one method; the times (s after the start) and messages of its progress reports."""
     reports = []
     start = time.perf_counter()
-    run_calibration(dataset, robot, options.with_method(method), progress=lambda f, m: reports.append((time.perf_counter() - start, f, m)))
+    run_calibration(dataset, robot, options.with_method(method),
+                    progress=lambda f, m: reports.append((time.perf_counter() - start, f, m)))
     end = time.perf_counter() - start
     times = np.array([0.0, *(t for t, _, _ in reports), end])
     gaps = np.diff(times)

@@ -46,7 +46,8 @@ METHODS = {"phys3": ("phys", {"harmonics": [1, 2, 3]}), "phys": ("phys", {}), "l
 def model_for(preset: str, seed: int, method: str):
     data, truth = simulate(preset, seed=seed)
     key, options = METHODS[method]
-    run = run_calibration(data, truth.robot, replace(truth.run_spec, identify=Identify("auto")).with_method(key, options))
+    spec = replace(truth.run_spec, identify=Identify("auto")).with_method(key, options)
+    run = run_calibration(data, truth.robot, spec)
     return CalibratedModel(model_document(run)), SimulatedRobot(truth)
 
 

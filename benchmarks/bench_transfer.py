@@ -45,7 +45,7 @@ def unit(seed: int, methods: list[str], poses: int, data: dict) -> dict:
     train, test = split_indices(n, test_fraction=0.5, seed=seed)
     split = np.full(n, "train", dtype=object)
     split[test] = "test"
-    p = prepare(replace(data[1], split=split), load_robot("irb120"), RunSpec(setup=Setup(tool=(0, 0, 118)), split=Split(seed=seed)))
+    p = prepare(replace(data[1], split=split), load_robot("irb120"), RunSpec(Setup(tool=(0, 0, 118)), Split(seed=seed)))
     few = np.sort(np.random.default_rng(seed).permutation(train)[:poses])
     out = {}
     for method in ["before"] + methods:

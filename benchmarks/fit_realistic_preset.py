@@ -38,7 +38,8 @@ def _summary(label, before, after):
 def _lm(data, robot, tool, anchor=None):
     before, after = [], []
     for seed in SEEDS:
-        m = run_calibration(data, robot, RunSpec(setup=Setup(tool=tool, anchor=anchor), split=Split(seed=seed)).with_method("lm")).metrics
+        spec = RunSpec(setup=Setup(tool=tool, anchor=anchor), split=Split(seed=seed))
+        m = run_calibration(data, robot, spec).metrics
         before.append(m["before"]["test"]["rmse"])
         after.append(m["after"]["test"]["rmse"])
     return before, after
@@ -46,7 +47,7 @@ def _lm(data, robot, tool, anchor=None):
 
 def nongeometric_sizes(data: Dataset, robot) -> dict:
     """Least-squares compliance and harmonic sizes (deg) of the residual after an LM fit."""
-    run = run_calibration(data, robot, RunSpec(setup=Setup(tool=(0, 0, 118)), split=Split(test_fraction=0.0)).with_method("lm"))
+    run = run_calibration(data, robot, RunSpec(setup=Setup(tool=(0, 0, 118)), split=Split(test_fraction=0.0)))
     model = run.prepared.model.with_values(run.calibrator.result_.values)
     q = data.joints
     _, Jg = model.jacobian(None, q)
@@ -96,7 +97,7 @@ def main(argv=None) -> int:
     before, after = [], []
     for seed in SEEDS:
         data, truth = simulate("realistic", seed=seed)
-        m = run_calibration(data, truth.robot, truth.run_spec.with_method("lm")).metrics
+        m = run_calibration(data, truth.robot, truth.run_spec).metrics
         before.append(m["before"]["test"]["rmse"])
         after.append(m["after"]["test"]["rmse"])
     _summary("realistic (cable, 120 poses)", before, after)

@@ -36,7 +36,7 @@ def world():
 @pytest.mark.parametrize("key", ["lm", "ann"])
 def test_compensated_joints_reach_targets_on_the_true_robot(world, key):
     truth, data, q_nominal = world
-    run = run_calibration(data, truth.robot, RunSpec(setup=Setup(tool=(0, 0, 118)), split=Split(seed=0)).with_method(key))
+    run = run_calibration(data, truth.robot, RunSpec(Setup(tool=(0, 0, 118)), Split(seed=0)).with_method(key))
     model = CalibratedModel(model_document(run))
     # what the programmer wants: the nominal model's tool points of nominal joint solutions,
     # in the calibrated base frame; physically, the tracker point the calibrated frame names
@@ -64,7 +64,7 @@ def test_compensated_joints_reach_targets_on_the_true_robot(world, key):
 
 def test_joint_limits_are_kept_and_reported(world):
     truth, data, _ = world
-    model = CalibratedModel(model_document(run_calibration(data, truth.robot, RunSpec(setup=Setup(tool=(0, 0, 118))).with_method("lm"))))
+    model = CalibratedModel(model_document(run_calibration(data, truth.robot, RunSpec(Setup(tool=(0, 0, 118))))))
     lo, hi = model.robot.joint_limits.T
     q = np.zeros((2, 6))
     q[:, 1] = hi[1]                                 # joint 2 on its upper limit
@@ -78,7 +78,7 @@ def test_joint_limits_are_kept_and_reported(world):
 
 def test_tables_read_and_name_bad_cells(world):
     truth, data, _ = world
-    model = CalibratedModel(model_document(run_calibration(data, truth.robot, RunSpec(setup=Setup(tool=(0, 0, 118))).with_method("lm"))))
+    model = CalibratedModel(model_document(run_calibration(data, truth.robot, RunSpec(Setup(tool=(0, 0, 118))))))
     q, _ = read_table("q1,q2,q3,q4,q5,q6\n10,20,30,0,45,0\n", 6, targets=False)
     text = predict_table(model, q)
     joints, points = read_table(text, 6, targets=True)
@@ -97,7 +97,7 @@ def test_tables_read_and_name_bad_cells(world):
 @pytest.fixture(scope="module")
 def lm_model(world):
     truth, data, _ = world
-    return CalibratedModel(model_document(run_calibration(data, truth.robot, RunSpec(setup=Setup(tool=(0, 0, 118))).with_method("lm"))))
+    return CalibratedModel(model_document(run_calibration(data, truth.robot, RunSpec(Setup(tool=(0, 0, 118))))))
 
 
 def nominal_points(model, q):

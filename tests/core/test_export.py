@@ -174,7 +174,7 @@ def test_physical_export_note_names_compliance_and_harmonics():
 def test_the_fitted_geometry_recovers_a_geometric_truth():
     """Fitted to a geometric model's own predictions, the geometry is that model (1e-6 mm over the region)."""
     data, truth = simulate(replace(PRESETS["laser-tracker"], n_poses=80), seed=3, nongeometric=False)
-    run = run_calibration(data, truth.robot, truth.run_spec.with_method("lm"))
+    run = run_calibration(data, truth.robot, truth.run_spec)
     start = run.prepared.model                       # nominal kinematics: the fit has mm to travel
     target = start.with_values(run.calibrator.result_.values)
     values = fit_to_predictions(start, lambda q: target.predict(None, q), run.prepared.train.joints, n_dense=500)

@@ -8,7 +8,7 @@ from calib_core.identifiability import analyse
 from calib_core.measurement import build_model
 from calib_core.robots import load_robot
 from calib_core.simulate import simulate
-from calib_core.runspec import Identify
+from calib_core.runspec import Identify, Setup
 
 
 def _truth_setup(truth):
@@ -32,7 +32,8 @@ def test_fixed_anchor_identifies_all_but_the_structural_redundancies():
     point with only three degrees of freedom."""
     data, truth = simulate("paper", seed=0)
     anchor, tool = _truth_setup(truth)
-    options = replace(truth.run_spec, setup=replace(truth.run_spec.setup, anchor=anchor, fix_anchor=True, tool=tool, fix_tool=True), identify=Identify("off"))
+    setup = Setup(anchor=anchor, fix_anchor=True, tool=tool, fix_tool=True)
+    options = replace(truth.run_spec, setup=setup, identify=Identify("off"))
     report = prepare(data, truth.robot, options).identifiability
     kinematic = np.asarray(truth.model.params.groups) == "kinematic"
     assert report.mask[kinematic].sum() == 22
@@ -43,7 +44,8 @@ def test_fixed_anchor_identifies_all_but_the_structural_redundancies():
 def test_mdh_with_beta_drops_the_same_structural_pair():
     data, truth = simulate("paper", seed=0)
     anchor, tool = _truth_setup(truth)
-    options = replace(truth.run_spec, setup=replace(truth.run_spec.setup, anchor=anchor, fix_anchor=True, tool=tool, fix_tool=True), identify=Identify("off"))
+    setup = Setup(anchor=anchor, fix_anchor=True, tool=tool, fix_tool=True)
+    options = replace(truth.run_spec, setup=setup, identify=Identify("off"))
     report = prepare(data, load_robot("irb120_mdh"), options).identifiability
     dropped = {d["name"] for d in report.dropped}
     assert "d3" in dropped and "beta3" not in dropped

@@ -135,7 +135,8 @@ def test_the_plan_table_has_thirty_cycles_in_the_iso_order(plan):
 
 def test_ap_before_and_after_compensation_on_simulated_truth():
     data, truth = simulate("laser-tracker", seed=3)
-    run = run_calibration(data, truth.robot, replace(truth.run_spec, identify=Identify("auto")).with_method("phys", {"harmonics": [1, 2, 3]}))
+    spec = replace(truth.run_spec, identify=Identify("auto")).with_method("phys", {"harmonics": [1, 2, 3]})
+    run = run_calibration(data, truth.robot, spec)
     model = CalibratedModel(model_document(run))
     robot = SimulatedRobot(truth)
     tcp = default_tcp(model)

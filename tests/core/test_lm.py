@@ -21,7 +21,7 @@ def _true_test_rmse(run, truth):
 def test_paper_preset_lm_within_1_3x_of_the_true_geometry():
     for seed in SEEDS:
         data, truth = simulate("paper", seed=seed)
-        run = run_calibration(data, truth.robot, truth.run_spec.with_method("lm"))
+        run = run_calibration(data, truth.robot, truth.run_spec)
         m = run.metrics
         assert 1.8 < m["before"]["test"]["rmse"] < 2.6
         assert m["after"]["test"]["rmse"] <= 1.3 * _true_test_rmse(run, truth), seed
@@ -31,7 +31,7 @@ def test_geometry_and_noise_only_recovers_parameters_within_three_sd():
     ratios = []
     for seed in SEEDS:
         data, truth = simulate("paper", seed=seed, nongeometric=False, identifiable_only=True)
-        run = run_calibration(data, truth.robot, truth.run_spec.with_method("lm"))
+        run = run_calibration(data, truth.robot, truth.run_spec)
         result, mask = run.calibrator.result_, run.prepared.model.mask
         z = (result.values[mask] - truth.values[mask]) / result.std[mask]
         assert np.all(np.abs(z) < 3.0), (seed, np.array(run.prepared.model.names)[np.abs(z) >= 3])
@@ -44,7 +44,7 @@ def test_real_laser_tracker_data(real_position):
     robot = load_robot("irb120")
     after, before = [], []
     for seed in SEEDS:
-        run = run_calibration(real_position, robot, RunSpec(setup=Setup(tool=(0, 0, 118)), split=Split(seed=seed)).with_method("lm"))
+        run = run_calibration(real_position, robot, RunSpec(Setup(tool=(0, 0, 118)), Split(seed=seed)))
         assert (len(run.prepared.train), len(run.prepared.test)) == (785, 197)
         after.append(run.metrics["after"]["test"]["rmse"])
         before.append(run.metrics["before"]["test"]["rmse"])
@@ -61,7 +61,7 @@ def test_real_data_as_cable_with_free_anchor_5mm_off(real_position):
     cable = to_cable(real_position, anchor_tracker)
     guess = tuple(anchor_base + np.array([3.0, -4.0, 0.0]))
     for seed in range(3):
-        run = run_calibration(cable, robot, RunSpec(setup=Setup(anchor=guess, tool=(0, 0, 118)), split=Split(seed=seed)).with_method("lm"))
+        run = run_calibration(cable, robot, RunSpec(Setup(anchor=guess, tool=(0, 0, 118)), Split(seed=seed)))
         assert run.calibrator.result_.success
         assert run.metrics["after"]["test"]["rmse"] < 0.8 * run.metrics["before"]["test"]["rmse"]
 

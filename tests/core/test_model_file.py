@@ -43,7 +43,7 @@ def test_every_method_round_trips_through_json(key, session):
 
 def test_geometric_tool_points_are_the_forward_kinematics(session, tmp_path):
     data, truth = session
-    run = run_calibration(data, truth.robot, truth.run_spec.with_method("lm"))
+    run = run_calibration(data, truth.robot, truth.run_spec)
     save_model(run, tmp_path / "m.json")
     model = CalibratedModel.load(tmp_path / "m.json")
     q = data.joints[:30]
@@ -58,7 +58,7 @@ def test_geometric_tool_points_are_the_forward_kinematics(session, tmp_path):
 
 def test_bad_files_are_named(session, tmp_path):
     data, truth = session
-    doc = model_document(run_calibration(data, truth.robot, truth.run_spec.with_method("lm")))
+    doc = model_document(run_calibration(data, truth.robot, truth.run_spec))
     with pytest.raises(ModelFileError, match="format"):
         CalibratedModel({**doc, "format": "pickle"})
     with pytest.raises(ModelFileError, match="version"):
@@ -87,7 +87,7 @@ def test_the_file_keeps_region_baseline_and_export_geometry_within_version_1(ses
     np.testing.assert_allclose(model.nominal_model().values, run.prepared.model.values)   # the run's "before"
     assert doc["export_geometry"]["source"] in ("fitted", "lm")
     np.testing.assert_allclose(model.export_geometry.values, doc["export_geometry"]["values"])
-    lm = run_calibration(data, truth.robot, truth.run_spec.with_method("lm"))
+    lm = run_calibration(data, truth.robot, truth.run_spec)
     assert doc["export_geometry"]["candidates"]["lm"]["train"]["rmse"] == \
         pytest.approx(lm.metrics["after"]["train"]["rmse"], abs=1e-3)      # lm's geometry, frame re-registered
     assert json.loads(json.dumps(model_document(lm)))["export_geometry"] == {"source": "method"}
@@ -109,7 +109,7 @@ def test_a_new_block_type_registers_without_touching_the_reader(session):
     """The physical method's hook: a calibrator with ``model_block`` and a registered block class."""
     from calib_core.model_file import KinematicBlock, encode, load_block, register_block
     data, truth = session
-    run = run_calibration(data, truth.robot, truth.run_spec.with_method("lm"))
+    run = run_calibration(data, truth.robot, truth.run_spec)
 
     @register_block("test_offset")
     class Offset:

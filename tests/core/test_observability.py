@@ -77,7 +77,7 @@ def test_scaled_regressor_is_the_finite_difference_jacobian_times_the_scale():
 
 def test_diagnostics_in_every_result_and_fitted_starts_labelled():
     data, truth = simulate("paper", seed=0)
-    report = run_calibration(data, truth.robot, truth.run_spec.with_method("lm")).to_dict()
+    report = run_calibration(data, truth.robot, truth.run_spec).to_dict()
     d = report["diagnostics"]
     n = len(report["parameters"])
     assert d["names"] == [p["name"] for p in report["parameters"]]
@@ -103,7 +103,8 @@ def real_cable(real_position):
 
 def test_real_cable_case_is_flagged_with_the_correlated_pairs(real_cable):
     cable, robot, guess = real_cable
-    report = run_calibration(cable, robot, RunSpec(setup=Setup(anchor=guess, tool=(0, 0, 118)), identify=Identify("off")).with_method("lm")).to_dict()
+    spec = RunSpec(Setup(anchor=guess, tool=(0, 0, 118)), identify=Identify("off"))
+    report = run_calibration(cable, robot, spec).to_dict()
     d = report["diagnostics"]
     pairs = {frozenset((p["a"], p["b"])): p for p in d["correlated_pairs"]}
     assert frozenset(("d5", "alpha5")) in pairs and frozenset(("a5", "theta5")) in pairs
@@ -116,8 +117,8 @@ def test_real_cable_case_is_flagged_with_the_correlated_pairs(real_cable):
 
 def test_noise_tied_drop_removes_the_near_degenerate_wrist_pair(real_cable):
     cable, robot, guess = real_cable
-    kept = run_calibration(cable, robot, RunSpec(setup=Setup(anchor=guess, tool=(0, 0, 118)), identify=Identify("off")).with_method("lm"))
-    dropped = run_calibration(cable, robot, RunSpec(setup=Setup(anchor=guess, tool=(0, 0, 118))).with_method("lm"))   # the default
+    kept = run_calibration(cable, robot, RunSpec(Setup(anchor=guess, tool=(0, 0, 118)), identify=Identify("off")))
+    dropped = run_calibration(cable, robot, RunSpec(Setup(anchor=guess, tool=(0, 0, 118))))   # the default
     reasons = {d["name"]: d["reason"] for d in dropped.prepared.identifiability.dropped}
     near = {k for k, v in reasons.items() if v.startswith("near-degenerate")}
     assert near and near <= {"a5", "d5", "theta5", "alpha5"}
@@ -146,8 +147,8 @@ def test_calibrate_command_drops_near_degenerate_parameters_and_labels_fitted_st
     data, truth = simulate("realistic", seed=1)
     csv_path, _ = write_simulation(data, truth, tmp_path)
     o = truth.run_spec
-    args = [sys.executable, "-m", "calib_core", "calibrate", str(csv_path), "--anchor", ",".join(map(str, o.setup.anchor)),
-            "--tool", ",".join(map(str, o.setup.tool))]
+    args = [sys.executable, "-m", "calib_core", "calibrate", str(csv_path),
+            "--anchor", ",".join(map(str, o.setup.anchor)), "--tool", ",".join(map(str, o.setup.tool))]
     plain = subprocess.run(args + ["--drop-near-degenerate", "off"], capture_output=True, text=True, timeout=120)
     dropped = subprocess.run(args, capture_output=True, text=True, timeout=120)      # 'auto', the default
     fixed = subprocess.run(args + ["--drop-near-degenerate", "0.05", "--json"], capture_output=True, text=True,

@@ -20,7 +20,8 @@ from calib_core.runspec import Setup
 from calib_core.simulate import PRESETS, simulate
 
 ROBOT = load_robot("irb120")
-CABLE = PlanSetup("cable", Setup(anchor=(350.0, -450.0, 50.0), tool=(0.0, 0.0, 118.0)), floor=100.0, cable_range=(200.0, 1050.0), model="geometric")
+CABLE = PlanSetup("cable", Setup(anchor=(350.0, -450.0, 50.0), tool=(0.0, 0.0, 118.0)), floor=100.0,
+                  cable_range=(200.0, 1050.0), model="geometric")
 
 
 def _brute(rows, n, criterion):
@@ -83,7 +84,8 @@ def test_plan_is_feasible_and_better_than_random_poses():
 
 
 def test_default_plan_is_for_the_physical_model_and_beats_random_poses():
-    setup = PlanSetup("cable", Setup(anchor=CABLE.setup.anchor, tool=CABLE.setup.tool), floor=100.0, cable_range=(200.0, 1050.0))
+    setup = PlanSetup("cable", Setup(anchor=CABLE.setup.anchor, tool=CABLE.setup.tool), floor=100.0,
+                      cable_range=(200.0, 1050.0))
     assert setup.model == "physical"
     plan = plan_poses(ROBOT, setup, 40, seed=2, n_candidates=1500)
     assert plan.n_joint_terms > 0 and plan.names[-plan.n_joint_terms:] != plan.names[:plan.n_joint_terms]
@@ -93,7 +95,8 @@ def test_default_plan_is_for_the_physical_model_and_beats_random_poses():
 
 def test_adding_to_an_existing_session():
     data, truth = simulate("realistic", seed=5)
-    setup = PlanSetup("cable", Setup(anchor=None, tool=truth.run_spec.setup.tool), floor=80.0, cable_range=PRESETS["realistic"].cable_range)
+    setup = PlanSetup("cable", Setup(anchor=None, tool=truth.run_spec.setup.tool), floor=80.0,
+                      cable_range=PRESETS["realistic"].cable_range)
     plan = plan_poses(ROBOT, setup, 10, existing=data, seed=0, n_candidates=1000)
     assert plan.n_existing == 120 and len(plan.joints) == 10
     assert plan.plan_indices["log_det"] > plan.random_indices["log_det"]
@@ -140,8 +143,8 @@ def test_plan_json_goes_to_standard_output_without_out(tmp_path):
 
 def _feasible(q, setup):
     lo, hi = (ROBOT.joint_limits * setup.limit_share).T
-    p = forward(Chain.from_robot(ROBOT), ROBOT.parameter_vector, q, np.asarray(setup.tool))
-    length = np.linalg.norm(p - np.asarray(setup.anchor), axis=1)
+    p = forward(Chain.from_robot(ROBOT), ROBOT.parameter_vector, q, np.asarray(setup.setup.tool))
+    length = np.linalg.norm(p - np.asarray(setup.setup.anchor), axis=1)
     return (np.all((q >= lo) & (q <= hi), axis=1) & (np.abs(q[:, -1]) <= np.pi) & (p[:, 2] > setup.floor)
             & (length > setup.cable_range[0]) & (length < setup.cable_range[1]))
 
@@ -202,7 +205,8 @@ def test_physical_columns_are_the_effect_of_the_joint_errors():
 
 def test_physical_plan_adds_to_an_existing_session():
     data, truth = simulate("realistic", seed=5)
-    setup = PlanSetup("cable", Setup(tool=truth.run_spec.setup.tool), floor=80.0, model="physical", cable_range=PRESETS["realistic"].cable_range)
+    setup = PlanSetup("cable", Setup(tool=truth.run_spec.setup.tool), floor=80.0, model="physical",
+                      cable_range=PRESETS["realistic"].cable_range)
     plan = plan_poses(ROBOT, setup, 8, existing=data, seed=0, n_candidates=800)
     assert len(plan.joints) == 8 and any(name.startswith("compliance2") for name in plan.names)
     assert plan.plan_indices["log_det"] > plan.random_indices["log_det"]

@@ -30,7 +30,8 @@ from .test_robot_programs import text
 @pytest.fixture(scope="module")
 def world():
     data, truth = simulate("laser-tracker", seed=3)
-    run = run_calibration(data, truth.robot, replace(truth.run_spec, identify=Identify("auto")).with_method("phys", {"harmonics": [1, 2, 3]}))
+    spec = replace(truth.run_spec, identify=Identify("auto")).with_method("phys", {"harmonics": [1, 2, 3]})
+    run = run_calibration(data, truth.robot, spec)
     model = CalibratedModel(model_document(run))
     return model, SimulatedRobot(truth)
 

@@ -11,7 +11,7 @@ from calib_core.simulate import simulate
 @pytest.fixture(scope="module")
 def run():
     data, truth = simulate("paper", seed=0)
-    return run_calibration(data, truth.robot, truth.run_spec.with_method("lm"))
+    return run_calibration(data, truth.robot, truth.run_spec)
 
 
 def test_a_good_run_passes(run):

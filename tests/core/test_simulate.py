@@ -74,7 +74,7 @@ def test_realistic_error_budget_is_the_real_robots():
     from calib_core.calibrate import run_calibration
     for seed in range(3):
         data, truth = simulate("realistic", seed=seed)
-        m = run_calibration(data, truth.robot, truth.run_spec.with_method("lm")).metrics
+        m = run_calibration(data, truth.robot, truth.run_spec).metrics
         assert 0.5 < m["before"]["test"]["rmse"] < 0.9, seed
         assert 0.2 < m["after"]["test"]["rmse"] < 0.55, seed
 

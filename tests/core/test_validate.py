@@ -45,7 +45,7 @@ def test_validate_with_the_stored_setup_on_the_training_file_equals_calibrate(tm
 def test_validate_refuses_other_data():
     cable, truth = simulate("paper", seed=0)
     position, _ = simulate("laser-tracker", seed=0)
-    model = CalibratedModel(model_document(run_calibration(cable, truth.robot, truth.run_spec.with_method("lm"))))
+    model = CalibratedModel(model_document(run_calibration(cable, truth.robot, truth.run_spec)))
     with pytest.raises(DatasetError, match="calibrated on cable data"):
         validate(model, position)
     with pytest.raises(DatasetError, match="the session has 3 point.s.; registering the cable anchor"):
@@ -125,7 +125,8 @@ def test_a_moved_cable_sensor_is_registered_when_the_session_says_so(real_positi
     """Real poses as cable lengths from an exit point, then from one moved by (60, -40, 25) mm."""
     anchor = real_position.measurements.mean(axis=0) + np.array([300.0, -400.0, 50.0])
     train = to_cable(real_position.subset(np.arange(800)), anchor)
-    model = CalibratedModel(model_document(run_calibration(train, load_robot("irb120"), RunSpec(split=Split(test_fraction=0.0)).with_method("phys"))))
+    spec = RunSpec(split=Split(test_fraction=0.0)).with_method("phys")
+    model = CalibratedModel(model_document(run_calibration(train, load_robot("irb120"), spec)))
     day2 = real_position.subset(np.arange(800, 982))
     same = validate(model, to_cable(day2, anchor))
     moved = to_cable(day2, anchor + np.array([60.0, -40.0, 25.0]))
