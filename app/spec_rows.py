@@ -7,24 +7,27 @@ A session row carries the :class:`~calib_core.runspec.Setup` its runs use (colum
 """
 from __future__ import annotations
 
+from dataclasses import fields
+
 from calib_core.jsonable import jsonable
 from calib_core.runspec import Method, RunSpec, Setup, Split
 
 from .models import CalibrationJob, MeasurementSession
 
 
+SETUP_FIELDS = tuple(f.name for f in fields(Setup))     # each a session column of the same name
+
+
 def setup_columns(setup: Setup) -> dict:
-    """The session row's setup columns of ``setup`` (tuples as lists of floats)."""
-    return {"anchor": None if setup.anchor is None else [float(v) for v in setup.anchor],
-            "tool": None if setup.tool is None else [float(v) for v in setup.tool],
-            "fix_anchor": setup.fix_anchor, "fix_tool": setup.fix_tool, "fit_offset": setup.fit_offset}
+    """The session row's setup columns of ``setup`` (points as lists of floats)."""
+    return {name: [float(v) for v in value] if isinstance(value, tuple) else value
+            for name, value in ((name, getattr(setup, name)) for name in SETUP_FIELDS)}
 
 
 def session_setup(session: MeasurementSession) -> Setup:
-    """The session's stored setup as the run specification's ``Setup``."""
-    return Setup(anchor=None if session.anchor is None else tuple(session.anchor), fix_anchor=session.fix_anchor,
-                 tool=None if session.tool is None else tuple(session.tool), fix_tool=session.fix_tool,
-                 fit_offset=session.fit_offset)
+    """The session's stored setup as the run specification's ``Setup`` (points as tuples)."""
+    return Setup(**{name: tuple(value) if isinstance(value, list) else value
+                    for name, value in ((name, getattr(session, name)) for name in SETUP_FIELDS)})
 
 
 def job_columns(spec: RunSpec, has_split: bool) -> dict:

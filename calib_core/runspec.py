@@ -11,7 +11,7 @@ Lengths are mm in the robot base frame (anchor) and the flange frame (tool).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 
 from .algorithms import algorithm_keys
 from .algorithms.base import check_options
@@ -78,16 +78,18 @@ class Setup:
 
     @classmethod
     def parse(cls, data: dict) -> "Setup":
+        """Each field parsed by its type (a point: :func:`parse_triple`; a flag: true/false,
+        missing: the field's default), in the order declared."""
         _no_extra("setup", data, cls)
-        anchor = parse_triple("anchor", data.get("anchor"))
-        setup = cls(anchor=anchor, fix_anchor=_flag("fix_anchor", data.get("fix_anchor"), False),
-                    tool=parse_triple("tool", data.get("tool")),
-                    fix_tool=_flag("fix_tool", data.get("fix_tool"), False),
-                    fit_offset=_flag("fit_offset", data.get("fit_offset"), True))
+        setup = cls(**{f.name: _FIELD_PARSERS[f.type](f.name, data.get(f.name), f.default) for f in fields(cls)})
         if setup.fix_anchor and setup.anchor is None:
             raise SpecError("fix_anchor: true needs an anchor 'x,y,z' (the multilateration guess is "
                             "only a start point)")
         return setup
+
+
+_FIELD_PARSERS = {"tuple | None": lambda name, value, default: parse_triple(name, value),
+                  "bool": _flag}
 
 
 @dataclass(frozen=True)
