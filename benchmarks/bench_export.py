@@ -22,13 +22,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from calib_core.calibrate import RunOptions, run_calibration  # noqa: E402
+from calib_core.calibrate import run_calibration  # noqa: E402
 from calib_core.export import export  # noqa: E402
 from calib_core.io.dataset import Dataset  # noqa: E402
 from calib_core.io.lasertracker import read_lasertracker  # noqa: E402
 from calib_core.model_file import CalibratedModel, model_document  # noqa: E402
 from calib_core.registration import register_frame  # noqa: E402
 from calib_core.robots import load_robot  # noqa: E402
+from calib_core.runspec import RunSpec, Split  # noqa: E402
 from tests.core.urdf_reference import first_rows_split, held_out_rmse  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "irb120-lasertracker"
@@ -36,13 +37,13 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "irb120-
 
 def splits(seed: int):
     data = read_lasertracker(DATA, smr=1)
-    yield f"(a) random 785/197, seed {seed}", data, RunOptions(seed=seed)
-    yield "(b) rows 1-800 train / 801-982 test", first_rows_split(data), RunOptions(test_fraction=None)
+    yield f"(a) random 785/197, seed {seed}", data, RunSpec(split=Split(seed=seed))
+    yield "(b) rows 1-800 train / 801-982 test", first_rows_split(data), RunSpec(split=Split(test_fraction=None))
 
 
-def one(data: Dataset, options: RunOptions, method: str) -> dict:
+def one(data: Dataset, options: RunSpec, method: str) -> dict:
     start = time.perf_counter()
-    run = run_calibration(data, load_robot("irb120"), method, options)
+    run = run_calibration(data, load_robot("irb120"), options.with_method(method))
     doc = model_document(run)
     model = CalibratedModel(doc)
     urdf = export(model, "urdf")

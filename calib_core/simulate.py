@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 
 from .algorithms.lm import LevenbergMarquardt
-from .calibrate import RunOptions
 from .identifiability import analyse
 from .io.dataset import Dataset
 from .io.writer import write_csv
@@ -24,6 +23,7 @@ from .measurement import CalibrationModel, build_model, tracker_rotation
 from .poses import sample_poses
 from .presets import PRESETS, NonGeometric, Preset
 from .robots import RobotModel, load_robot
+from .runspec import RunSpec, Setup, Split
 
 DEG = np.pi / 180.0
 
@@ -42,15 +42,16 @@ class SimulationTruth:
     model : CalibrationModel
         The true geometric measurement model (``model.predict(None, q)``), on the
         truth's own robot model (``model.robot``; modified DH for ``realistic``).
-    run_options : RunOptions
-        The guesses a user would give (anchor/tool off by a few mm) and the split.
+    run_spec : RunSpec
+        The guesses a user would give (anchor/tool off by a few mm) and the seed (the data
+        carry their split), method ``lm``.
     """
 
     preset: str
     seed: int
     robot: RobotModel
     model: CalibrationModel
-    run_options: RunOptions
+    run_spec: RunSpec
     nongeometric: NonGeometric | None
     noise_sd: float
     joint_errors: np.ndarray = field(repr=False, default=None)   # (N, nj) rad
@@ -90,6 +91,13 @@ class SimulationTruth:
         reading = sensor.read(length, diff / length[:, None], self.exit_axis, self.sensor_phase, rng)
         return (reading + rest[3])[:, None]
 
+    def _run_options(self) -> dict:
+        """The truth file's flat ``run_options``: the setup, the preset's test fraction, the seed,
+        ``drop_near_degenerate`` and the checks."""
+        spec = self.run_spec
+        return {**vars(spec.setup), "test_fraction": self.spec.test_fraction, "seed": spec.split.seed,
+                "drop_near_degenerate": spec.identify.drop_near_degenerate, "checks": vars(spec.checks)}
+
     def to_dict(self) -> dict:
         p = self.model.params
         params = [{"name": n, "unit": "deg" if u == "rad" else u,
@@ -101,7 +109,7 @@ class SimulationTruth:
                "measurement": self.model.measurement, "noise_sd_mm": self.noise_sd,
                "nongeometric_deg": None if self.nongeometric is None else vars(self.nongeometric),
                "parameters": params,
-               "run_options": {k: vars(v) if k == "checks" else v for k, v in vars(self.run_options).items()}}
+               "run_options": self._run_options()}
         if self.spec is not None and self.spec.cable_sensor is not None:
             out["cable_sensor_mm"] = vars(self.spec.cable_sensor)
         if self.model.measurement == "position":
@@ -152,17 +160,17 @@ def _true_model(robot, preset, q) -> CalibrationModel:
     return build_model(robot, "position", q, p @ R.T + np.asarray(preset.tracker_translation), tool=tool)
 
 
-def _before_rmse(truth: CalibrationModel, q: np.ndarray, options: RunOptions, in_3d: bool = False) -> float:
+def _before_rmse(truth: CalibrationModel, q: np.ndarray, setup: Setup, in_3d: bool = False) -> float:
     """RMSE of the nominal model with only the setup fitted to the true geometry; ``in_3d``:
     of 3-D points (tracker frame and tool fitted), whatever the preset's sensor."""
     if in_3d and truth.measurement != "position":
         kin, tool, _ = truth._split(truth.values)
         y = forward(truth.chain, kin, q, tool)
-        start = build_model(truth.robot, "position", q, y, tool=options.tool)
+        start = build_model(truth.robot, "position", q, y, tool=setup.tool)
         data = Dataset(joints=q, measurements=y, measurement="position")
     else:
         y = truth.predict(None, q)
-        start = build_model(truth.robot, truth.measurement, q, y, tool=options.tool, anchor=options.anchor)
+        start = build_model(truth.robot, truth.measurement, q, y, tool=setup.tool, anchor=setup.anchor)
         data = Dataset(joints=q, measurements=y, measurement=truth.measurement)
     setup = start.mask & ~start.params.group_mask("kinematic")
     fitted = LevenbergMarquardt().fit(data, start.with_mask(setup))
@@ -199,8 +207,7 @@ def simulate(preset: str | Preset = "paper", seed: int = 0, nongeometric: bool =
     q = _sample_poses(robot, preset, rng)
     anchor_guess = tuple(np.add(preset.anchor, preset.anchor_guess_error)) \
         if preset.measurement == "cable" else None
-    options = RunOptions(anchor=anchor_guess, tool=tuple(preset.tool_guess),
-                         test_fraction=preset.test_fraction, seed=seed)
+    run_spec = RunSpec(Setup(anchor=anchor_guess, tool=tuple(preset.tool_guess)), Split(seed=seed))
     truth = _true_model(truth_robot, preset, q)
     kin = np.arange(truth.n_kin)
     units = np.array(truth.params.units[:truth.n_kin])
@@ -215,7 +222,7 @@ def simulate(preset: str | Preset = "paper", seed: int = 0, nongeometric: bool =
     scale = 1.0
     for _ in range(3):
         values[kin] = truth.params.nominal[kin] + scale * direction
-        scale *= preset.before_rmse / _before_rmse(truth.with_values(values), q, options, preset.before_in_3d)
+        scale *= preset.before_rmse / _before_rmse(truth.with_values(values), q, run_spec.setup, preset.before_in_3d)
     values[kin] = truth.params.nominal[kin] + scale * direction
     truth = truth.with_values(values)
     sizes = preset.nongeometric if nongeometric else None
@@ -225,7 +232,7 @@ def simulate(preset: str | Preset = "paper", seed: int = 0, nongeometric: bool =
         sensor_phase = rng.uniform(0, 2 * np.pi, size=2)
         centre = forward(truth.chain, truth.values[kin], q, np.asarray(preset.tool)).mean(axis=0)
         exit_axis = (centre - np.asarray(preset.anchor)) / np.linalg.norm(centre - np.asarray(preset.anchor))
-    result = SimulationTruth(name, seed, robot, truth, options, sizes, preset.noise_sd, None, preset,
+    result = SimulationTruth(name, seed, robot, truth, run_spec, sizes, preset.noise_sd, None, preset,
                              phases, sensor_phase, exit_axis)
     dq = joint_errors(q, sizes, rng, phases=phases, harmonic_joints=preset.harmonic_joints) \
         if nongeometric else np.zeros_like(q)

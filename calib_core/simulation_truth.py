@@ -88,14 +88,14 @@ def truth_comparison(truth: SimulationTruth, robot: RobotModel, table: list[dict
         n in by_name for n in robot.parameter_names) else None
     kin_t, tool_t, _ = truth.model._split(truth.values)
     p_true = forward(truth.model.chain, kin_t, joints, tool_t)
-    tool_fit = np.array([by_name.get(f"tool_{a}", t) for a, t in zip("xyz", truth.run_options.tool)])
+    tool_fit = np.array([by_name.get(f"tool_{a}", t) for a, t in zip("xyz", truth.run_spec.setup.tool)])
     out = {"preset": truth.preset, "seed": truth.seed, "truth_robot": truth.model.robot.key,
            "fitted_robot": robot.key, "kinematics_comparable": bool(same_family), "parameters": rows,
            "tool_points": {}}
     for stage, kin in (("before", robot.parameter_vector), ("after", fitted)):
         if kin is None:
             continue
-        p = forward(chain, kin, joints, tool_fit if stage == "after" else np.asarray(truth.run_options.tool))
+        p = forward(chain, kin, joints, tool_fit if stage == "after" else np.asarray(truth.run_spec.setup.tool))
         R, t = kabsch(p_true, p)
         d = np.linalg.norm(p - (p_true @ R.T + t), axis=1)
         out["tool_points"][stage] = {"rmse": float(np.sqrt(np.mean(d ** 2))), "max": float(d.max())}

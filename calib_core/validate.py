@@ -26,10 +26,10 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import metrics
-from .json_values import jsonable
 from .io.checks import check_dataset
 from .io.dataset import Dataset
 from .io.errors import DatasetError
+from .jsonable import jsonable
 from .kinematics import forward
 from .model_file import CalibratedModel
 from .registration import frame_change, register_anchor, register_frame

@@ -7,24 +7,25 @@ benchmarks/bench_export.py (random 785/197, and rows 1-800 / 801-982).
 import numpy as np
 import pytest
 
-from calib_core.calibrate import RunOptions, run_calibration
+from calib_core.calibrate import run_calibration
 from calib_core.export import export
 from calib_core.model_file import CalibratedModel, model_document
 from calib_core.registration import register_frame
 from calib_core.robots import load_robot
+from calib_core.runspec import RunSpec, Split
 from tests.core.urdf_reference import first_rows_split, held_out_rmse
 
 
 @pytest.mark.parametrize("split", ["random", "rows"])
 def test_phys_urdf_is_no_worse_than_lm_urdf_on_held_out_rows(real_position, split):
     if split == "random":
-        data, options = real_position, RunOptions(seed=0)
+        data, options = real_position, RunSpec(split=Split(seed=0))
     else:
         data = first_rows_split(real_position)
-        options = RunOptions(test_fraction=None)
+        options = RunSpec(split=Split(test_fraction=None))
     scores = {}
     for key in ("lm", "phys"):
-        run = run_calibration(data, load_robot("irb120"), key, options)
+        run = run_calibration(data, load_robot("irb120"), options.with_method(key))
         model = CalibratedModel(model_document(run))
         scores[key] = held_out_rmse(export(model, "urdf"), run.prepared.train, run.prepared.test)
         if key == "phys":
