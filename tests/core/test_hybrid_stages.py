@@ -30,7 +30,7 @@ def _other(option, default):
 @pytest.fixture(scope="module")
 def small():
     data, truth = simulate(replace(PRESETS["paper"], n_poses=60), seed=7)
-    return prepare(data, truth.robot, truth.run_options)
+    return prepare(data, truth.robot, truth.run_spec)
 
 
 @pytest.mark.parametrize("key", HYBRIDS)
@@ -68,7 +68,7 @@ def test_options_of_a_model_file_written_before_rebuild_its_estimator(key, measu
         return
     preset = "paper" if measurement == "cable" else "laser-tracker"
     data, truth = simulate(replace(PRESETS[preset], n_poses=60), seed=7)
-    run = run_calibration(data, truth.robot, key, truth.run_options, algorithm_options=doc["options"])
+    run = run_calibration(data, truth.robot, truth.run_spec.with_method(key, doc["options"]))
     np.testing.assert_allclose(run.calibrator.predict(np.array(check["joints_rad"])), np.array(check["predict"]),
                                atol=1e-9, rtol=0)
 

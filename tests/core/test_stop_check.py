@@ -32,7 +32,7 @@ class Watch:
 @pytest.fixture(scope="module")
 def small():
     data, truth = simulate(replace(PRESETS["paper"], n_poses=60), seed=7)
-    return prepare(data, truth.robot, truth.run_options)
+    return prepare(data, truth.robot, truth.run_spec)
 
 
 def test_shares_keep_the_check_and_report_their_part():
