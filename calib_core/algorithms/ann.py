@@ -3,12 +3,13 @@
 A multilayer perceptron of the joint angles' sines and cosines (``'trig'``
 features) learns the residual the incoming model leaves, with weight decay on
 all weights and early stopping on an inner validation split of the training
-set (see :mod:`calib_core.algorithms.compensator`).
+set (see :mod:`calib_core.algorithms.inner_validation`).
 """
 from __future__ import annotations
 
 from .constraints import Interval, Choice, Boolean, Sequence
-from .compensator import NetworkResidual, ResidualCompensator
+from .compensator import ResidualCompensator
+from .residual_models import NetworkResidual
 
 
 class MLPCompensator(ResidualCompensator):
@@ -24,7 +25,7 @@ class MLPCompensator(ResidualCompensator):
         Weight decay: L2 coefficient on all weights (not biases), in units of the
         scaled loss (residual divided by its RMS; default 1e-3).
     features : str
-        Feature map (see :func:`compensator.joint_features`); default ``'trig'``
+        Feature map (see :func:`features.joint_features`); default ``'trig'``
         (sin q, cos q).
     max_iter : int
         Most L-BFGS iterations per network (default 400).
@@ -36,7 +37,7 @@ class MLPCompensator(ResidualCompensator):
         Networks from different initial weights and inner splits, averaged (default 3).
     geometric_basis : bool
         Add the incoming model's first-order geometric term ``J(q) beta`` (see
-        :func:`compensator.geometric_basis`) to the output (default True).
+        :func:`features.geometric_basis`) to the output (default True).
     random_state : int or Generator
         Initial weights and inner splits.
     """

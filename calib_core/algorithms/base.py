@@ -25,6 +25,7 @@ from ..blas_threads import single_blas_thread
 from ..data import Dataset
 from ..measurement import CalibrationModel
 from ..region import Region
+from .blocks import KinematicBlock, ModelFileError
 from .constraints import OptionError, check_options, check_value
 from .registry import REGISTRY, calibrator_class
 
@@ -283,13 +284,27 @@ class Calibrator:
         raise NotImplementedError
 
     def predict(self, joints: np.ndarray) -> np.ndarray:
-        """Predicted measurements (N, dim) for joints (N, nj) rad."""
-        return self.model_.predict(None, np.asarray(joints, dtype=float))
+        """Predicted measurements (N, dim) for joints (N, nj) rad (the :meth:`predictor`'s)."""
+        return self.predictor().predict(np.asarray(joints, dtype=float))
 
     def predict_for_tool(self, joints: np.ndarray, tool) -> np.ndarray:
         """Measurements (N, dim) of another tool point ``tool`` (3,) mm in the flange frame, same
         sensor set-up, from what transfers (:attr:`transfer_note`); joints (N, nj) rad."""
-        return self.model_.with_tool(tool).predict(None, np.asarray(joints, dtype=float))
+        return self.predictor().predict_for_tool(np.asarray(joints, dtype=float), tool)
+
+    def predictor(self):
+        """The fitted prediction as a block object (:mod:`.blocks`: ``predict``, ``to_block``, ...):
+        the calibrated geometry, :class:`KinematicBlock`; a method that predicts otherwise gives
+        its own. ModelFileError (naming the method) for one that overrides ``predict`` only."""
+        if type(self).predict is not Calibrator.predict:
+            raise ModelFileError(f"{self.key or type(self).__name__}: no model-file block for "
+                                 f"{type(self).__name__}; its prediction cannot be saved")
+        return KinematicBlock(self.model_)
+
+    def model_block(self, encode) -> dict:
+        """The saved form of the fitted prediction (``predictor().to_block()``); ``encode`` encodes
+        a nested fitted method, for a block a method composes itself."""
+        return self.predictor().to_block()
 
     def _geometric_result(self, model: CalibrationModel, std: np.ndarray | None = None, **info):
         full_std = np.full(len(model.values), np.nan)

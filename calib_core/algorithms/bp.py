@@ -19,10 +19,60 @@ from __future__ import annotations
 import numpy as np
 
 from .constraints import Interval, Choice, Boolean, Sequence
-from ..measurement import joint_jacobian
+from ..measurement import CalibrationModel, joint_jacobian
 from .base import Calibrator, notify, share
-from .compensator import (Network, Standardizer, geometric_basis, inner_split, joint_features,
-                          train_network, weighted_mse)
+from .blocks import held, ranges_deg, read_array, read_field, read_ranges, register_block
+from .features import FirstOrderTerm, Standardizer, geometric_basis, joint_features
+from .inner_validation import inner_split, weighted_mse
+from .network import Network, train_network
+
+
+@register_block("joint_error_network")
+class JointErrorNetworkBlock:
+    """bp's prediction: ``model(q + angle_scale * net(x)) + term(q)``, x the standardised features
+    of q held within the calibrated ``ranges`` ((low, high) rad (nj,), or None)."""
+
+    transfer = "its joint-angle corrections move with the tool"
+
+    def __init__(self, model: CalibrationModel, features: str, scaler: Standardizer, net: Network, theta,
+                 angle_scale: float, term: FirstOrderTerm, ranges, name: str = "bp joint-error network"):
+        self.model, self.features, self.scaler, self.net, self.theta = model, features, scaler, net, theta
+        self.angle_scale, self.term, self.ranges, self.name = angle_scale, term, ranges, name
+
+    def to_block(self) -> dict:
+        return {"type": "joint_error_network", "name": self.name, "values": self.model.values,
+                "features": self.features, "mean": self.scaler.mean, "scale": self.scaler.scale,
+                "sizes": self.net.sizes, "theta": self.theta, "angle_scale": self.angle_scale,
+                "basis": self.term.to_block(), "ranges_deg": None if self.ranges is None else ranges_deg(self.ranges)}
+
+    @classmethod
+    def from_dict(cls, d, ctx, where):
+        sizes = [int(s) for s in read_field(d, "sizes", where)]
+        theta = read_array(read_field(d, "theta", where), f"{where}.theta")
+        net = Network(sizes, "tanh")
+        term = FirstOrderTerm.from_dict(d.get("basis"), ctx, f"{where}.basis", theta[net.n_params:])
+        scaler = Standardizer(read_array(read_field(d, "mean", where), f"{where}.mean", (sizes[0],)),
+                              read_array(read_field(d, "scale", where), f"{where}.scale", (sizes[0],)))
+        return cls(ctx.model(read_field(d, "values", where)), read_field(d, "features", where), scaler, net, theta,
+                   float(read_field(d, "angle_scale", where)), term, read_ranges(d, ctx, where),
+                   d.get("name", "joint-error network"))
+
+    def joint_errors(self, joints):
+        """Joint-angle errors dq (N, nj) rad, held at the ends of the calibrated ranges."""
+        X = self.scaler(joint_features(held(self.ranges, joints), self.features))
+        return self.angle_scale * self.net.forward(self.theta[:self.net.n_params], X)
+
+    def predict(self, joints):
+        return self.model.predict(None, joints + self.joint_errors(joints)) + self.term(joints)
+
+    def predict_for_tool(self, joints, tool):
+        return self.model.with_tool(tool).predict(None, joints + self.joint_errors(joints)) + self.term(joints, tool)
+
+    def geometry(self) -> CalibrationModel:
+        return self.model
+
+    def blocks(self):
+        return [self]
 
 
 class JointErrorNetwork(Calibrator):
@@ -39,7 +89,7 @@ class JointErrorNetwork(Calibrator):
         Output unit of the network [rad] (default 1e-3): outputs of order 1 are
         joint errors of about 0.06 deg.
     features : str
-        Input feature map (see :func:`compensator.joint_features`); default ``'trig'``.
+        Input feature map (see :func:`features.joint_features`); default ``'trig'``.
     max_iter : int
         Most L-BFGS iterations (default 300).
     validation_fraction : float
@@ -48,7 +98,7 @@ class JointErrorNetwork(Calibrator):
         Retrain on the whole training set for the early-stopped iteration count (default True).
     geometric_basis : bool
         Add the incoming model's first-order geometric term ``J(q) beta`` (see
-        :func:`compensator.geometric_basis`, weight-decayed like the weights) to the
+        :func:`features.geometric_basis`, weight-decayed like the weights) to the
         prediction (default True): joint-angle errors alone cannot stand for link
         length and twist errors with ~100 poses.
     random_state : int or Generator
@@ -144,18 +194,11 @@ class JointErrorNetwork(Calibrator):
 
     def joint_errors(self, joints: np.ndarray) -> np.ndarray:
         """Predicted joint-angle errors dq (N, nj) rad, held at the ends of the calibrated ranges."""
-        X = self.scaler_(joint_features(self.region_.clamp(joints), self.features))
-        return self.angle_scale * self.net_.forward(self.theta_[:self.net_.n_params], X)
+        return self.predictor().joint_errors(np.asarray(joints, dtype=float))
 
-    def _predict(self, joints, model):
-        joints = np.asarray(joints, dtype=float)
-        pred = model.predict(None, joints + self.joint_errors(joints))
-        if self.geometric_basis:
-            pred = pred + geometric_basis(model, joints) @ self.theta_[self.net_.n_params:]
-        return pred
-
-    def predict(self, joints):
-        return self._predict(joints, self.model_)
-
-    def predict_for_tool(self, joints, tool):
-        return self._predict(joints, self.model_.with_tool(tool))
+    def predictor(self) -> JointErrorNetworkBlock:
+        """The fitted prediction: the network's joint errors through the kinematics, plus the
+        first-order geometric term (with ``geometric_basis``)."""
+        term = FirstOrderTerm(self.model_ if self.geometric_basis else None, self.theta_[self.net_.n_params:])
+        return JointErrorNetworkBlock(self.model_, self.features, self.scaler_, self.net_, self.theta_,
+                                      self.angle_scale, term, (self.region_.low, self.region_.high))

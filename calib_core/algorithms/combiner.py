@@ -1,6 +1,6 @@
 """The stacking ensemble's combiner: folds, convex weights, and the discrete super learner.
 
-* :func:`~.compensator.cv_folds` and :func:`joint_blocks` cut the training samples into folds: at random,
+* :func:`~.inner_validation.cv_folds` and :func:`joint_blocks` cut the training samples into folds: at random,
   or blocked in joint space (k-means clusters of the standardised joint angles, so that a held-out
   fold is a part of the workspace the other folds did not cover and the out-of-fold predictions
   include extrapolation);
@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import nnls
 
-from .compensator import cv_folds
+from .inner_validation import cv_folds
 from .rbf import kmeans
 
 # Shares of the fitted weights the stack may keep (the rest is equal weights).

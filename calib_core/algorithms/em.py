@@ -61,7 +61,9 @@ from ..robots import load_robot
 from .registry import BASE_METHODS, make_calibrator
 from .base import Calibrator, CalibrationResult, notify, share
 from .combiner import choose, joint_blocks
-from .compensator import compensate, cv_folds, inner_split, weighted_mse
+from .compensator import compensate
+from .ensemble_blocks import RobotModelBlock, ShiftedJointsBlock, StackBlock, WeightedMedianBlock, weighted_median
+from .inner_validation import cv_folds, inner_split, weighted_mse
 
 LOSSES = {
     "linear": lambda r: r,
@@ -88,15 +90,6 @@ MEMBER_OPTIONS = {
 COMPENSATOR_OPTIONS = {**MEMBER_OPTIONS, "svm": {"n_networks": 1, "features": "trig", "max_iter": 150}}
 
 
-def weighted_median(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """Median over axis 0 of values (T, ...) with weights (T,) >= 0, sum > 0."""
-    order = np.argsort(values, axis=0)
-    sorted_values = np.take_along_axis(values, order, axis=0)
-    cum = np.cumsum(weights[order], axis=0)
-    pick = np.argmax(cum >= 0.5 * cum[-1], axis=0)
-    return np.take_along_axis(sorted_values, pick[None], axis=0)[0]
-
-
 def parse_member(name: str) -> tuple[str, str, str]:
     """``"phys3@mdh+rbf"`` -> (base ``"phys3@mdh"``, parameterisation ``"mdh"``, compensator ``"rbf"``)."""
     base, _, comp = name.partition("+")
@@ -113,17 +106,14 @@ class _ShiftedJoints:
         self.model_, self.result_, self.region_ = network.model_, network.result_, network.region_
 
     def predict(self, joints):
-        joints = np.asarray(joints, dtype=float)
-        return self.network.predict(joints + self.base.joint_errors(joints))
+        return self.predictor().predict(np.asarray(joints, dtype=float))
 
     def predict_for_tool(self, joints, tool):
-        joints = np.asarray(joints, dtype=float)
-        return self.network.predict_for_tool(joints + self.base.joint_errors(joints), tool)
+        return self.predictor().predict_for_tool(np.asarray(joints, dtype=float), tool)
 
-    def model_block(self, encode) -> dict:
-        """``shifted_joints``: the network's block at the joints corrected by the base's block."""
-        return {"type": "shifted_joints", "name": "bp network on phys-corrected joints",
-                "joint_errors": encode(self.base), "network": encode(self.network)}
+    def predictor(self) -> ShiftedJointsBlock:
+        """The network's prediction at the joints corrected by the base's joint errors."""
+        return ShiftedJointsBlock(self.base.predictor(), self.network.predictor())
 
 
 class BoostingEnsemble(Calibrator):
@@ -469,23 +459,6 @@ class BoostingEnsemble(Calibrator):
         votes = self.votes_[:self.n_rounds_]
         return votes if votes.sum() > 0 else np.ones(len(votes))
 
-    def predict(self, joints: np.ndarray) -> np.ndarray:
-        if self.combine == "adaboost":
-            preds = np.stack([m.predict(joints) for m in self.members_[:self.n_rounds_]])
-            return weighted_median(preds, self._votes())
-        keep = np.flatnonzero(self.weights_ > 0)
-        preds = np.stack([self.members_[m].predict(joints) for m in keep])
-        return np.tensordot(self.weights_[keep], preds, axes=1)
-
-    def predict_for_tool(self, joints, tool):
-        """The members' predictions for ``tool`` (each by its own rule), combined as in :meth:`predict`."""
-        if self.combine == "adaboost":
-            preds = np.stack([m.predict_for_tool(joints, tool) for m in self.members_[:self.n_rounds_]])
-            return weighted_median(preds, self._votes())
-        keep = np.flatnonzero(self.weights_ > 0)
-        preds = np.stack([self.members_[m].predict_for_tool(joints, tool) for m in keep])
-        return np.tensordot(self.weights_[keep], preds, axes=1)
-
     def judged_parts(self) -> dict:
         """``{label: fitted calibrator}`` whose parameters and convergence the run judges: the
         distinct bases of the members of positive weight (boosting: the voting rounds)."""
@@ -504,27 +477,24 @@ class BoostingEnsemble(Calibrator):
                     enumerate(zip(self.round_methods_, self.members_, votes)) if v > 0}
         return {n: (float(a), self.fitted_[n]) for n, a in zip(self.round_methods_, self.weights_) if a > 0}
 
-    def model_block(self, encode) -> dict:
-        """The model-file block: ``weighted_median`` of the rounds up to the early stop
-        (boosting), or ``stack``: each member of positive weight with its block and weight
-        (stacking and selection; members of weight 0 are named in ``left_out``)."""
+    def predictor(self):
+        """The fitted prediction: :class:`WeightedMedianBlock` of the rounds up to the early stop
+        (boosting), or :class:`StackBlock` of each member of positive weight with its weight
+        (stacking and selection; a member on another parameterisation as a :class:`RobotModelBlock`;
+        members of weight 0 are named in ``left_out``)."""
         if self.combine == "adaboost":
             t = self.n_rounds_
-            return {"type": "weighted_median", "name": f"em boosting: rounds 1-{t} of {len(self.members_)}",
-                    "members": [encode(m) for m in self.members_[:t]], "votes": self._votes()}
+            return WeightedMedianBlock([m.predictor() for m in self.members_[:t]], self._votes(),
+                                       f"em boosting: rounds 1-{t} of {len(self.members_)}")
         names = self.round_methods_
-        keep = [m for m, a in enumerate(self.weights_) if a > 0]
+        keep = np.flatnonzero(self.weights_ > 0)
 
         def block(m):   # a member on another parameterisation carries its own layout
+            member = self.members_[m]
             if not parse_member(names[m])[1]:
-                return encode(self.members_[m])
-            member_model = self.members_[m].model_
-            return {"type": "robot_model", "name": f"{names[m]} on {member_model.robot.key}",
-                    **member_model.layout(), "block": encode(self.members_[m])}
+                return member.predictor()
+            return RobotModelBlock(member.predictor(), member.model_, f"{names[m]} on {member.model_.robot.key}")
 
-        return {"type": "stack", "name": f"em {self.combine} of {len(names)} members", "combine": self.combine,
-                "members": [{"name": names[m], "weight": float(self.weights_[m]),
-                             "oof_rmse": float(self.oof_rmse_[m]), "block": block(m)} for m in keep],
-                "left_out": [n for n, a in zip(names, self.weights_) if not a > 0]}
-
-
+        return StackBlock([block(m) for m in keep], self.weights_[keep], [names[m] for m in keep], self.combine,
+                          f"em {self.combine} of {len(names)} members", self.oof_rmse_[keep],
+                          [n for n, a in zip(names, self.weights_) if not a > 0])

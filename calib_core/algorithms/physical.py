@@ -36,16 +36,22 @@ figures).
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
 
 from .. import parameters as prm
 from ..identifiability import analyse
+from ..kinematics import forward
 from ..least_squares import covariance, levenberg_marquardt
 from .base import Calibrator, notify, weighted_problem
+from .blocks import (KinematicBlock, ModelFileError, held, ranges_deg, read_array, read_field, read_ranges,
+                     register_block)
 from .constraints import Boolean, Interval, Sequence
-from ..measurement import joint_columns
+from ..measurement import CalibrationModel, joint_columns
+
+NONGEOMETRIC_MODEL = "dq_j(q) = sum_k value_k * function_k(q) [deg] added to commanded joint j"
 
 
 @dataclass(frozen=True)
@@ -106,6 +112,101 @@ def joint_error_basis(terms: list[JointErrorTerm], joints: np.ndarray,
         arg = t.order * at[:, list(t.angle)].sum(axis=1)
         B[:, t.joint, k] = np.cos(arg) if t.trig == "cos" else np.sin(arg)
     return B
+
+
+def term_table(terms: list[JointErrorTerm], coef: np.ndarray, std: np.ndarray) -> list[dict]:
+    """The terms as named physical parameters: ``{name, joint (from 1), function, unit 'deg', value,
+    std}`` of coefficients and standard deviations (m,) rad."""
+    return [{"name": t.name, "joint": t.joint + 1, "function": t.function, "unit": "deg",
+             "value": float(np.degrees(c)), "std": float(np.degrees(s))} for t, c, s in zip(terms, coef, std)]
+
+
+_FUNCTION = re.compile(r"^(cos|sin)\((\d*)(q\d+|\(q\d+(?:\+q\d+)+\))\)$")
+_ANGLE_UNITS = {"deg": np.pi / 180.0, "rad": 1.0}
+
+
+def read_term(d: dict, n_joints: int, where: str) -> tuple[JointErrorTerm, float]:
+    """A term and its coefficient (rad) from ``{name, joint, function, unit, value}`` (:func:`term_table`)."""
+    name, joint = read_field(d, "name", where), read_field(d, "joint", where)
+    function, unit = read_field(d, "function", where), read_field(d, "unit", where)
+    if not isinstance(joint, int) or isinstance(joint, bool) or not 1 <= joint <= n_joints:
+        raise ModelFileError(f"{where}.joint: expected a joint number 1-{n_joints}, got {joint!r}")
+    match = _FUNCTION.match(function) if isinstance(function, str) else None
+    if match is None:
+        raise ModelFileError(f"{where}.function: expected cos or sin of [order] q<j> or of (q<j>+q<k>...), "
+                             f"e.g. 'cos(q2)', 'sin(2q4)', 'cos((q2+q3))'; got {function!r}")
+    angle = tuple(int(j) - 1 for j in re.findall(r"q(\d+)", match.group(3)))
+    order = int(match.group(2) or 1)
+    if not all(0 <= j < n_joints for j in angle) or order < 1:
+        raise ModelFileError(f"{where}.function: {function!r} names a joint beyond {n_joints} or order 0")
+    if unit not in _ANGLE_UNITS:
+        raise ModelFileError(f"{where}.unit: expected 'deg' or 'rad', got {unit!r}")
+    value = float(read_array(read_field(d, "value", where), f"{where}.value", ()))
+    return JointErrorTerm(str(name), joint - 1, angle, order, match.group(1)), value * _ANGLE_UNITS[unit]
+
+
+@register_block("joint_errors")
+class JointErrorBlock:
+    """phys's prediction: ``model(q + dq(q))``, named physical joint-angle terms added to the
+    commanded joints (harmonics held within the calibrated ``ranges``, (low, high) rad or None)."""
+
+    transfer = "its joint-angle corrections move with the tool"
+
+    def __init__(self, model: CalibrationModel, terms: list[JointErrorTerm], coef: np.ndarray, ranges,
+                 name: str = "phys gravity compliance and joint harmonics", std: np.ndarray | None = None):
+        self.model, self.terms, self.coef, self.ranges, self.name = model, terms, coef, ranges, name
+        self.std = np.full(len(terms), np.nan) if std is None else std
+
+    def to_block(self) -> dict:
+        return {"type": "joint_errors", "name": self.name, "values": self.model.values, "model": NONGEOMETRIC_MODEL,
+                "terms": term_table(self.terms, self.coef, self.std),
+                "ranges_deg": None if self.ranges is None else ranges_deg(self.ranges)}
+
+    @classmethod
+    def from_dict(cls, d, ctx, where):
+        items = read_field(d, "terms", where)
+        if not isinstance(items, list):
+            raise ModelFileError(f"{where}.terms: expected a list of terms")
+        n_joints = ctx.template.robot.n_joints
+        parsed = [read_term(t, n_joints, f"{where}.terms[{i}]") for i, t in enumerate(items)]
+        return cls(ctx.model(read_field(d, "values", where)), [t for t, _ in parsed],
+                   np.array([c for _, c in parsed]), read_ranges(d, ctx, where), d.get("name", "joint errors"))
+
+    @property
+    def description(self) -> str:
+        def listed(values):
+            return ", ".join(str(v) for v in sorted(set(values)))
+        compliance = [t for t in self.terms if t.name.startswith("compliance")]
+        harmonics = [t for t in self.terms if t.name.startswith("harmonic")]
+        kinds = ([f"joint compliance under gravity (joints {listed(t.joint + 1 for t in compliance)})"]
+                 if compliance else []) + \
+                ([f"joint-angle harmonics (orders {listed(t.order for t in harmonics)} of joints "
+                  f"{listed(t.joint + 1 for t in harmonics)})"] if harmonics else [])
+        what = " and ".join(kinds) or "joint-angle terms"
+        return (f"{what}: {len(self.terms)} named terms dq_j(q), deg, added to the commanded joint "
+                f"angles before the kinematics")
+
+    def joint_errors(self, joints):
+        """dq (N, nj) rad at commanded joints (N, nj) rad (harmonics held at the range ends)."""
+        return joint_error_basis(self.terms, joints, held(self.ranges, joints)) @ self.coef
+
+    def predict(self, joints):
+        return self.model.predict(None, joints + self.joint_errors(joints))
+
+    def predict_for_tool(self, joints, tool):
+        return self.model.with_tool(tool).predict(None, joints + self.joint_errors(joints))
+
+    def geometry(self) -> CalibrationModel:
+        return self.model
+
+    def tool_points(self, joints, tool=None):
+        """Tool points (N, 3) mm in the base frame at the corrected joints (``tool``: another one)."""
+        m = self.model
+        return forward(m.chain, m.values[:m.n_kin], joints + self.joint_errors(joints),
+                       m.values[m.n_kin:m.n_kin + 3] if tool is None else np.asarray(tool, dtype=float))
+
+    def blocks(self):
+        return [self]
 
 
 class _ExtendedModel:
@@ -210,16 +311,14 @@ class PhysicalLM(Calibrator):
 
         res = levenberg_marquardt(fun_jac, np.concatenate([model.x0, np.zeros(m)]), max_iter=self.max_iter)
         std = np.sqrt(np.clip(np.diag(covariance(res.jac, res.fun, n_rows - n - m)), 0, None))
-        self.terms_, self.coef_ = terms, res.x[n:].copy()
+        self.terms_, self.coef_, self.coef_std_ = terms, res.x[n:].copy(), std[n:]
         self._geometric_result(model.with_x(res.x[:n]), std[:n], n_iter=geo.nit + res.nit,
                                history=res.history, success=res.success,
                                message=f"geometry + {m} joint-error terms; {res.message}",
                                nfev=geo.nfev + res.nfev, cost=res.cost, optimality=res.optimality)
         self.result_.extra = {
-            "nongeometric": [{"name": t.name, "joint": t.joint + 1, "function": t.function,
-                              "unit": "deg", "value": float(np.degrees(c)), "std": float(np.degrees(s))}
-                             for t, c, s in zip(terms, self.coef_, std[n:])],
-            "nongeometric_model": "dq_j(q) = sum_k value_k * function_k(q) [deg] added to commanded joint j",
+            "nongeometric": term_table(terms, self.coef_, self.coef_std_),
+            "nongeometric_model": NONGEOMETRIC_MODEL,
             "dropped_terms": [d for d in report.dropped if d["name"] in term_names],
             "prior_sd_deg": self.prior_sd, "geometric_stage_rmse": sigma,
         }
@@ -227,24 +326,12 @@ class PhysicalLM(Calibrator):
     def joint_errors(self, joints: np.ndarray) -> np.ndarray:
         """Identified joint deviations dq (N, nj) rad at commanded joints (N, nj) rad (harmonics
         held at the ends of the calibrated ranges)."""
-        q = np.asarray(joints, dtype=float)
-        return joint_error_basis(self.terms_, q, self.region_.clamp(q)) @ self.coef_
+        return self.predictor().joint_errors(np.asarray(joints, dtype=float))
 
-    def predict(self, joints):
-        joints = np.asarray(joints, dtype=float)
-        return self.model_.predict(None, joints + self.joint_errors(joints))
-
-    def predict_for_tool(self, joints, tool):
-        joints = np.asarray(joints, dtype=float)
-        return self.model_.with_tool(tool).predict(None, joints + self.joint_errors(joints))
-
-    def model_block(self, encode) -> dict:
-        """The model-file block (``joint_errors``, :mod:`calib_core.model_file`): the geometry's
-        values and the identified terms as named physical parameters (name, joint, function,
-        unit, value, std; deg); plain geometry when no term was identified."""
+    def predictor(self):
+        """The fitted prediction (:class:`JointErrorBlock`): the geometry at the joints corrected by
+        the identified terms; plain geometry when no term was identified."""
         if not self.terms_:
-            return encode(self.model_)
-        return {"type": "joint_errors", "name": "phys gravity compliance and joint harmonics",
-                "values": self.model_.values, "model": self.result_.extra["nongeometric_model"],
-                "terms": self.result_.extra["nongeometric"],
-                "ranges_deg": np.degrees(np.column_stack([self.region_.low, self.region_.high]))}
+            return KinematicBlock(self.model_)
+        return JointErrorBlock(self.model_, self.terms_, self.coef_, (self.region_.low, self.region_.high),
+                               std=self.coef_std_)

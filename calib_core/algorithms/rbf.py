@@ -13,9 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from .blocks import ModelFileError, read_array, read_field, register_block
+from .compensator import ResidualCompensator, ResidualPrediction
 from .constraints import Interval, Choice, Boolean, Sequence
-from .compensator import (ResidualCompensator, ResidualModel, Standardizer, inner_split,
-                          joint_features, weighted_mse)
+from .features import Standardizer, joint_features
+from .inner_validation import inner_split, weighted_mse
+from .residual_models import ResidualModel
 
 
 def kmeans(X: np.ndarray, weight: np.ndarray, k: int, rng: np.random.Generator,
@@ -102,10 +105,48 @@ class RBFResidual(ResidualModel):
     def basis_coef(self):
         return self.coef_[self.dim_ * (len(self.centres_) + 1):] if self.n_basis_ else None
 
+    def saved_fields(self) -> dict:
+        """The fitted network as the fields of an ``rbf_network`` block: features, mean and scale
+        (n_in,), centres (k, n_in), width and coef (dim * (k + 1) + m; the last m are beta)."""
+        return {"features": self.features, "mean": self.scaler_.mean, "scale": self.scaler_.scale,
+                "centres": self.centres_, "width": self.width_, "coef": self.coef_}
+
+    @classmethod
+    def from_dict(cls, d: dict, ctx, where: str) -> "RBFResidual":
+        """The fitted network of a block's fields (:meth:`saved_fields`; ``dim`` from the block's
+        context); predicts only (its training options are not saved)."""
+        centres = read_array(read_field(d, "centres", where), f"{where}.centres")
+        if centres.ndim != 2:
+            raise ModelFileError(f"{where}.centres: expected a list of points")
+        n_in = centres.shape[1]
+        fitted = cls.__new__(cls)
+        fitted.features, fitted.centres_, fitted.dim_ = read_field(d, "features", where), centres, ctx.template.dim
+        fitted.scaler_ = Standardizer(read_array(read_field(d, "mean", where), f"{where}.mean", (n_in,)),
+                                      read_array(read_field(d, "scale", where), f"{where}.scale", (n_in,)))
+        fitted.width_ = float(read_field(d, "width", where))
+        fitted.coef_ = read_array(read_field(d, "coef", where), f"{where}.coef")
+        fitted.n_basis_ = len(fitted.coef_) - fitted.dim_ * (len(centres) + 1)
+        return fitted
+
     def summary(self) -> dict:
         """Chosen width factor and ridge lambda, inner-validation MSE (mm^2)."""
         return {"width_factor": self.width_factor_, "lambda": self.lambda_, "val_mse_mm2": self.val_mse_,
                 "n_centers": len(self.centres_)}
+
+
+@register_block("rbf_network")
+class RBFNetworkBlock(ResidualPrediction):
+    """``base(q) + A(q) @ coef``: Gaussian units and a bias per output, then the basis term."""
+
+    residual_class = RBFResidual
+    default_name = "RBF network"
+    # Chosen on real-data transfer splits 1-3 (benchmarks/bench_transfer.py; figures in the
+    # README): its first-order term, fitted beside the Gaussian units, is no geometry of its own,
+    # so carried with the new tool it moved another reflector further off than the nominal robot;
+    # the whole correction as one joint change does not.
+    carry_whole = True
+    transfer = ("its whole correction at the calibrated tool point (network and first-order term) is "
+                "carried as the smallest joint-angle change that makes it")
 
 
 class RBFCompensator(ResidualCompensator):
@@ -123,13 +164,13 @@ class RBFCompensator(ResidualCompensator):
         sample weight, residual in mm); the best on the inner split is used
         (default (1e-4, 1e-3, 1e-2, 1e-1, 1)).
     features : str
-        Feature map before standardising (see :func:`compensator.joint_features`);
+        Feature map before standardising (see :func:`features.joint_features`);
         default ``'angles'``.
     validation_fraction : float
         Share of the training samples held out to choose width and lambda (default 0.2).
     geometric_basis : bool
         Add the incoming model's first-order geometric term ``J(q) beta`` (see
-        :func:`compensator.geometric_basis`, ridge-penalised like the weights) to the
+        :func:`features.geometric_basis`, ridge-penalised like the weights) to the
         output layer (default True).
     random_state : int or Generator
         k-means seeds and the inner split.
@@ -137,11 +178,7 @@ class RBFCompensator(ResidualCompensator):
 
     key = "rbf"
     kind = "compensator"
-    # Chosen on real-data transfer splits 1-3 (benchmarks/bench_transfer.py; figures in the
-    # README): its first-order term, fitted beside the Gaussian units, is no geometry of its own,
-    # so carried with the new tool it moved another reflector further off than the nominal robot;
-    # the whole correction as one joint change does not.
-    network_transfer = "joint_all"
+    block_class = RBFNetworkBlock
     transfer_note = ("geometry; its whole correction at the calibrated tool point (network and "
                      "first-order term) is carried as the smallest joint-angle change that makes it")
     _parameter_constraints = {

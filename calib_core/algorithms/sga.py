@@ -38,3 +38,7 @@ class SVMGA(Compensated):
 
     def _stages(self):
         return "ga", "svm"
+
+    def predictor(self):
+        """The fitted prediction: the compensator stage's (it holds the geometric stage's as its base)."""
+        return self.compensator_.predictor()

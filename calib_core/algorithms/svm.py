@@ -14,7 +14,7 @@ geometric error is a trigonometric function of the angles; the products alone
 fit it poorly. Even so, ~100 poses cannot teach a network that error from the
 angles, so by default the output layer
 also carries the incoming model's first-order geometric term ``J(q) beta``
-(``geometric_basis``; see :func:`compensator.geometric_basis`), penalised by
+(``geometric_basis``; see :func:`features.geometric_basis`), penalised by
 the same lambda. Five networks from different initial weights and inner
 splits are averaged.
 
@@ -25,7 +25,8 @@ training set chooses between ``'kernel_trig'`` and ``'trig'``.
 from __future__ import annotations
 
 from .constraints import Interval, Choice, Boolean
-from .compensator import NetworkResidual, ResidualCompensator
+from .compensator import ResidualCompensator
+from .residual_models import NetworkResidual
 
 
 class KernelNetwork(ResidualCompensator):
@@ -39,7 +40,7 @@ class KernelNetwork(ResidualCompensator):
         lambda_1 of Eq. 18: L2 coefficient on the output weights w2, in units of the
         scaled loss (residual divided by its RMS; default 1e-3).
     features : {'auto', 'kernel_trig', 'kernel', 'trig', 'trig2', 'angles'}
-        Feature map (see :func:`compensator.joint_features`). ``'auto'`` (default) picks
+        Feature map (see :func:`features.joint_features`). ``'auto'`` (default) picks
         ``'kernel_trig'`` (the paper's kernel plus sines and cosines) or ``'trig'`` by
         cross-validation on the training set: the kernel products extrapolate badly on
         some ~100-pose sets and help on larger ones.

@@ -9,7 +9,7 @@ import pytest
 from calib_core.algorithms import make_calibrator
 from calib_core.algorithms.combiner import (SHRINKAGES, choose, convex_weights, joint_blocks, one_standard_error,
                                             stack_losses)
-from calib_core.algorithms.compensator import cv_folds
+from calib_core.algorithms.inner_validation import cv_folds
 from calib_core.algorithms.em import weighted_median
 from calib_core.calibrate import evaluate, prepare
 from calib_core.model_file import CalibratedModel, model_document
