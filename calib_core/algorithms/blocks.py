@@ -6,9 +6,10 @@ measurements (N, dim) mm) and owns its saved form next to that code: ``to_block(
 block's dictionary (``{"type": ..., "name": ..., ...}``, numpy arrays allowed) and the
 classmethod ``from_dict(d, ctx, where)`` reads it back (``where`` names the field in errors).
 A class registers its type with :func:`register_block`; :func:`load_block` reads any registered
-type. The block classes of the methods live beside the methods (``BLOCK_MODULES``, imported when
-a type is first looked up, so this module imports none of them); :class:`KinematicBlock`, the
-plain geometry every other block ends in, lives here.
+type. The block classes of the methods live beside the methods, which register them when their
+module is imported (every method's module is imported when a type is first looked up, so this
+module imports none of them); :class:`KinematicBlock`, the plain geometry every other block ends
+in, lives here.
 """
 from __future__ import annotations
 
@@ -19,9 +20,8 @@ import numpy as np
 
 from ..measurement import CalibrationModel, build_model
 from ..robots import RobotModelError, parse_robot
+from .registry import REGISTRY
 
-# the modules (in this package) whose classes register block types
-BLOCK_MODULES = ("compensator", "rbf", "bp", "physical", "ensemble_blocks")
 BLOCKS: dict[str, type] = {}
 
 
@@ -44,8 +44,8 @@ def register_block(type_name: str):
 
 
 def known_blocks() -> dict[str, type]:
-    """Every registered block type (the methods' modules imported)."""
-    for module in BLOCK_MODULES:
+    """Every registered block type (every method's module imported)."""
+    for module, _, _ in REGISTRY.values():
         import_module(f"{__package__}.{module}")
     return BLOCKS
 
