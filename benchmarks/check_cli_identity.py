@@ -57,6 +57,22 @@ def _stable(value):
     return value
 
 
+def largest_difference(a, b) -> float:
+    """Largest |a - b| over the numbers two outputs share (inf where their shapes or texts differ)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        if a.keys() != b.keys():
+            return float("inf")
+        return max((largest_difference(a[k], b[k]) for k in a), default=0.0)
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return float("inf")
+        return max((largest_difference(x, y) for x, y in zip(a, b)), default=0.0)
+    numbers = (int, float)
+    if isinstance(a, numbers) and isinstance(b, numbers) and not isinstance(a, bool) and not isinstance(b, bool):
+        return abs(float(a) - float(b))
+    return 0.0 if a == b else float("inf")
+
+
 def run_all(work: Path) -> dict[str, object]:
     """Run every command; returns name -> parsed JSON (or the error text)."""
     work.mkdir(parents=True, exist_ok=True)
@@ -85,6 +101,8 @@ def main(mode: str, directory: str) -> int:
         after = json.loads(json.dumps(run_all(work)).replace(str(work), str(ref / "work")))
     different = [k for k in before if before[k] != after.get(k)]
     print(f"{len(before) - len(different)} of {len(before)} outputs identical; different: {different or 'none'}")
+    for name in different:
+        print(f"  {name}: largest difference {largest_difference(before[name], after.get(name)):.3g}")
     return 1 if different else 0
 
 
