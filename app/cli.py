@@ -9,8 +9,8 @@ import socket
 import sys
 from pathlib import Path
 
-from calib_core.cli import build_parser, run
-from calib_core.cli_help import example
+from calib_core.cli.main import build_parser, run
+from calib_core.cli.help import example
 
 log = logging.getLogger("armcal")
 

@@ -10,8 +10,8 @@ from sqlalchemy.orm import Session, joinedload
 
 from calib_core.io.dataset import Dataset
 from calib_core.jsonable import jsonable
-from calib_core.model_file import CalibratedModel
-from calib_core.robots import RobotModel, list_robots, load_robot, parse_robot
+from calib_core.use.model_file import CalibratedModel
+from calib_core.models.robots import RobotModel, list_robots, load_robot, parse_robot
 from calib_core.runspec import RunSpec, Setup
 
 from .models import (CalibratedModelFile, CalibrationJob, JobEvent, MeasurementSession, Robot, Sample, WorkerProcess,

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from calib_core.algorithms import algorithm_keys
+from calib_core.methods import algorithm_keys
 from calib_core.runspec import Method, RunSpec
-from calib_core.simulate import simulate
+from calib_core.simulate.session import simulate
 
 from sqlalchemy import select
 

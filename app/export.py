@@ -7,7 +7,7 @@ import io
 import json
 import re
 
-from calib_core.algorithms import calibrator_class
+from calib_core.methods import calibrator_class
 
 from .models import CalibrationJob, CalibrationResult
 

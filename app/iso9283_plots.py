@@ -1,4 +1,4 @@
-"""Plotly figures of an ISO 9283 report (``calib_core.iso9283.iso_report``), built from the report
+"""Plotly figures of an ISO 9283 report (``calib_core.robot.iso9283.iso_report``), built from the report
 alone (no database): ``bars`` (AP_p and RP_l per pose, before and after) and ``clouds`` (the
 attained positions of each pose around the commanded one, x-y and x-z, mm)."""
 from __future__ import annotations

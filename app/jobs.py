@@ -130,7 +130,7 @@ class ProgressWriter:
 
     def check(self) -> None:
         """The stop check of inner loops that report no progress (the fit reaches it through
-        ``calib_core.algorithms.base.check_stop``): the deadline at once, the job's row at most
+        ``calib_core.methods.base.check_stop``): the deadline at once, the job's row at most
         every ``min_interval``."""
         now = time.monotonic()
         self._past_deadline(now)

@@ -13,7 +13,7 @@ from fastapi_offline import FastAPIOffline
 from sqlalchemy import text
 
 from . import crud, errors, pages
-from calib_core.algorithms import REGISTRY
+from calib_core.methods import REGISTRY
 
 from .api.main import api_router
 from .api.routes.algorithms import describe

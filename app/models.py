@@ -199,7 +199,7 @@ class CalibrationResult(Base):
 
 
 class CalibratedModelFile(Base):
-    """A succeeded job's calibrated model file (``calib_core.model_file``), or why there is none."""
+    """A succeeded job's calibrated model file (``calib_core.use.model_file``), or why there is none."""
 
     __tablename__ = "calibrated_model"
 
@@ -211,7 +211,7 @@ class CalibratedModelFile(Base):
 
 
 class Validation(Base):
-    """A job's calibrated model scored on a measurement session (``calib_core.validate``)."""
+    """A job's calibrated model scored on a measurement session (``calib_core.use.validate``)."""
 
     __tablename__ = "validation"
     __table_args__ = {"sqlite_autoincrement": True}

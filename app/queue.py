@@ -12,7 +12,7 @@ from functools import lru_cache
 
 from huey import Huey, RedisHuey, SqliteHuey
 
-from calib_core.algorithms import algorithm_keys, calibrator_class
+from calib_core.methods import algorithm_keys, calibrator_class
 
 from . import jobs
 from .core.config import Settings, get_settings

@@ -15,9 +15,9 @@ from sqlalchemy.orm import Session
 
 from calib_core.calibrate import run_calibration
 from calib_core.jsonable import jsonable
-from calib_core.model_file import ModelFileError, model_document
-from calib_core.parameters import to_display
-from calib_core.planning import PlanSetup, plan_poses
+from calib_core.use.model_file import ModelFileError, model_document
+from calib_core.models.parameters import to_display
+from calib_core.planning.optimal_poses import PlanSetup, plan_poses
 
 from . import crud
 from .core.config import get_settings

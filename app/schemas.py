@@ -12,7 +12,7 @@ Number = Annotated[float, Strict()]          # an int is a number too
 
 
 class RobotCreate(BaseModel):
-    """A robot model file (see ``calib_core.robots``): DH or MDH table, mm/deg by default."""
+    """A robot model file (see ``calib_core.models.robots``): DH or MDH table, mm/deg by default."""
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={"example": {
         "key": "my_arm", "name": "My arm", "convention": "dh", "units": {"length": "mm", "angle": "deg"},

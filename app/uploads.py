@@ -6,13 +6,13 @@ import math
 from dataclasses import dataclass
 
 from calib_core.io.checks import (check_dataset, check_distinct_poses, check_measurement_values, check_units,
-                                  readings_text, rows_needed)
+    readings_text, rows_needed)
 from calib_core.io.dataset import Dataset
 from calib_core.io.errors import DatasetError
 from calib_core.io.read import read_dataset
 from calib_core.io.split import training_rows
-from calib_core.measurement import build_model
-from calib_core.robots import RobotModel
+from calib_core.models.measurement import build_model
+from calib_core.models.robots import RobotModel
 from calib_core.runspec import DEFAULT_TEST_FRACTION, Setup, SpecError
 
 

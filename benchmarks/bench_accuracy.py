@@ -44,12 +44,12 @@ from pathlib import Path
 
 import numpy as np
 
-from calib_core.algorithms import algorithm_keys, make_calibrator
-from calib_core.benchmark import benchmark, cv_units, format_table
+from calib_core.methods import algorithm_keys, make_calibrator
+from calib_core.analysis.benchmark import benchmark, cv_units, format_table
 from calib_core.calibrate import prepare
 from calib_core.io.lasertracker import read_lasertracker, to_cable
-from calib_core.robots import load_robot
-from calib_core.simulate import simulate
+from calib_core.models.robots import load_robot
+from calib_core.simulate.session import simulate
 from calib_core.runspec import RunSpec, Split
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "irb120-lasertracker"
@@ -161,7 +161,7 @@ def joint_range(say) -> dict:
 
 def mdh() -> dict:
     """Paired per-fold comparison of the DH and MDH models of the IRB120 on the real data."""
-    from calib_core import stats
+    from calib_core.analysis import stats
     data = read_lasertracker(REAL)
     scores = {}
     for key in ("irb120", "irb120_mdh"):

@@ -36,7 +36,7 @@ def _store_sessions(data_dir: Path, n: int) -> None:
     from app import crud
     from app.core import migrate
     from app.core.db import session_factory
-    from calib_core.simulate import simulate
+    from calib_core.simulate.session import simulate
 
     migrate.upgrade()
     dataset, truth = simulate("paper", seed=0)

@@ -5,7 +5,7 @@
 For each split, (a) random 785/197 (``--seed``) and (b) rows 1-800 train / 801-982 test: calibrate
 each method on the training rows (reflector 1), save its model file, export the URDF, read the
 URDF's ``armcal_tool`` point for every pose with a plain 4x4 forward kinematics of the URDF text
-(``tests/core/urdf_reference.py``, independent of calib_core.kinematics), register the tracker
+(``tests/core/urdf_reference.py``, independent of calib_core.models.kinematics), register the tracker
 frame on the training rows (Kabsch + LM refine of the 6 frame parameters), and give the RMSE on
 the test rows. Printed
 per method: the method's own test RMSE, its URDF's, which geometry the URDF holds, and lm's URDF's.
@@ -23,12 +23,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from calib_core.calibrate import run_calibration  # noqa: E402
-from calib_core.export import export  # noqa: E402
+from calib_core.use.export import export  # noqa: E402
 from calib_core.io.dataset import Dataset  # noqa: E402
 from calib_core.io.lasertracker import read_lasertracker  # noqa: E402
-from calib_core.model_file import CalibratedModel, model_document  # noqa: E402
-from calib_core.registration import register_frame  # noqa: E402
-from calib_core.robots import load_robot  # noqa: E402
+from calib_core.use.model_file import CalibratedModel, model_document  # noqa: E402
+from calib_core.use.registration import register_frame  # noqa: E402
+from calib_core.models.robots import load_robot  # noqa: E402
 from calib_core.runspec import RunSpec, Split  # noqa: E402
 from tests.core.urdf_reference import first_rows_split, held_out_rmse  # noqa: E402
 

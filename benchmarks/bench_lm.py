@@ -17,12 +17,12 @@ import tracemalloc
 from dataclasses import replace
 from pathlib import Path
 
-from calib_core.algorithms import make_calibrator
+from calib_core.methods import make_calibrator
 from calib_core.calibrate import prepare
 from calib_core.io.lasertracker import read_lasertracker
-from calib_core.robots import load_robot
-from calib_core.presets import PRESETS
-from calib_core.simulate import simulate
+from calib_core.models.robots import load_robot
+from calib_core.simulate.presets import PRESETS
+from calib_core.simulate.session import simulate
 from calib_core.runspec import RunSpec, Setup, Split
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "irb120-lasertracker"

@@ -133,7 +133,7 @@ def main() -> int:
     args = parser.parse_args()
 
     from calib_core.io.writer import write_csv
-    from calib_core.simulate import simulate
+    from calib_core.simulate.session import simulate
 
     data_dir = Path(tempfile.mkdtemp(prefix="armcal-load-"))
     port = free_port()

@@ -31,10 +31,10 @@ import numpy as np
 
 from calib_core.calibrate import run_calibration
 from calib_core.io.dataset import Dataset
-from calib_core.planning import PlanSetup, plan_poses, random_poses
-from calib_core.poses import sample_poses
-from calib_core.presets import PRESETS
-from calib_core.simulate import simulate
+from calib_core.planning.optimal_poses import PlanSetup, plan_poses, random_poses
+from calib_core.planning.poses import sample_poses
+from calib_core.simulate.presets import PRESETS
+from calib_core.simulate.session import simulate
 from calib_core.runspec import Identify
 
 

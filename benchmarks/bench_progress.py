@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from calib_core.algorithms import algorithm_keys
+from calib_core.methods import algorithm_keys
 from calib_core.calibrate import run_calibration
 from calib_core.io.lasertracker import read_lasertracker
-from calib_core.robots import load_robot
-from calib_core.simulate import simulate
+from calib_core.models.robots import load_robot
+from calib_core.simulate.session import simulate
 from calib_core.runspec import RunSpec, Split
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "irb120-lasertracker"

@@ -28,15 +28,15 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from calib_core.calibrate import run_calibration  # noqa: E402
-from calib_core.frames import make_frames  # noqa: E402
-from calib_core.iso9283 import iso_report, read_measurements  # noqa: E402
-from calib_core.iso9283_plan import _cached_search, plan_iso  # noqa: E402
-from calib_core.model_file import CalibratedModel, model_document  # noqa: E402
-from calib_core.pose_compensate import compensate_poses, default_tcp  # noqa: E402
-from calib_core.program_filter import filter_program  # noqa: E402
-from calib_core.robot_programs import LANGUAGES, rapid  # noqa: E402
-from calib_core.simulate import simulate  # noqa: E402
-from calib_core.simulated_robot import SimulatedRobot  # noqa: E402
+from calib_core.models.frames import make_frames  # noqa: E402
+from calib_core.robot.iso9283 import iso_report, read_measurements  # noqa: E402
+from calib_core.robot.iso9283_plan import _cached_search, plan_iso  # noqa: E402
+from calib_core.use.model_file import CalibratedModel, model_document  # noqa: E402
+from calib_core.use.pose_compensate import compensate_poses, default_tcp  # noqa: E402
+from calib_core.robot.program_filter import filter_program  # noqa: E402
+from calib_core.robot.programs import LANGUAGES, rapid  # noqa: E402
+from calib_core.simulate.session import simulate  # noqa: E402
+from calib_core.simulate.robot import SimulatedRobot  # noqa: E402
 from calib_core.runspec import Identify
 from tests.core.robot_side_truth import filter_on_truth, iso_campaign, program_text, rms, taught_path  # noqa: E402
 

@@ -4,7 +4,7 @@
 
 Per seed, the 982 real IRB120 poses are split 50/50 (seed = split seed); every method is fitted
 with its defaults on the SMR1 positions of the training poses. For SMR3 (about 150 mm from SMR1
-on the same tool) and SMR2, the new tool's offset is fitted (:func:`calib_core.transfer.fit_tool`)
+on the same tool) and SMR2, the new tool's offset is fitted (:func:`calib_core.use.transfer.fit_tool`)
 on ``--poses`` training poses only (the first of a permutation of the training poses drawn with
 the seed), with everything else the method calibrated held, and the method predicts that
 reflector on the test poses with what transfers (``predict_for_tool``). "before" is the nominal
@@ -26,13 +26,13 @@ from pathlib import Path
 
 import numpy as np
 
-from calib_core import metrics, stats
-from calib_core.algorithms import algorithm_keys, calibrator_class, make_calibrator
+from calib_core.analysis import metrics, stats
+from calib_core.methods import algorithm_keys, calibrator_class, make_calibrator
 from calib_core.calibrate import prepare
 from calib_core.io.split import split_indices
 from calib_core.io.lasertracker import read_lasertracker
-from calib_core.robots import load_robot
-from calib_core.transfer import fit_tool
+from calib_core.models.robots import load_robot
+from calib_core.use.transfer import fit_tool
 from calib_core.runspec import RunSpec, Setup, Split
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "irb120-lasertracker"

@@ -37,7 +37,7 @@ def _backends() -> list[tuple[str, dict]]:
 
 def _run(data_dir: Path, backend: dict, processes: int, n_jobs: int, tag: str) -> dict:
     from calib_core.io.writer import write_csv
-    from calib_core.simulate import simulate
+    from calib_core.simulate.session import simulate
 
     settings, cleanup = {}, None
     if backend:

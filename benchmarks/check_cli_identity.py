@@ -17,7 +17,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from calib_core.algorithms import algorithm_keys
+from calib_core.methods import algorithm_keys
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "irb120-lasertracker"
 

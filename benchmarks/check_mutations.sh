@@ -20,9 +20,9 @@ PY
   local failed; failed=$(grep -m1 '^FAILED' <<<"$out" | cut -d' ' -f2)
   if [ -n "$failed" ]; then echo "$1: caught by $failed"; else echo "$1: NOT CAUGHT"; status=1; fi
 }
-mutate "Std computed as RMS" calib_core/metrics.py '"mean_abs": float(a.mean())' '"mean_abs": float(np.sqrt(np.mean(e ** 2)))'
-mutate "Max as the 95th percentile" calib_core/metrics.py '"max": float(a.max())' '"max": float(np.percentile(a, 95))'
-mutate "em's out-of-fold fits on all training rows" calib_core/algorithms/em.py '            w_fold[fold] = 0.0
+mutate "Std computed as RMS" calib_core/analysis/metrics.py '"mean_abs": float(a.mean())' '"mean_abs": float(np.sqrt(np.mean(e ** 2)))'
+mutate "Max as the 95th percentile" calib_core/analysis/metrics.py '"max": float(a.max())' '"max": float(np.percentile(a, 95))'
+mutate "em's out-of-fold fits on all training rows" calib_core/methods/em.py '            w_fold[fold] = 0.0
 ' '            pass
 '
 exit $status

@@ -20,10 +20,10 @@ import numpy as np
 from calib_core.calibrate import run_calibration
 from calib_core.io.dataset import Dataset
 from calib_core.io.lasertracker import read_lasertracker
-from calib_core.kinematics import forward_jacobian
-from calib_core.measurement import tracker_rotation
-from calib_core.robots import load_robot
-from calib_core.simulate import simulate
+from calib_core.models.kinematics import forward_jacobian
+from calib_core.models.measurement import tracker_rotation
+from calib_core.models.robots import load_robot
+from calib_core.simulate.session import simulate
 from calib_core.runspec import RunSpec, Setup, Split
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "irb120-lasertracker"

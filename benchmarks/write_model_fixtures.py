@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from calib_core.algorithms import algorithm_keys
+from calib_core.methods import algorithm_keys
 from calib_core.calibrate import run_calibration
-from calib_core.model_file import model_document
-from calib_core.presets import PRESETS
-from calib_core.simulate import simulate
+from calib_core.use.model_file import model_document
+from calib_core.simulate.presets import PRESETS
+from calib_core.simulate.session import simulate
 from tests.core.test_contract import FAST
 
 

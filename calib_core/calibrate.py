@@ -11,22 +11,22 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import metrics, stats
-from .algorithms import make_calibrator
-from .algorithms.base import Calibrator, Progress, notify
-from .algorithms.lm import LevenbergMarquardt
-from .io.checks import check_dataset
-from .io.dataset import Dataset
-from .io.errors import DatasetError
-from .io.split import split_indices
-from .identifiability import IdentifiabilityReport, analyse
-from .jsonable import jsonable
-from .measurement import CalibrationModel, build_model
-from .observability import diagnose
-from .parameters import to_display
-from .robots import RobotModel
-from .plausibility import judge
-from .runspec import RunSpec, Setup
+from calib_core.analysis import metrics, stats
+from calib_core.methods import make_calibrator
+from calib_core.methods.base import Calibrator, Progress, notify
+from calib_core.methods.lm import LevenbergMarquardt
+from calib_core.io.checks import check_dataset
+from calib_core.io.dataset import Dataset
+from calib_core.io.errors import DatasetError
+from calib_core.io.split import split_indices
+from calib_core.analysis.identifiability import IdentifiabilityReport, analyse
+from calib_core.jsonable import jsonable
+from calib_core.models.measurement import CalibrationModel, build_model
+from calib_core.analysis.observability import diagnose
+from calib_core.models.parameters import to_display
+from calib_core.models.robots import RobotModel
+from calib_core.analysis.plausibility import judge
+from calib_core.runspec import RunSpec, Setup
 
 
 @dataclass

@@ -13,9 +13,9 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field, fields, replace
 
-from .algorithms import algorithm_keys
-from .algorithms.base import check_options
-from .algorithms.constraints import OptionError
+from calib_core.methods import algorithm_keys
+from calib_core.methods.base import check_options
+from calib_core.methods.constraints import OptionError
 
 MAX_COORDINATE_MM = 1e5          # 100 m: farther than any lab set-up
 MAX_SEED = 2**32 - 1
@@ -202,7 +202,7 @@ def _limit(name: str, value, default: float, high: float) -> float:
 
 @dataclass(frozen=True)
 class Checks:
-    """Plausibility of the estimates (:mod:`calib_core.plausibility`): a kinematic parameter
+    """Plausibility of the estimates (:mod:`calib_core.analysis.plausibility`): a kinematic parameter
     whose change from the data sheet exceeds ``max_change_mm`` / ``max_change_deg``, or whose sd
     does, and a setup value that moves more than ``max_guess_change_mm`` from the user's guess,
     make the run "succeeded with warnings"."""

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dataset import check_count, check_float_array
-from .errors import DatasetError
+from calib_core.io.dataset import check_count, check_float_array
+from calib_core.io.errors import DatasetError
 
 
 def check_dataset(dataset, *, joint_limits=None, n_parameters=None, joint_names=None) -> None:

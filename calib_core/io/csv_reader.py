@@ -26,11 +26,11 @@ import csv
 
 import numpy as np
 
-from .dataset import MEASUREMENT_COLUMNS, Dataset, check_count, check_measurement
-from .errors import DatasetError
-from .source import content_lines, load_text
-from .units import unit_scale
-from .values import finite, names_text, resolve_measurement, short, split_value
+from calib_core.io.dataset import MEASUREMENT_COLUMNS, Dataset, check_count, check_measurement
+from calib_core.io.errors import DatasetError
+from calib_core.io.source import content_lines, load_text
+from calib_core.io.units import unit_scale
+from calib_core.io.values import finite, names_text, resolve_measurement, short, split_value
 
 DELIMITERS = (",", ";", "\t")
 DELIMITER_NAMES = {",": "commas", ";": "semicolons", "\t": "tabs", None: "spaces"}

@@ -25,11 +25,11 @@ from functools import partial
 
 import numpy as np
 
-from .dataset import MEASUREMENT_COLUMNS, Dataset, check_count, check_measurement
-from .errors import DatasetError
-from .source import load_text
-from .units import unit_scale
-from .values import finite, names_text, resolve_measurement, short, split_value
+from calib_core.io.dataset import MEASUREMENT_COLUMNS, Dataset, check_count, check_measurement
+from calib_core.io.errors import DatasetError
+from calib_core.io.source import load_text
+from calib_core.io.units import unit_scale
+from calib_core.io.values import finite, names_text, resolve_measurement, short, split_value
 
 _JSON_TOP_KEYS = ("samples", "measurement", "angle_unit", "length_unit")
 _JSON_SAMPLE_KEYS = ("q", "L", "xyz", "x", "y", "z", "split")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .dataset import Dataset
+from calib_core.io.dataset import Dataset
 
 
 def read_lasertracker(folder: str | Path, smr: int = 1) -> Dataset:

@@ -5,11 +5,11 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
-from .csv_reader import read_csv
-from .dataset import Dataset
-from .json_reader import read_json
-from .sniff import sniff_format
-from .source import as_path, load_text
+from calib_core.io.csv_reader import read_csv
+from calib_core.io.dataset import Dataset
+from calib_core.io.json_reader import read_json
+from calib_core.io.sniff import sniff_format
+from calib_core.io.source import as_path, load_text
 
 
 def read_dataset(source, *, filename=None, **kw) -> Dataset:

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from .csv_reader import DELIMITERS, is_number
-from .errors import DatasetError
-from .source import NOT_CSV_OR_JSON, content_lines
+from calib_core.io.csv_reader import DELIMITERS, is_number
+from calib_core.io.errors import DatasetError
+from calib_core.io.source import NOT_CSV_OR_JSON, content_lines
 
 
 def sniff_format(text):

@@ -6,7 +6,7 @@ import io
 import os
 from pathlib import Path
 
-from .errors import DatasetError
+from calib_core.io.errors import DatasetError
 
 NOT_CSV_OR_JSON = "not a CSV or JSON file"
 

@@ -6,7 +6,7 @@ import numbers
 
 import numpy as np
 
-from .dataset import check_count, check_split
+from calib_core.io.dataset import check_count, check_split
 
 
 def split_indices(n, *, test_fraction=0.2, seed=0, split=None) -> tuple[np.ndarray, np.ndarray]:

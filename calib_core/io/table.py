@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DatasetError
+from calib_core.io.errors import DatasetError
 
 
 @dataclass(frozen=True)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from .dataset import MEASUREMENT_COLUMNS, SPLIT_VALUES
-from .errors import DatasetError
+from calib_core.io.dataset import MEASUREMENT_COLUMNS, SPLIT_VALUES
+from calib_core.io.errors import DatasetError
 
 
 def short(value):

@@ -7,8 +7,8 @@ import os
 
 import numpy as np
 
-from .dataset import MEASUREMENT_COLUMNS
-from .units import unit_scale
+from calib_core.io.dataset import MEASUREMENT_COLUMNS
+from calib_core.io.units import unit_scale
 
 
 def write_csv(dataset, path_or_file, *, angle_unit="deg", length_unit="mm") -> None:

@@ -185,7 +185,7 @@ def read_sse(response: httpx.Response) -> list[dict]:
 
 @pytest.fixture(scope="session")
 def paper():
-    from calib_core.simulate import simulate
+    from calib_core.simulate.session import simulate
     return simulate("paper", seed=0)
 
 

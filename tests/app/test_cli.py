@@ -7,7 +7,7 @@ import sys
 import httpx
 
 from app.cli import build_service_parser
-from calib_core.algorithms import algorithm_keys
+from calib_core.methods import algorithm_keys
 
 from .conftest import API, REPO, Service
 

@@ -10,8 +10,8 @@ import pytest
 
 from armcal_client import ArmCal, ArmCalError, Compensation, Job, JobFailed, Result, Session, Validation
 from calib_core.io.writer import write_csv
-from calib_core.model_file import CalibratedModel
-from calib_core.simulate import simulate
+from calib_core.use.model_file import CalibratedModel
+from calib_core.simulate.session import simulate
 
 from .conftest import REPO, Service
 

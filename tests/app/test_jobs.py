@@ -148,7 +148,7 @@ def test_compare_export_residuals(service, lm_job, paper_session):
     assert service.client.get("/compare", params={"job_ids": "999999"}).status_code == 404
 
     model = service.client.get(f"/jobs/{lm_job['id']}/export").json()
-    from calib_core.robots import parse_robot
+    from calib_core.models.robots import parse_robot
     calibrated = parse_robot(model["robot"])
     assert calibrated.n_joints == 6
     result = service.client.get(f"/jobs/{lm_job['id']}/result").json()

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from calib_core.io.writer import write_csv
-from calib_core.model_file import CalibratedModel
-from calib_core.simulate import simulate
+from calib_core.use.model_file import CalibratedModel
+from calib_core.simulate.session import simulate
 
 
 @pytest.fixture(scope="module")

@@ -6,13 +6,13 @@ import io
 import numpy as np
 import pytest
 
-from calib_core.kinematics import Chain, forward
-from calib_core.robots import load_robot
+from calib_core.models.kinematics import Chain, forward
+from calib_core.models.robots import load_robot
 
 
 @pytest.fixture(scope="module")
 def realistic(tmp_path_factory):
-    from calib_core.simulate import simulate, write_simulation
+    from calib_core.simulate.session import simulate, write_simulation
     data, truth = simulate("realistic", seed=3)
     csv_path, _ = write_simulation(data, truth, tmp_path_factory.mktemp("realistic"))
     return csv_path, truth

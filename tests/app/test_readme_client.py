@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from calib_core.io.writer import write_csv
-from calib_core.presets import PRESETS
-from calib_core.simulate import simulate
+from calib_core.simulate.presets import PRESETS
+from calib_core.simulate.session import simulate
 
 from .conftest import REPO, Service
 

@@ -11,10 +11,10 @@ import pytest
 
 from armcal_client import ArmCal
 from calib_core.io.writer import write_csv
-from calib_core.model_file import CalibratedModel
-from calib_core.program_filter import FilterOptions, filter_program
-from calib_core.robot_programs import krl, rapid
-from calib_core.simulate import simulate
+from calib_core.use.model_file import CalibratedModel
+from calib_core.robot.program_filter import FilterOptions, filter_program
+from calib_core.robot.programs import krl, rapid
+from calib_core.simulate.session import simulate
 
 PROGRAMS = Path(__file__).resolve().parents[1] / "core" / "programs"
 

@@ -173,7 +173,7 @@ CONVERGE_QUICKLY = ("lm", "rbf", "phys")
 def test_every_method_is_cancelled_within_two_seconds(svc, session):
     """Cancel each method while it runs; it ends 'cancelled' (or had already finished) in about 2 s
     (the worker kills a run that does not stop at its next progress report)."""
-    from calib_core.algorithms import algorithm_keys
+    from calib_core.methods import algorithm_keys
     assert set(LONG) == set(algorithm_keys()), "give every method a long run here"
     took = {}
     for key, options in LONG.items():

@@ -299,8 +299,8 @@ def test_narrow_window(browser, web, session_id, all_jobs):
 def test_10k_point_session_job_page_render_time(page, web, setup_fields, timings):
     """Load + render time of the per-point plot of a 10k-point job, printed (not asserted)."""
     from calib_core.io.writer import write_csv
-    from calib_core.presets import PRESETS
-    from calib_core.simulate import simulate
+    from calib_core.simulate.presets import PRESETS
+    from calib_core.simulate.session import simulate
     dataset, _ = simulate(dataclasses.replace(PRESETS["paper"], n_poses=10_000), seed=1)
     path = OUTPUT / "tmp-10k.csv"
     OUTPUT.mkdir(exist_ok=True)

@@ -11,7 +11,7 @@ import pytest
 
 @pytest.fixture(scope="module")
 def realistic_session(web, tmp_path_factory):
-    from calib_core.simulate import simulate, write_simulation
+    from calib_core.simulate.session import simulate, write_simulation
     data, truth = simulate("realistic", seed=4)
     csv_path, _ = write_simulation(data, truth, tmp_path_factory.mktemp("realistic-web"))
     opts = truth.run_spec

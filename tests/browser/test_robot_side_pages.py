@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from calib_core.io.writer import write_csv
-from calib_core.robot_programs import rapid
-from calib_core.simulate import simulate
+from calib_core.robot.programs import rapid
+from calib_core.simulate.session import simulate
 
 from .conftest import NARROW, WIDE, Page
 

@@ -10,17 +10,17 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from calib_core.arm_configuration import ConfigurationGeometry
-from calib_core.frames import matrix_to_abc
-from calib_core.measurement import build_model
-from calib_core.model_file import CalibratedModel, geometric_document
-from calib_core.kinematics import Chain
-from calib_core.nominal_ik import chain_pose_function, nominal_tool_frames
-from calib_core.pose_compensate import default_tcp
-from calib_core.program_filter import FilterOptions, filter_program, resolve_targets
-from calib_core.robot_programs import LANGUAGES
-from calib_core.robots import load_robot
-from calib_core.simulated_robot import SimulatedRobot
+from calib_core.models.arm_configuration import ConfigurationGeometry
+from calib_core.models.frames import matrix_to_abc
+from calib_core.models.measurement import build_model
+from calib_core.use.model_file import CalibratedModel, geometric_document
+from calib_core.models.kinematics import Chain
+from calib_core.use.nominal_ik import chain_pose_function, nominal_tool_frames
+from calib_core.use.pose_compensate import default_tcp
+from calib_core.robot.program_filter import FilterOptions, filter_program, resolve_targets
+from calib_core.robot.programs import LANGUAGES
+from calib_core.models.robots import load_robot
+from calib_core.simulate.robot import SimulatedRobot
 
 
 def _rapid(frames, configs):

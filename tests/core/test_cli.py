@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from calib_core.cli import format_duration
+from calib_core.cli.main import format_duration
 
 M_KEYS = {"rmse", "mean_abs", "max", "sd"}
 

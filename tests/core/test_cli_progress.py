@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from calib_core.progress import ProgressBar
+from calib_core.cli.progress import ProgressBar
 
 ANCHOR = ["--anchor", "247,-457.5,7.65", "--tool", "5,-5,100"]
 

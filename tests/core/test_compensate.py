@@ -5,13 +5,13 @@ import numpy as np
 import pytest
 
 from calib_core.calibrate import run_calibration
-from calib_core.compensate import compensate, nominal_errors, nominal_solutions, predict_table, read_table
+from calib_core.use.compensate import compensate, nominal_errors, nominal_solutions, predict_table, read_table
 from calib_core.io.dataset import Dataset
 from calib_core.io.errors import DatasetError
-from calib_core.kinematics import forward
-from calib_core.model_file import CalibratedModel, model_document
-from calib_core.presets import PRESETS, NonGeometric
-from calib_core.simulate import joint_errors, simulate
+from calib_core.models.kinematics import forward
+from calib_core.use.model_file import CalibratedModel, model_document
+from calib_core.simulate.presets import PRESETS, NonGeometric
+from calib_core.simulate.session import joint_errors, simulate
 from calib_core.runspec import RunSpec, Setup, Split
 
 SIZES = replace(NonGeometric(), backlash=0.0)   # a function of q alone, so it can be re-evaluated

@@ -2,12 +2,12 @@
 import numpy as np
 import pytest
 
-from calib_core.algorithms import make_calibrator
-from calib_core.algorithms.bp import joint_jacobian
-from calib_core.algorithms.compensator import Compensated, compensate
+from calib_core.methods import make_calibrator
+from calib_core.methods.bp import joint_jacobian
+from calib_core.methods.compensator import Compensated, compensate
 from calib_core.calibrate import evaluate, prepare
-from calib_core.robots import load_robot
-from calib_core.simulate import simulate
+from calib_core.models.robots import load_robot
+from calib_core.simulate.session import simulate
 from calib_core.runspec import RunSpec, Setup, Split
 
 FAST = {"svm": {"max_iter": 60, "n_networks": 1}, "ann": {"max_iter": 60, "n_networks": 1},

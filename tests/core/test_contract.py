@@ -10,11 +10,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from calib_core.algorithms import algorithm_keys, make_calibrator
+from calib_core.methods import algorithm_keys, make_calibrator
 from calib_core.calibrate import prepare, run_calibration
 from calib_core.io.dataset import Dataset
-from calib_core.presets import PRESETS
-from calib_core.simulate import simulate
+from calib_core.simulate.presets import PRESETS
+from calib_core.simulate.session import simulate
 
 # Lighter settings so the suite stays quick; accuracy is checked elsewhere with the defaults.
 FAST_NET = {"n_networks": 1, "max_iter": 60}

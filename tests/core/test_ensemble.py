@@ -6,14 +6,14 @@ benchmarks/bench_accuracy.py (paper preset seeds 5-14, real data in repeated CV)
 import numpy as np
 import pytest
 
-from calib_core.algorithms import make_calibrator
-from calib_core.algorithms.combiner import (SHRINKAGES, choose, convex_weights, joint_blocks, one_standard_error,
-                                            stack_losses)
-from calib_core.algorithms.inner_validation import cv_folds
-from calib_core.algorithms.em import weighted_median
+from calib_core.methods import make_calibrator
+from calib_core.methods.combiner import (SHRINKAGES, choose, convex_weights, joint_blocks,
+    one_standard_error, stack_losses)
+from calib_core.methods.inner_validation import cv_folds
+from calib_core.methods.em import weighted_median
 from calib_core.calibrate import evaluate, prepare
-from calib_core.model_file import CalibratedModel, model_document
-from calib_core.simulate import simulate
+from calib_core.use.model_file import CalibratedModel, model_document
+from calib_core.simulate.session import simulate
 
 LIGHT = {"member_options": {"rbf": {"n_centers": 16}, "svm": {"max_iter": 40}, "bp": {"max_iter": 30}},
          "cv_folds": 3}

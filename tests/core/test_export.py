@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 from calib_core.calibrate import run_calibration
-from calib_core.export import export, export_summary
-from calib_core.export_geometry import fit_to_predictions
-from calib_core.kinematics import forward
-from calib_core.measurement import build_model
-from calib_core.model_file import CalibratedModel, geometric_document, model_document
-from calib_core.robots import list_robots, load_robot, parse_robot
-from calib_core.presets import PRESETS
-from calib_core.simulate import simulate
+from calib_core.use.export import export, export_summary
+from calib_core.use.export_geometry import fit_to_predictions
+from calib_core.models.kinematics import forward
+from calib_core.models.measurement import build_model
+from calib_core.use.model_file import CalibratedModel, geometric_document, model_document
+from calib_core.models.robots import list_robots, load_robot, parse_robot
+from calib_core.simulate.presets import PRESETS
+from calib_core.simulate.session import simulate
 from tests.conftest import LASERTRACKER
 from tests.core.urdf_reference import urdf_points
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from calib_core.calibrate import run_calibration
-from calib_core.export import export
-from calib_core.model_file import CalibratedModel, model_document
-from calib_core.registration import register_frame
-from calib_core.robots import load_robot
+from calib_core.use.export import export
+from calib_core.use.model_file import CalibratedModel, model_document
+from calib_core.use.registration import register_frame
+from calib_core.models.robots import load_robot
 from calib_core.runspec import RunSpec, Split
 from tests.core.urdf_reference import first_rows_split, held_out_rmse
 

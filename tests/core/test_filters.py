@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from calib_core.algorithms import make_calibrator
+from calib_core.methods import make_calibrator
 from calib_core.calibrate import evaluate, prepare
-from calib_core.simulate import simulate
+from calib_core.simulate.session import simulate
 
 FILTERS = ("ekf", "ukf", "pf", "epf")
 NEAR_LM = ("ekf", "ukf", "epf")

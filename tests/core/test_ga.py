@@ -4,12 +4,12 @@ import re
 import numpy as np
 import pytest
 
-from calib_core import metrics
-from calib_core.algorithms import make_calibrator
-from calib_core.algorithms.ga import GeneticAlgorithm
-from calib_core.algorithms.lmga import LMGA
+from calib_core.analysis import metrics
+from calib_core.methods import make_calibrator
+from calib_core.methods.ga import GeneticAlgorithm
+from calib_core.methods.lmga import LMGA
 from calib_core.calibrate import prepare
-from calib_core.simulate import simulate
+from calib_core.simulate.session import simulate
 
 SEEDS = (0, 1)
 

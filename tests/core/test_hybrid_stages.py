@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calib_core.algorithms import calibrator_class, make_calibrator
-from calib_core.algorithms.base import clone
-from calib_core.algorithms.constraints import OptionError
+from calib_core.methods import calibrator_class, make_calibrator
+from calib_core.methods.base import clone
+from calib_core.methods.constraints import OptionError
 from calib_core.calibrate import prepare, run_calibration
-from calib_core.presets import PRESETS
-from calib_core.simulate import simulate
+from calib_core.simulate.presets import PRESETS
+from calib_core.simulate.session import simulate
 
 HYBRIDS = ("epf", "lmga", "sga")
 FIXTURES = Path(__file__).parent / "fixtures" / "model_files_2026-12-18"

@@ -4,10 +4,10 @@ from dataclasses import replace
 import numpy as np
 
 from calib_core.calibrate import prepare
-from calib_core.identifiability import analyse
-from calib_core.measurement import build_model
-from calib_core.robots import load_robot
-from calib_core.simulate import simulate
+from calib_core.analysis.identifiability import analyse
+from calib_core.models.measurement import build_model
+from calib_core.models.robots import load_robot
+from calib_core.simulate.session import simulate
 from calib_core.runspec import Identify, Setup
 
 

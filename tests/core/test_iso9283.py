@@ -11,18 +11,18 @@ import numpy as np
 import pytest
 
 from calib_core.calibrate import run_calibration
-from calib_core.frames import frame_from_xyzabc, make_frames
+from calib_core.models.frames import frame_from_xyzabc, make_frames
 from calib_core.io.errors import DatasetError
-from calib_core.iso9283 import iso_report, pose_statistics, read_measurements
-from calib_core.iso9283_html import report_html
-from calib_core.iso9283_plan import CYCLE_ORDER, CubeFinder, measuring_points, plan_iso
-from calib_core.measurement import build_model
-from calib_core.model_file import CalibratedModel, geometric_document, model_document
-from calib_core.nominal_ik import nominal_tool_frames, solve_nominal
-from calib_core.pose_compensate import compensate_poses, default_tcp
-from calib_core.robots import load_robot
-from calib_core.simulate import simulate
-from calib_core.simulated_robot import SimulatedRobot
+from calib_core.robot.iso9283 import iso_report, pose_statistics, read_measurements
+from calib_core.robot.iso9283_html import report_html
+from calib_core.robot.iso9283_plan import CYCLE_ORDER, CubeFinder, measuring_points, plan_iso
+from calib_core.models.measurement import build_model
+from calib_core.use.model_file import CalibratedModel, geometric_document, model_document
+from calib_core.use.nominal_ik import nominal_tool_frames, solve_nominal
+from calib_core.use.pose_compensate import compensate_poses, default_tcp
+from calib_core.models.robots import load_robot
+from calib_core.simulate.session import simulate
+from calib_core.simulate.robot import SimulatedRobot
 from calib_core.runspec import Identify
 
 from .robot_side_truth import iso_campaign

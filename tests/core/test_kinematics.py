@@ -4,9 +4,9 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from calib_core.kinematics import Chain, forward, forward_frames, forward_jacobian
-from calib_core.measurement import build_model
-from calib_core.robots import list_robots, load_robot
+from calib_core.models.kinematics import Chain, forward, forward_frames, forward_jacobian
+from calib_core.models.measurement import build_model
+from calib_core.models.robots import list_robots, load_robot
 
 RNG = np.random.default_rng(0)
 

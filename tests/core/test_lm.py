@@ -2,12 +2,12 @@
 import numpy as np
 import pytest
 
-from calib_core import metrics
-from calib_core.algorithms import make_calibrator
+from calib_core.analysis import metrics
+from calib_core.methods import make_calibrator
 from calib_core.calibrate import prepare, run_calibration
 from calib_core.io.lasertracker import to_cable
-from calib_core.robots import load_robot
-from calib_core.simulate import simulate
+from calib_core.models.robots import load_robot
+from calib_core.simulate.session import simulate
 from calib_core.runspec import RunSpec, Setup, Split
 
 SEEDS = range(5)

@@ -6,10 +6,10 @@ Max by a percentile changes these numbers and fails here.
 import numpy as np
 import pytest
 
-from calib_core import metrics
+from calib_core.analysis import metrics
 from calib_core.calibrate import CalibrationRun, evaluate, prepare
-from calib_core.algorithms import make_calibrator
-from calib_core.simulate import simulate
+from calib_core.methods import make_calibrator
+from calib_core.simulate.session import simulate
 
 
 def test_cable_errors_by_hand():

@@ -5,12 +5,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from calib_core.algorithms import algorithm_keys
+from calib_core.methods import algorithm_keys
 from calib_core.calibrate import run_calibration
-from calib_core.kinematics import forward
-from calib_core.model_file import CalibratedModel, ModelFileError, model_document, save_model
-from calib_core.presets import PRESETS
-from calib_core.simulate import simulate
+from calib_core.models.kinematics import forward
+from calib_core.use.model_file import CalibratedModel, ModelFileError, model_document, save_model
+from calib_core.simulate.presets import PRESETS
+from calib_core.simulate.session import simulate
 from tests.core.test_contract import FAST
 
 
@@ -108,7 +108,7 @@ def test_the_file_keeps_region_baseline_and_export_geometry_within_version_1(ses
 
 def test_a_new_block_type_registers_without_touching_the_reader(session):
     """The physical method's hook: a calibrator with ``model_block`` and a registered block class."""
-    from calib_core.model_file import KinematicBlock, encode, load_block, register_block
+    from calib_core.use.model_file import KinematicBlock, encode, load_block, register_block
     data, truth = session
     run = run_calibration(data, truth.robot, truth.run_spec)
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calib_core.model_file import CalibratedModel
+from calib_core.use.model_file import CalibratedModel
 
 FIXTURES = Path(__file__).parent / "fixtures" / "model_files_2026-12-18"
 FILES = sorted(p for p in FIXTURES.glob("*.json") if not p.name.endswith(".check.json"))

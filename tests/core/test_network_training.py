@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from calib_core.algorithms.network import Network, lbfgs, squared_loss, train_network
+from calib_core.methods.network import Network, lbfgs, squared_loss, train_network
 
 
 @pytest.mark.parametrize("activation", ["sigmoid", "tanh"])

@@ -5,12 +5,12 @@ import re
 import numpy as np
 import pytest
 
-from calib_core import observability as obs
+from calib_core.analysis import observability as obs
 from calib_core.calibrate import prepare, run_calibration
-from calib_core.identifiability import analyse
+from calib_core.analysis.identifiability import analyse
 from calib_core.io.lasertracker import to_cable
-from calib_core.robots import load_robot
-from calib_core.simulate import simulate
+from calib_core.models.robots import load_robot
+from calib_core.simulate.session import simulate
 from calib_core.runspec import Identify, RunSpec, Setup
 
 
@@ -143,7 +143,7 @@ def test_noise_option_is_checked():
 def test_calibrate_command_drops_near_degenerate_parameters_and_labels_fitted_starts(tmp_path):
     import subprocess
     import sys
-    from calib_core.simulate import write_simulation
+    from calib_core.simulate.session import write_simulation
     data, truth = simulate("realistic", seed=1)
     csv_path, _ = write_simulation(data, truth, tmp_path)
     o = truth.run_spec

@@ -2,9 +2,9 @@
 the checks refuse what once ran forever or stored garbage, naming the option and the range."""
 import pytest
 
-from calib_core.algorithms import algorithm_keys, calibrator_class, make_calibrator
-from calib_core.algorithms.base import check_options
-from calib_core.algorithms.constraints import OptionError, check_value
+from calib_core.methods import algorithm_keys, calibrator_class, make_calibrator
+from calib_core.methods.base import check_options
+from calib_core.methods.constraints import OptionError, check_value
 
 KEYS = algorithm_keys()
 
@@ -14,7 +14,7 @@ def test_every_option_has_a_declared_constraint(key):
     cls = calibrator_class(key)
     missing = [n for n in cls.option_names() if n not in cls.option_constraints()]
     assert not missing, (f"{key} ({cls.__name__}) declares no _parameter_constraints entry for "
-                         f"{missing}: add one per option (see calib_core/algorithms/constraints.py)")
+                         f"{missing}: add one per option (see calib_core/methods/constraints.py)")
     extra = set(getattr(cls, "_parameter_constraints", {})) - set(cls.option_names())
     assert not extra, f"{key}: constraints for options it does not have: {sorted(extra)}"
 
@@ -112,14 +112,14 @@ def test_a_method_without_constraints_is_refused_clearly():
 
 
 def test_check_value_accepts_int_for_float():
-    from calib_core.algorithms.constraints import Interval
+    from calib_core.methods.constraints import Interval
     assert check_value("options.x", 1, [Interval(float, 0, 2)]) == 1
 
 
 @pytest.fixture(scope="module")
 def small():
     from calib_core.calibrate import prepare
-    from calib_core.simulate import simulate
+    from calib_core.simulate.session import simulate
     data, truth = simulate("paper", seed=0)
     return prepare(data, truth.robot, truth.run_spec)
 
@@ -142,7 +142,7 @@ def test_fit_checks_the_options_before_any_work(small, key, options, message):
 
 @pytest.mark.parametrize("key", KEYS)
 def test_predict_before_fit_raises_not_fitted(key, small):
-    from calib_core.algorithms.base import NotFittedError
+    from calib_core.methods.base import NotFittedError
     cal = make_calibrator(key)
     with pytest.raises(NotFittedError, match=f"{key}: not fitted yet"):
         cal.predict(small.test.joints)

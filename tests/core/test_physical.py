@@ -4,10 +4,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from calib_core.algorithms import make_calibrator
-from calib_core.algorithms.physical import _ExtendedModel, joint_error_basis, joint_error_terms
+from calib_core.methods import make_calibrator
+from calib_core.methods.physical import _ExtendedModel, joint_error_basis, joint_error_terms
 from calib_core.calibrate import prepare
-from calib_core.simulate import simulate
+from calib_core.simulate.session import simulate
 
 
 @pytest.fixture(scope="module")

@@ -11,14 +11,14 @@ import sys
 import numpy as np
 import pytest
 
-from calib_core.kinematics import Chain, forward
-from calib_core.observability import indices
-from calib_core.planning import (PlanningRows, PlanSetup, _information, _value, criterion_gradient,
-                                 plan_poses, planning_model, pose_rows, random_poses, select_poses)
-from calib_core.robots import load_robot
+from calib_core.models.kinematics import Chain, forward
+from calib_core.analysis.observability import indices
+from calib_core.planning.design import criterion_gradient, criterion_value, information, select_poses
+from calib_core.planning.optimal_poses import PlanningRows, PlanSetup, plan_poses, planning_model, pose_rows, random_poses
+from calib_core.models.robots import load_robot
 from calib_core.runspec import Setup
-from calib_core.presets import PRESETS
-from calib_core.simulate import simulate
+from calib_core.simulate.presets import PRESETS
+from calib_core.simulate.session import simulate
 
 ROBOT = load_robot("irb120")
 CABLE = PlanSetup("cable", Setup(anchor=(350.0, -450.0, 50.0), tool=(0.0, 0.0, 118.0)), floor=100.0,
@@ -162,7 +162,7 @@ def test_criterion_gradient_matches_central_differences(criterion, model):
         for sign in (1, -1):
             shifted = q.copy()
             shifted[i, j] += sign * h
-            values.append(_value(prior + _information(rows(shifted)), criterion))
+            values.append(criterion_value(prior + information(rows(shifted)), criterion))
         assert grad[i, j] == pytest.approx((values[0] - values[1]) / (2 * h), rel=2e-3, abs=1e-6)
 
 

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from calib_core.arm_configuration import ConfigurationGeometry
-from calib_core.frames import frame_from_xyzabc, invert, make_frames, parse_frame
-from calib_core.kinematics import Chain, forward, forward_frames, forward_pose_jacobian, joint_axes
-from calib_core.nominal_ik import BranchRequest, nominal_tool_frames, solve_nominal
-from calib_core.pose_compensate import compensate_poses, default_tcp, model_pose_function
-from calib_core.robot_programs import krl, rapid
-from calib_core.robots import load_robot
+from calib_core.models.arm_configuration import ConfigurationGeometry
+from calib_core.models.frames import frame_from_xyzabc, invert, make_frames, parse_frame
+from calib_core.models.kinematics import Chain, forward, forward_frames, forward_pose_jacobian, joint_axes
+from calib_core.use.nominal_ik import BranchRequest, nominal_tool_frames, solve_nominal
+from calib_core.use.pose_compensate import compensate_poses, default_tcp, model_pose_function
+from calib_core.robot.programs import krl, rapid
+from calib_core.models.robots import load_robot
 
 from .robot_side_truth import perturbed_model
 

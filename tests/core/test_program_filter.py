@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 
 from calib_core.calibrate import run_calibration
-from calib_core.model_file import CalibratedModel, model_document
-from calib_core.nominal_ik import nominal_tool_frames
-from calib_core.pose_compensate import default_tcp
-from calib_core.program_filter import FilterOptions, decode, filter_program, format_summary
-from calib_core.robot_programs import LANGUAGES, ProgramError, krl, rapid, urscript
-from calib_core.simulate import simulate
-from calib_core.simulated_robot import SimulatedRobot
+from calib_core.use.model_file import CalibratedModel, model_document
+from calib_core.use.nominal_ik import nominal_tool_frames
+from calib_core.use.pose_compensate import default_tcp
+from calib_core.robot.program_filter import FilterOptions, decode, filter_program, format_summary
+from calib_core.robot.programs import LANGUAGES, ProgramError, krl, rapid, urscript
+from calib_core.simulate.session import simulate
+from calib_core.simulate.robot import SimulatedRobot
 from calib_core.runspec import Identify
 
 from .robot_side_truth import filter_on_truth, perturbed_model, program_text, rms, taught_path

@@ -9,9 +9,9 @@ import re
 import numpy as np
 import pytest
 
-from calib_core.algorithms import make_calibrator
+from calib_core.methods import make_calibrator
 from calib_core.calibrate import prepare
-from calib_core.simulate import simulate
+from calib_core.simulate.session import simulate
 
 MEMBERS = ("lm", "phys", "phys+rbf", "phys+bp", "svm")
 LIGHT = {"member_options": {"rbf": {"n_centers": 16}, "svm": {"max_iter": 40, "n_networks": 2},

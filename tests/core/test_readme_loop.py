@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from calib_core.kinematics import Chain, forward
-from calib_core.robots import load_robot
+from calib_core.models.kinematics import Chain, forward
+from calib_core.models.robots import load_robot
 from tests.core.urdf_reference import urdf_points
 
 README = Path(__file__).resolve().parents[2] / "README.md"

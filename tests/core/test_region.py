@@ -5,12 +5,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from calib_core.algorithms import make_calibrator
+from calib_core.methods import make_calibrator
 from calib_core.calibrate import prepare, run_calibration
-from calib_core.model_file import CalibratedModel, model_document
-from calib_core.region import Region
-from calib_core.presets import PRESETS
-from calib_core.simulate import simulate
+from calib_core.use.model_file import CalibratedModel, model_document
+from calib_core.analysis.region import Region
+from calib_core.simulate.presets import PRESETS
+from calib_core.simulate.session import simulate
 
 
 def test_ranges_distances_flags_and_fade_by_hand():

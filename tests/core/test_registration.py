@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from calib_core.measurement import tracker_rotation
-from calib_core.registration import euler_zyx, frame_change, register_anchor, register_frame
+from calib_core.models.measurement import tracker_rotation
+from calib_core.use.registration import euler_zyx, frame_change, register_anchor, register_frame
 
 
 def rotation(axis, degrees):

@@ -6,7 +6,7 @@ from calib_core.calibrate import ResultError, check_run, run_calibration
 from calib_core.io.checks import check_distinct_poses, check_measurement_values, check_units
 from calib_core.io.dataset import Dataset
 from calib_core.io.errors import DatasetError
-from calib_core.simulate import simulate
+from calib_core.simulate.session import simulate
 
 
 @pytest.fixture(scope="module")

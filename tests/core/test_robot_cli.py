@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from calib_core.cli import main
+from calib_core.cli.main import main
 from calib_core.io.writer import write_csv
-from calib_core.model_file import CalibratedModel
-from calib_core.robot_programs import krl, rapid, urscript
-from calib_core.simulate import simulate
+from calib_core.use.model_file import CalibratedModel
+from calib_core.robot.programs import krl, rapid, urscript
+from calib_core.simulate.session import simulate
 
 PROGRAMS = Path(__file__).parent / "programs"
 

@@ -9,11 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calib_core.campaign_program import read_campaign, table_csv, write_program
-from calib_core.frames import make_frames
+from calib_core.robot.campaign_program import read_campaign, table_csv, write_program
+from calib_core.models.frames import make_frames
 from calib_core.io.errors import DatasetError
-from calib_core.robot_programs import LANGUAGES, CampaignOptions, ProgramError, krl, language_for, rapid, urscript
-from calib_core.robots import load_robot
+from calib_core.robot.programs import (LANGUAGES, CampaignOptions, ProgramError, krl, language_for, rapid,
+    urscript)
+from calib_core.models.robots import load_robot
 
 PROGRAMS = Path(__file__).parent / "programs"
 S15, C15 = np.sin(np.radians(15)), np.cos(np.radians(15))

@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from calib_core.robots import RobotModelError, list_robots, load_robot, parse_robot
+from calib_core.models.robots import RobotModelError, list_robots, load_robot, parse_robot
 
 
 def test_shipped_models():

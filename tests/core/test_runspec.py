@@ -5,9 +5,9 @@ from dataclasses import replace
 import pytest
 
 from calib_core.calibrate import prepare
-from calib_core.cli import main
+from calib_core.cli.main import main
 from calib_core.runspec import Checks, Identify, RunSpec, Setup, SpecError, Split
-from calib_core.simulate import simulate
+from calib_core.simulate.session import simulate
 
 
 def test_round_trip():
@@ -78,7 +78,7 @@ def test_prepare_takes_the_spec_and_check():
 @pytest.fixture(scope="module")
 def csv(tmp_path_factory):
     from calib_core.io.writer import write_csv
-    from calib_core.simulate import simulate
+    from calib_core.simulate.session import simulate
     path = tmp_path_factory.mktemp("spec") / "paper.csv"
     write_csv(simulate("paper", seed=0)[0], path)
     return str(path)

@@ -3,9 +3,9 @@ import json
 
 import numpy as np
 
-from calib_core import metrics
+from calib_core.analysis import metrics
 from calib_core.io.csv_reader import read_csv
-from calib_core.simulate import simulate, write_simulation
+from calib_core.simulate.session import simulate, write_simulation
 
 
 def test_same_seed_same_session_other_seed_other_session():
@@ -92,7 +92,7 @@ def test_measure_reads_the_same_robot_at_other_poses():
 
 
 def test_simulated_sessions_are_recognised_by_label_and_joints():
-    from calib_core.simulation_truth import find_simulation
+    from calib_core.simulate.truth import find_simulation
     data, _ = simulate("paper", seed=2)
     assert find_simulation(data.joints, None, "paper-seed2.csv").seed == 2
     assert find_simulation(data.joints, "demo: simulated 'paper' preset (seed 2)").preset == "paper"

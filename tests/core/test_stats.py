@@ -1,9 +1,9 @@
-"""Paired comparisons and bootstrap intervals (calib_core.stats) against scipy and by construction."""
+"""Paired comparisons and bootstrap intervals (calib_core.analysis.stats) against scipy and by construction."""
 import numpy as np
 import pytest
 from scipy import stats as sps
 
-from calib_core import stats
+from calib_core.analysis import stats
 
 
 def test_paired_t_matches_scipy_and_interval_covers_the_mean():

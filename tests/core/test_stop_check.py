@@ -4,11 +4,11 @@ from dataclasses import replace
 
 import pytest
 
-from calib_core.algorithms import make_calibrator
-from calib_core.algorithms.base import Share, Silent, check_stop, share
+from calib_core.methods import make_calibrator
+from calib_core.methods.base import Share, Silent, check_stop, share
 from calib_core.calibrate import prepare
-from calib_core.presets import PRESETS
-from calib_core.simulate import simulate
+from calib_core.simulate.presets import PRESETS
+from calib_core.simulate.session import simulate
 
 
 class Stop(Exception):

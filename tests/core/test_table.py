@@ -5,11 +5,11 @@ import re
 
 import pytest
 
-from calib_core.campaign_program import read_campaign
-from calib_core.compensate import read_table
+from calib_core.robot.campaign_program import read_campaign
+from calib_core.use.compensate import read_table
 from calib_core.io.errors import DatasetError
-from calib_core.iso9283 import read_measurements
-from calib_core.robots import load_robot
+from calib_core.robot.iso9283 import read_measurements
+from calib_core.models.robots import load_robot
 
 ISO = "pose,cycle,x_c,y_c,z_c,x,y,z,q1,q2,q3,q4,q5,q6\n"
 ROW = "1,1,0,0,0,0,0,0,0,0,0,0,0,0\n"

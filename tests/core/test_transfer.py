@@ -2,13 +2,13 @@
 import numpy as np
 import pytest
 
-from calib_core import metrics
-from calib_core.algorithms import algorithm_keys, calibrator_class, make_calibrator
+from calib_core.analysis import metrics
+from calib_core.methods import algorithm_keys, calibrator_class, make_calibrator
 from calib_core.calibrate import prepare
-from calib_core.algorithms.physical import joint_error_basis, joint_error_terms
+from calib_core.methods.physical import joint_error_basis, joint_error_terms
 from calib_core.io.dataset import Dataset
-from calib_core.robots import load_robot
-from calib_core.transfer import fit_tool
+from calib_core.models.robots import load_robot
+from calib_core.use.transfer import fit_tool
 
 TOOL_A, TOOL_B = np.array([0.0, 0.0, 118.0]), np.array([150.0, -3.0, 121.0])
 
@@ -91,9 +91,9 @@ def test_the_own_tool_gives_the_own_prediction(two_tools, key):
 def test_the_model_file_predicts_another_tool_as_the_method_does(key):
     from dataclasses import replace
     from calib_core.calibrate import run_calibration
-    from calib_core.model_file import CalibratedModel, model_document
-    from calib_core.presets import PRESETS
-    from calib_core.simulate import simulate
+    from calib_core.use.model_file import CalibratedModel, model_document
+    from calib_core.simulate.presets import PRESETS
+    from calib_core.simulate.session import simulate
     data, truth = simulate(replace(PRESETS["laser-tracker"], n_poses=100), seed=2)
     options = {"ann": {"n_networks": 1, "max_iter": 40},
                "em": {"members": ["lm", "phys", "phys+rbf", "phys+bp", "svm"], "cv_folds": 2,

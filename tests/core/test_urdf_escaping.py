@@ -6,10 +6,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from calib_core.export import export
-from calib_core.measurement import build_model
-from calib_core.model_file import CalibratedModel, geometric_document
-from calib_core.robots import load_robot
+from calib_core.use.export import export
+from calib_core.models.measurement import build_model
+from calib_core.use.model_file import CalibratedModel, geometric_document
+from calib_core.models.robots import load_robot
 
 
 @pytest.mark.parametrize("key, shown", [("evil---x", "robot evil- - -x,"), ("a--b-", "robot a- -b-,"),

@@ -4,9 +4,9 @@ import json
 
 import numpy as np
 
-from calib_core.cli import main
+from calib_core.cli.main import main
 from calib_core.io.writer import write_csv
-from calib_core.simulate import simulate
+from calib_core.simulate.session import simulate
 
 
 def test_the_loop_from_the_command_line(tmp_path, capsys):
@@ -52,7 +52,7 @@ def test_predict_and_compensate_for_another_tool_say_what_transfers(tmp_path, ca
     """--tool: the points of another tool from what transfers (phys: everything; a residual network:
     carried through joint space), the note says so; poses beyond the calibrated ranges are flagged."""
     from calib_core.calibrate import run_calibration
-    from calib_core.model_file import CalibratedModel, save_model
+    from calib_core.use.model_file import CalibratedModel, save_model
     data, truth = simulate("laser-tracker", seed=4)
     q = np.radians([[10, 20, -30, 40, 50, 60], [-20, 10, 5, 0, 30, 0], [160, 20, 0, 0, 30, 0]])
     (tmp_path / "q.csv").write_text("q1,q2,q3,q4,q5,q6\n" + "".join(",".join(map(str, r)) + "\n" for r in np.degrees(q)))

@@ -12,10 +12,10 @@ from calib_core.io.errors import DatasetError
 from calib_core.io.read import read_dataset
 from calib_core.io.writer import write_csv
 from calib_core.io.lasertracker import to_cable
-from calib_core.model_file import CalibratedModel, model_document
-from calib_core.robots import load_robot
-from calib_core.simulate import simulate
-from calib_core.validate import format_validation, validate
+from calib_core.use.model_file import CalibratedModel, model_document
+from calib_core.models.robots import load_robot
+from calib_core.simulate.session import simulate
+from calib_core.use.validate import format_validation, validate
 from calib_core.runspec import RunSpec, Split
 
 PARTS = ("metrics", "geometric_metrics")

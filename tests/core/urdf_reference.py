@@ -1,4 +1,4 @@
-"""A URDF read back independently of calib_core.kinematics (plain 4x4 products), and its tool
+"""A URDF read back independently of calib_core.models.kinematics (plain 4x4 products), and its tool
 point's RMSE on held-out rows; shared by tests/core/test_export*.py and benchmarks/bench_export.py."""
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from calib_core.io.dataset import Dataset
-from calib_core.registration import register_frame
+from calib_core.use.registration import register_frame
 
 
 def _rotation(rpy: np.ndarray) -> np.ndarray:

@@ -7,12 +7,11 @@ import re
 
 from fastapi import APIRouter, HTTPException
 
-from calib_core.algorithms import BASE_METHODS, REGISTRY, calibrator_class
-from calib_core.algorithms.constraints import Choice
-from calib_core.algorithms.constraints import describe as describe_constraints
+from calib_core.methods import BASE_METHODS, REGISTRY, calibrator_class
+from calib_core.methods.constraints import Choice
+from calib_core.methods.constraints import describe as describe_constraints
 from calib_core.jsonable import jsonable
 
-from calib_core.jsonable import jsonable
 from ...plots import method_color
 
 router = APIRouter(prefix="/algorithms", tags=["algorithms"])

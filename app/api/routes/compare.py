@@ -8,7 +8,7 @@ from fastapi.responses import JSONResponse
 from sqlalchemy import select
 from sqlalchemy.orm import selectinload
 
-from calib_core import stats
+from calib_core.analysis import stats
 
 from ... import plots
 from ...models import CalibrationJob

@@ -10,13 +10,13 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, JSONResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 
-from calib_core.campaign_program import read_campaign, write_program
-from calib_core.frames import frame_from_xyzabc, parse_frame
+from calib_core.robot.campaign_program import read_campaign, write_program
+from calib_core.models.frames import frame_from_xyzabc, parse_frame
 from calib_core.io.errors import DatasetError
-from calib_core.iso9283 import iso_report, read_measurements
-from calib_core.iso9283_html import report_html
-from calib_core.iso9283_plan import PLANES, plan_iso
-from calib_core.robot_programs import LANGUAGES, CampaignOptions
+from calib_core.robot.iso9283 import iso_report, read_measurements
+from calib_core.robot.iso9283_html import report_html
+from calib_core.robot.iso9283_plan import PLANES, plan_iso
+from calib_core.robot.programs import LANGUAGES, CampaignOptions
 
 from ... import iso9283_plots
 from ...schemas import Integer, Number

@@ -12,11 +12,11 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, Response, StreamingResponse
 from sqlalchemy import select
 
-from calib_core.algorithms import algorithm_keys
-from calib_core.algorithms.base import check_options
-from calib_core.algorithms.constraints import OptionError
+from calib_core.methods import algorithm_keys
+from calib_core.methods.base import check_options
+from calib_core.methods.constraints import OptionError
 from calib_core.io.checks import readings_text
-from calib_core.measurement import MEASUREMENTS
+from calib_core.models.measurement import MEASUREMENTS
 from calib_core.runspec import Checks, Identify, Method, RunSpec, SpecError, Split
 
 from ... import crud, export, lifecycle, plots

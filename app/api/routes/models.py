@@ -11,12 +11,12 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, Strict
 from sqlalchemy import func, select
 
-from calib_core.compensate import compensate, read_table
-from calib_core.export import export as export_model
-from calib_core.export import export_summary
+from calib_core.use.compensate import compensate, read_table
+from calib_core.use.export import export as export_model
+from calib_core.use.export import export_summary
 from calib_core.io.errors import DatasetError
-from calib_core.model_file import CalibratedModel
-from calib_core.validate import validate
+from calib_core.use.model_file import CalibratedModel
+from calib_core.use.validate import validate
 
 from ... import crud, export, plots
 from ...models import CalibratedModelFile, CalibrationJob, MeasurementSession, Validation
@@ -60,7 +60,7 @@ def loaded_model(db, job_id: int) -> tuple[Any, CalibratedModel]:
 
 @router.get("/jobs/{job_id}/model")
 def job_model(db: SessionDep, job_id: IdPath) -> JSONResponse:
-    """The calibrated model file (``calib_core.model_file``): geometry, setup and any non-geometric part."""
+    """The calibrated model file (``calib_core.use.model_file``): geometry, setup and any non-geometric part."""
     job, doc = stored_document(db, job_id)
     return JSONResponse(export.model_download(job, doc),
                         headers={"Content-Disposition": f'attachment; filename="job{job_id}-model.json"'})

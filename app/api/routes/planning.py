@@ -15,9 +15,9 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from sqlalchemy import func, select
 
 from calib_core.jsonable import jsonable
-from calib_core.plan_cli import poses_csv
-from calib_core.planning import DEFAULT_CABLE_RANGE, plan_poses
-from calib_core.simulation_truth import find_simulation, truth_comparison
+from calib_core.cli.plan import poses_csv
+from calib_core.planning.optimal_poses import DEFAULT_CABLE_RANGE, plan_poses
+from calib_core.simulate.truth import find_simulation, truth_comparison
 
 from ... import crud, lifecycle, plots
 from ...core.db import session_factory

@@ -12,12 +12,12 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 
-from calib_core.campaign_program import read_campaign, write_program
-from calib_core.frames import parse_frame
+from calib_core.robot.campaign_program import read_campaign, write_program
+from calib_core.models.frames import parse_frame
 from calib_core.io.errors import DatasetError
-from calib_core.program_filter import FilterOptions, decode, filter_program
-from calib_core.robot_programs import LANGUAGES, CampaignOptions, language_for
-from calib_core.robots import RobotModelError
+from calib_core.robot.program_filter import FilterOptions, decode, filter_program
+from calib_core.robot.programs import LANGUAGES, CampaignOptions, language_for
+from calib_core.models.robots import RobotModelError
 
 from ... import crud
 from ...schemas import Number
@@ -102,7 +102,7 @@ async def filter_job_program(
     download: Annotated[bool, Form(description="answer with the filtered file itself")] = False,
 ) -> Response:
     """The program with each Cartesian target rewritten so that the nominal controller drives the
-    calibrated tool onto it (``calib_core.program_filter``), and the summary: each target's
+    calibrated tool onto it (``calib_core.robot.program_filter``), and the summary: each target's
     correction and flags. Everything else in the file is byte-identical."""
     _, model = loaded_model(db, job_id)
     name = re.sub(r"[^A-Za-z0-9._-]", "_", PurePath(file.filename or "program").name) or "program"

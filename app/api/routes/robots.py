@@ -6,7 +6,7 @@ from typing import Annotated
 from fastapi import APIRouter, HTTPException, Query
 from sqlalchemy import func, select
 
-from calib_core.robots import RobotModelError, parse_robot
+from calib_core.models.robots import RobotModelError, parse_robot
 
 from ... import crud
 from ...models import Robot
@@ -26,7 +26,7 @@ def read_robots(db: SessionDep, skip: Annotated[int, Query(ge=0, le=MAX_ID)] = 0
 
 @router.post("", response_model=RobotPublic, status_code=201)
 def create_robot(db: SessionDep, robot_in: RobotCreate) -> Robot:
-    """Store a robot model file (validated by ``calib_core.robots.parse_robot``)."""
+    """Store a robot model file (validated by ``calib_core.models.robots.parse_robot``)."""
     try:
         model = parse_robot(robot_in.model_dump(exclude_none=True))
     except RobotModelError as exc:

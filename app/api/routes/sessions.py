@@ -9,7 +9,7 @@ from fastapi import APIRouter, File, Form, HTTPException, Query, UploadFile
 from fastapi.responses import JSONResponse
 from sqlalchemy import func, select
 
-from calib_core.kinematics import Chain, forward
+from calib_core.models.kinematics import Chain, forward
 
 from ... import crud, plots
 from ...models import FILENAME_MAX, NAME_MAX, CalibrationJob, CalibrationResult, MeasurementSession, Robot, Sample

@@ -1,0 +1,1 @@
+"""Identifiability, observability, metrics, statistics, plausibility, the calibrated region."""

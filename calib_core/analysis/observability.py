@@ -1,0 +1,180 @@
+"""How well a set of poses determines the identified parameters.
+
+Everything here works on the *scaled regressor* ``G = J diag(s)``: the
+measurement Jacobian (rows: readings, mm; columns: identified parameters)
+times each parameter's typical error size ``s`` (:data:`parameters.SETUP_SCALE`,
+:data:`parameters.KINEMATIC_SCALE`), so that a column is "mm of reading per
+typical error" whatever the parameter's unit. With the singular values
+``s_1 >= ... >= s_n`` of ``G`` (m rows):
+
+=====  ===========================  ===============================================
+O1     (s_1 ... s_n)^(1/n) / sqrt(m)  D-optimality (Borm & Menq), per reading
+O2     s_n / s_1                     inverse condition number
+O3     s_n                           minimum singular value (worst direction)
+O4     s_n^2 / s_1                   noise amplification index (Nahvi & Hollerbach)
+O5     1 / sum(1 / s_i)              (Sun & Hollerbach)
+=====  ===========================  ===============================================
+
+The condition number warned about (rule of thumb: above 100) is that of the
+unit-norm column scaling at the estimate (``condition_number_unit_columns``);
+:mod:`identifiability` reports the same quantity at the start point, before the
+fit, where it decides what to drop: the two differ as the linearisation points
+do, so every output names which one it shows ("before the fit" / "at the
+estimate"). ``condition_number`` here is that of the typical-error scaling. The
+correlation matrix of the estimates and the variance inflation factors do not
+depend on any column scaling.
+"""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from calib_core.models.measurement import CalibrationModel
+
+CORRELATION_LIMIT = 0.9
+CONDITION_LIMIT = 100.0
+
+
+def scaled_regressor(model: CalibrationModel, joints: np.ndarray, values: np.ndarray | None = None,
+                     mask: np.ndarray | None = None) -> np.ndarray:
+    """``J diag(scale)`` of the identified parameters, shape (N * dim, n); mm per typical error."""
+    values = model.values if values is None else values
+    mask = model.mask if mask is None else mask
+    _, J = model.jacobian_full(values, joints)
+    return J[:, :, mask].reshape(-1, int(mask.sum())) * model.params.scale[mask]
+
+
+def _triangular(G: np.ndarray) -> np.ndarray:
+    """R of ``G = Q R`` (n, n) for a tall G: same singular values, column norms and G^T G."""
+    return np.linalg.qr(G, mode="r") if G.shape[0] > G.shape[1] else G
+
+
+def indices(G: np.ndarray) -> dict:
+    """Observability indices O1-O5 and condition numbers of a regressor ``G`` (m, n)."""
+    m, n = G.shape
+    if n == 0 or m == 0:
+        return {"O1": None, "O2": None, "O3": None, "O4": None, "O5": None,
+                "condition_number": None, "condition_number_unit_columns": None, "log_det": None}
+    G = _triangular(G)
+    s = np.linalg.svd(G, compute_uv=False)
+    smin, smax = s[-1], s[0]
+    norms = np.linalg.norm(G, axis=0)
+    unit = np.linalg.svd(G / np.where(norms > 0, norms, 1.0), compute_uv=False)
+    with np.errstate(divide="ignore"):
+        logs = np.log(s)
+        return {"O1": float(np.exp(logs.mean()) / np.sqrt(m)), "O2": float(smin / smax), "O3": float(smin),
+                "O4": float(smin ** 2 / smax), "O5": float(1.0 / np.sum(1.0 / s)) if smin > 0 else 0.0,
+                "condition_number": float(smax / smin) if smin > 0 else float("inf"),
+                "condition_number_unit_columns": float(unit[0] / unit[-1]) if unit[-1] > 0 else float("inf"),
+                "log_det": float(2.0 * logs.sum())}
+
+
+def correlation(G: np.ndarray) -> np.ndarray:
+    """Correlation matrix (n, n) of least-squares estimates with regressor G: from (G^T G)^-1."""
+    norms = np.linalg.norm(G, axis=0)
+    cov = np.linalg.pinv((G / norms).T @ (G / norms))
+    sd = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
+    return np.clip(cov / np.outer(sd, sd), -1.0, 1.0)
+
+
+def variance_inflation(G: np.ndarray) -> np.ndarray:
+    """Uncentred variance inflation factors (n,): ``|g_i|^2 [(G^T G)^-1]_ii``.
+
+    The factor by which the other columns inflate an estimate's variance, i.e.
+    ``1 / (1 - R_i^2)`` with ``R_i^2`` the share of column i that the others explain.
+    """
+    norms = np.linalg.norm(G, axis=0)
+    Gs = G / norms
+    return np.diag(np.linalg.pinv(Gs.T @ Gs)).copy()
+
+
+def _joint(name: str) -> int | None:
+    match = re.fullmatch(r"(?:a|d|theta|alpha|beta)(\d+)", name)
+    return int(match.group(1)) if match else None
+
+
+SETUP_FIX = {"tool": "fix the tool point to a measured value (--fix-tool)",
+             "anchor": "fix the cable exit point to a measured value (--fix-anchor)",
+             "cable": "zero the cable sensor and fix its offset (--no-cable-offset)",
+             "tracker_rotation": "give the tracker frame from a separate registration",
+             "tracker_translation": "give the tracker frame from a separate registration"}
+
+
+def advice(name_a: str, group_a: str, name_b: str, group_b: str, measurement: str) -> str:
+    """What to do about one strongly correlated pair of estimates."""
+    steps = []
+    joints = sorted({j for j in (_joint(name_a), _joint(name_b)) if j is not None})
+    if joints:
+        what = ", ".join(f"joint {j}" for j in joints)
+        steps.append(f"measure more poses that spread {what} over its range "
+                     "(armcal plan --existing suggests them)")
+        if any(j >= 4 for j in joints):
+            steps.append("use a tool point further off the flange axis")
+    for name, group in ((name_a, group_a), (name_b, group_b)):
+        if group in SETUP_FIX and SETUP_FIX[group] not in steps:
+            steps.append(SETUP_FIX[group])
+    if not joints and measurement == "cable":
+        steps.append("measure poses with more varied tool orientation and cable direction")
+    return "; or ".join(steps)
+
+
+def diagnose(model: CalibrationModel, joints: np.ndarray, values: np.ndarray | None = None,
+             limit: float = CORRELATION_LIMIT, condition_limit: float = CONDITION_LIMIT) -> dict:
+    """Correlations, variance inflation, indices and warnings for the identified parameters.
+
+    Parameters
+    ----------
+    model : CalibrationModel
+        Its mask is the identified set.
+    joints : ndarray, shape (N, nj), rad
+        The poses the fit used.
+    values : ndarray, shape (n_full,), optional
+        Where to linearise (the estimate); default the model's values.
+
+    Returns
+    -------
+    dict
+        ``names``, ``correlation`` (n x n), ``vif`` (n,), ``indices`` (:func:`indices`),
+        ``correlated_pairs`` (``{"a", "b", "r", "advice"}``, |r| > ``limit``, strongest
+        first), ``weakest_direction`` (the parameters with the largest share in the
+        worst-determined combination) and ``warnings`` (plain sentences).
+    """
+    G = _triangular(scaled_regressor(model, joints, values))
+    n_rows = len(joints) * model.dim
+    names = model.names
+    groups = [g for g, m in zip(model.params.groups, model.mask) if m]
+    ix = indices(G)
+    ix["O1"] = None if ix["O1"] is None else ix["O1"] * np.sqrt(G.shape[0] / n_rows)   # per reading
+    out = {"names": names, "indices": ix, "correlation_limit": limit,
+           "condition_limit": condition_limit, "correlation": [], "vif": [], "correlated_pairs": [],
+           "weakest_direction": [], "warnings": []}
+    if not names:
+        return out
+    R = correlation(G)
+    out["correlation"] = R
+    out["vif"] = variance_inflation(G)
+    iu, ju = np.triu_indices(len(names), k=1)
+    strong = np.flatnonzero(np.abs(R[iu, ju]) > limit)
+    strong = strong[np.argsort(-np.abs(R[iu[strong], ju[strong]]))]
+    for k in strong:
+        i, j = iu[k], ju[k]
+        out["correlated_pairs"].append({"a": names[i], "b": names[j], "r": float(R[i, j]),
+                                        "advice": advice(names[i], groups[i], names[j], groups[j],
+                                                         model.measurement)})
+    norms = np.linalg.norm(G, axis=0)
+    _, _, Vt = np.linalg.svd(G / norms, full_matrices=False)
+    weak = Vt[-1] ** 2
+    order = np.argsort(-weak)
+    out["weakest_direction"] = [{"name": names[i], "share": float(weak[i])} for i in order[:4] if weak[i] > 0.05]
+    cond = out["indices"]["condition_number_unit_columns"]
+    if cond > condition_limit:
+        members = ", ".join(d["name"] for d in out["weakest_direction"])
+        out["warnings"].append(
+            f"condition number at the estimate (unit columns) {cond:,.0f} exceeds {condition_limit:g}: the combination of "
+            f"{members} is weakly determined; its estimates follow the noise and the non-geometric "
+            "error (see the correlated pairs; --drop-near-degenerate drops such parameters)")
+    for pair in out["correlated_pairs"][:5]:
+        out["warnings"].append(f"{pair['a']} and {pair['b']} are correlated (r = {pair['r']:+.3f}): "
+                               f"{pair['advice']}")
+    return out

@@ -1,0 +1,1 @@
+"""The ``armcal`` command line: one module per command group."""

@@ -1,0 +1,129 @@
+"""The stacking ensemble's combiner: folds, convex weights, and the discrete super learner.
+
+* :func:`~.inner_validation.cv_folds` and :func:`joint_blocks` cut the training samples into folds: at random,
+  or blocked in joint space (k-means clusters of the standardised joint angles, so that a held-out
+  fold is a part of the workspace the other folds did not cover and the out-of-fold predictions
+  include extrapolation);
+* :func:`convex_weights` fits ``a >= 0, sum a = 1`` to out-of-fold predictions;
+* :func:`stack_losses` cross-validates the combiner itself over the points (no member refitted):
+  per point, the squared error of the convex combination shrunk towards equal weights by each
+  share of ``SHRINKAGES``;
+* :func:`choose` is the discrete super learner: every member alone and the stack are candidates;
+  the stack keeps its shrinkage by the one-standard-error rule, and a member replaces the stack
+  when its out-of-fold error is lower by more than ``margin`` paired standard errors.
+
+Losses are per point ``w_i |y_i - p_i|^2`` (mm^2) over the points of non-zero weight.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import nnls
+
+from calib_core.methods.inner_validation import cv_folds
+from calib_core.methods.rbf import kmeans
+
+# Shares of the fitted weights the stack may keep (the rest is equal weights).
+SHRINKAGES = (0.0, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
+
+
+def joint_blocks(joints: np.ndarray, weight: np.ndarray, k: int, rng: np.random.Generator) -> list[np.ndarray]:
+    """``k`` folds of the samples with non-zero weight, blocked in joint space.
+
+    The joints (N, nj) rad of those samples are standardised per joint and cut into ``k``
+    k-means clusters (seeded from ``rng``); each cluster is a fold. Empty clusters are dropped;
+    with fewer than two left the folds are random.
+    """
+    active = np.flatnonzero(weight > 0)
+    if not 2 <= k <= len(active):
+        raise ValueError(f"cv_folds: expected 2 <= cv_folds <= {len(active)} (weighted samples), got {k}")
+    q = joints[active]
+    sd = q.std(axis=0)
+    X = (q - q.mean(axis=0)) / np.where(sd > 1e-12, sd, 1.0)
+    centres = kmeans(X, np.ones(len(X)), k, rng)
+    label = np.argmin(((X[:, None, :] - centres[None]) ** 2).sum(-1), axis=1)
+    folds = [active[label == c] for c in range(len(centres)) if np.any(label == c)]
+    return folds if len(folds) >= 2 else cv_folds(weight, k, rng)
+
+
+def convex_weights(predictions: np.ndarray, target: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """``a >= 0, sum a = 1`` minimising ``sum_i w_i |target_i - sum_m a_m P_mi|^2``.
+
+    predictions (M, N, dim), target (N, dim), weight (N,) -> a (M,).
+    """
+    ref = predictions.mean(axis=0)
+    sw = np.sqrt(weight)[:, None]
+    D = ((predictions - ref) * sw).reshape(len(predictions), -1).T
+    r = ((target - ref) * sw).ravel()
+    big = 1e3 * max(float(np.linalg.norm(D)), 1.0)
+    A = np.vstack([D, np.full((1, len(predictions)), big)])
+    a, _ = nnls(A, np.concatenate([r, [big]]))
+    return a / a.sum()
+
+
+def point_losses(predictions: np.ndarray, target: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """``w_i |target_i - P_mi|^2``: (M, N) for predictions (M, N, dim)."""
+    return weight * np.sum((target - predictions) ** 2, axis=-1)
+
+
+def stack_losses(predictions: np.ndarray, target: np.ndarray, weight: np.ndarray,
+                 rng: np.random.Generator, folds: int = 10) -> np.ndarray:
+    """Cross-validated per-point losses (L, N) of the shrunk stack, one row per ``SHRINKAGES``.
+
+    The points (all of non-zero weight) are cut into ``folds`` folds by ``rng``; convex weights
+    fitted on the other folds, shrunk ``lam * a + (1 - lam) / M``, predict each held-out point.
+    """
+    m, n = predictions.shape[:2]
+    equal = np.full(m, 1.0 / m)
+    lams = np.array(SHRINKAGES)
+    loss = np.zeros((len(lams), n))
+    for fold in np.array_split(rng.permutation(n), min(folds, n)):
+        fit = np.delete(np.arange(n), fold)
+        a = convex_weights(predictions[:, fit], target[fit], weight[fit])
+        mix = lams[:, None] * a + (1.0 - lams[:, None]) * equal          # (L, M)
+        r = target[fold] - np.einsum("lm,mnd->lnd", mix, predictions[:, fold])
+        loss[:, fold] = weight[fold] * np.sum(r ** 2, axis=-1)
+    return loss
+
+
+def one_standard_error(loss: np.ndarray) -> int:
+    """Index of the first row (the simplest) of ``loss`` (K, N) whose mean is within one paired
+    standard error of the lowest row's."""
+    d = loss - loss[int(np.argmin(loss.sum(axis=1)))]
+    within = d.mean(axis=1) <= d.std(axis=1, ddof=1) / np.sqrt(loss.shape[1])
+    return int(np.argmax(within))
+
+
+def choose(predictions: np.ndarray, target: np.ndarray, weight: np.ndarray, rng: np.random.Generator,
+           margin: float = 1.0) -> dict:
+    """The discrete super learner over out-of-fold predictions (M, N, dim) of M members.
+
+    Candidates: the stack (convex weights shrunk by the one-standard-error share) and each
+    member alone. The member with the lowest mean loss replaces the stack when its paired
+    difference to the stack's cross-validated loss is below ``-margin`` standard errors.
+
+    Returns
+    -------
+    dict
+        ``{"weights" (M,), "choice" ('stack' or a member index), "shrinkage", "stack_loss",
+        "member_loss" (M,), "difference": {"mean", "se"}}`` (mean losses, mm^2).
+    """
+    active = np.flatnonzero(weight > 0)
+    P, y, w = predictions[:, active], target[active], weight[active]
+    m = len(P)
+    fitted = convex_weights(P, y, w)
+    members = point_losses(P, y, w)
+    if m == 1 or len(active) < 4:
+        return {"weights": fitted, "choice": "stack", "shrinkage": 1.0, "stack_loss": float(members[0].mean()),
+                "member_loss": members.mean(axis=1), "difference": {"mean": 0.0, "se": 0.0}}
+    losses = stack_losses(P, y, w, rng)
+    k = one_standard_error(losses)
+    lam = float(SHRINKAGES[k])
+    stack = losses[k]
+    best = int(np.argmin(members.mean(axis=1)))
+    d = members[best] - stack
+    se = float(d.std(ddof=1) / np.sqrt(len(d)))
+    out = {"shrinkage": lam, "stack_loss": float(stack.mean()), "member_loss": members.mean(axis=1),
+           "difference": {"mean": float(d.mean()), "se": se}}
+    if d.mean() < -margin * se:
+        return {**out, "weights": np.eye(m)[best], "choice": best}
+    return {**out, "weights": lam * fitted + (1.0 - lam) / m, "choice": "stack"}

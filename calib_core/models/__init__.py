@@ -1,0 +1,1 @@
+"""Kinematic and measurement models: the arm, its parameters, frames, the shipped robots."""

@@ -1,0 +1,1 @@
+"""Pose planning: D-/A-optimal designs and pose sampling."""

@@ -1,0 +1,1 @@
+"""The robot side: measurement programs out, programs filtered in, ISO 9283."""

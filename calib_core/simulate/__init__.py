@@ -1,0 +1,1 @@
+"""Simulated sessions with their ground truth: presets, sensor, the simulated robot."""
