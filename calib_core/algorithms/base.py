@@ -224,6 +224,11 @@ class Calibrator:
         return out
 
     @classmethod
+    def option_constraints_for(cls, options: dict) -> dict[str, list]:
+        """The constraints that check ``options`` (an ensemble's depend on its member list)."""
+        return cls.option_constraints()
+
+    @classmethod
     def option_defaults(cls) -> dict:
         """``{public option: default}`` (a stage option's default is its default stage's)."""
         params = cls().get_params()
@@ -308,8 +313,7 @@ class Calibrator:
                 raise OptionError(f"options.{stage}: expected {expected.__name__} (the {stage} stage), "
                                   f"got {type(getattr(self, stage)).__name__}")
         if registered:
-            params = self.get_params()
-            check_options(cls, {name: params[name] for name in cls.option_names()})
+            check_options(cls, {n: v for n, v in self.get_params().items() if n != "random_state"})
 
     def fit(self, train: Dataset, model: CalibrationModel, sample_weight=None,
             progress: Progress | None = None) -> "Calibrator":
@@ -367,8 +371,14 @@ class Calibrator:
 
 
 def clone(estimator: Calibrator, **options) -> Calibrator:
-    """A new unfitted estimator with ``estimator``'s options (its stages cloned too), then
-    ``options`` set (``set_params`` names)."""
-    params = {name: clone(value) if name in estimator.stages else value
-              for name, value in estimator.get_params(deep=False).items()}
+    """A new unfitted estimator with ``estimator``'s options (its stages and a dict of named
+    estimators cloned too), then ``options`` set (``set_params`` names)."""
+    def copy(value):
+        if isinstance(value, Calibrator):
+            return clone(value)
+        if isinstance(value, dict) and value and all(isinstance(v, Calibrator) for v in value.values()):
+            return {k: clone(v) for k, v in value.items()}
+        return value
+
+    params = {name: copy(value) for name, value in estimator.get_params(deep=False).items()}
     return type(estimator)(**params).set_params(**options)

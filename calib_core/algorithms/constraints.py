@@ -241,11 +241,11 @@ def check_options(method, options: dict, prefix: str = "options") -> dict:
         raise OptionError(f"{prefix}: expected an object of {cls.key}'s options")
     if "random_state" in options:
         raise OptionError(f"{prefix}.random_state: the run's 'seed' sets it")
+    constraints = cls.option_constraints_for(options)
     names = cls.option_names()
-    unknown = sorted(set(options) - set(names))
+    unknown = sorted(set(options) - set(names) - set(constraints))
     if unknown:
         raise OptionError(f"{prefix}: unknown option(s) {unknown} for {cls.key}; known: {names}")
-    constraints = cls.option_constraints()
     out = {}
     for name, value in options.items():
         if name not in constraints:

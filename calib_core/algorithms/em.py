@@ -29,7 +29,10 @@ robot file has no such alternative are left out (``extra["left_out_members"]``).
 parameters are not those of the run's robot file, so the reported parameters come from the
 member of highest weight on the run's own parameterisation. Inside the ensemble the networks
 run fixed settings (``MEMBER_OPTIONS``, and lighter ``COMPENSATOR_OPTIONS`` for the b of
-"a+b"). Every member holds its learned corrections at the ends of its calibrated ranges;
+"a+b"). Each member and each base is a named estimator (:meth:`BoostingEnsemble.member`), its
+option ``name__option`` (``phys3__harmonics``, ``phys3+rbf__n_centers``; scikit-learn's
+stacking convention); a boosting round's method is the ``base`` stage's estimator of that key
+(``base__ga__generations``). Every member holds its learned corrections at the ends of its calibrated ranges;
 the members, their settings and the combiner's rule were chosen on tuning seeds, not on the
 ones ``benchmarks/bench_accuracy.py`` reports.
 
@@ -58,10 +61,10 @@ from .constraints import Choice, Interval, Members, MethodOptions, Methods
 from .. import metrics
 from ..identifiability import same_setup_model
 from ..robots import load_robot
-from .registry import BASE_METHODS, make_calibrator
-from .base import Calibrator, CalibrationResult, Silent, notify, share
+from .registry import BASE_METHODS, algorithm_keys, calibrator_class, make_calibrator
+from .base import Calibrator, CalibrationResult, Silent, clone, notify, share
 from .combiner import choose, joint_blocks
-from .compensator import compensate
+from .compensator import fit_on
 from .ensemble_blocks import RobotModelBlock, ShiftedJointsBlock, StackBlock, WeightedMedianBlock, weighted_median
 from .inner_validation import cv_folds, inner_split, weighted_mse
 
@@ -96,6 +99,36 @@ def parse_member(name: str) -> tuple[str, str, str]:
     return base, base.partition("@")[2], comp
 
 
+def estimator_names(members) -> list[str]:
+    """The named estimators of ``members`` (sorted): each member, and each member's base (the
+    ``a`` of "a+b", fitted once and shared by the members on it)."""
+    return sorted({*members, *(parse_member(n)[0] for n in members)})
+
+
+def part_of(name: str) -> str:
+    """The method key or variant an estimator ``name`` runs: b of "a+b", else the name before "@"."""
+    base, _, comp = parse_member(name)
+    return comp or base.partition("@")[0]
+
+
+def default_member(name: str) -> Calibrator:
+    """The unfitted estimator ``name`` with the ensemble's settings: the b of "a+b" with
+    ``COMPENSATOR_OPTIONS``; a member or base with ``MEMBER_OPTIONS`` and its variant's options."""
+    part = part_of(name)
+    if parse_member(name)[2]:
+        return make_calibrator(part, **COMPENSATOR_OPTIONS.get(part, {}))
+    key, options = VARIANTS.get(part, (part, {}))
+    return make_calibrator(key, **{**MEMBER_OPTIONS.get(key, {}), **options})
+
+
+def _nested(prefix: str, estimator_or_class, values: bool) -> dict:
+    """``{prefix__option: value}`` of an estimator (``values``) or ``{prefix__option: constraints}``
+    of a method class; ``random_state`` is the ensemble's to give."""
+    if values:
+        return {f"{prefix}__{o}": v for o, v in estimator_or_class.get_params().items() if o != "random_state"}
+    return {f"{prefix}__{o}": c for o, c in estimator_or_class.option_constraints().items()}
+
+
 class _ShiftedJoints:
     """A joint-error network (bp) on top of ``phys``: bp sees the joints phys corrected."""
 
@@ -128,9 +161,13 @@ class BoostingEnsemble(Calibrator):
         Members of 'stack'/'select': method keys or ``VARIANTS`` names, optionally on another
         parameterisation (``"phys@mdh"``), or "a+b" for compensator b on the fitted member a
         (default ``DEFAULT_MEMBERS``).
+    estimators : dict or None
+        ``{name: unfitted estimator}`` of the members and their bases (:func:`estimator_names`)
+        set otherwise than :func:`default_member`; reached as ``name__option``.
     member_options : dict or None
-        ``{member key or variant: {option: value}}`` over ``MEMBER_OPTIONS`` (a member on its
-        own) or ``COMPENSATOR_OPTIONS`` (the b of "a+b"); e.g. ``{"svm": ...}`` reaches both.
+        The form's (and the older) name of the members' options: ``{member key or variant:
+        {option: value}}``, each set as ``name__option`` of every estimator that runs it (the b
+        of "a+b" or the member before "@"); e.g. ``{"svm": ...}`` reaches "svm" and "ekf+svm".
     cv : {'random', 'blocked'}
         Folds of the stacking cross-validation at random (default) or blocked in joint space
         (measured on random and joint-range splits: random did as well or better on both).
@@ -147,8 +184,12 @@ class BoostingEnsemble(Calibrator):
         Drucker's loss of the relative point error ('adaboost').
     learning_rate : float
         Shrinks each boosting round's reweighting and vote (> 0; 1 is Drucker's).
+    base : dict or None
+        The ``base`` stage: ``{method key: unfitted estimator}`` of the boosting rounds (and
+        ``member_compensator``) set otherwise than the method's defaults; ``base__key__option``.
     base_options : dict or None
-        ``{method key: {option: value}}`` for the boosting rounds.
+        The form's (and the older) name of the rounds' options: ``{method key: {option: value}}``
+        (``base__key__option``).
     member_compensator : {'bp', 'svm', 'ann', 'rbf'} or None
         Completes each geometric boosting round (default 'bp'; not ``phys``, a hybrid whose
         joint corrections a network on its geometry alone would drop).
@@ -162,6 +203,8 @@ class BoostingEnsemble(Calibrator):
     kind = "ensemble"
     transfer = "partial"
     transfer_note = "each member's own rule (see the members' methods), with the same weights"
+    # the dicts of options the ensemble took before its members were estimators (and the form's)
+    legacy_names = {"member_options": "estimators", "base_options": "base"}
     _parameter_constraints = {
         "combine": [Choice(COMBINES)],
         "members": [Members(variants=tuple(VARIANTS), compensators=MEMBER_COMPENSATORS, exclude=("em",),
@@ -179,34 +222,146 @@ class BoostingEnsemble(Calibrator):
         "member_compensator": [None, Choice(("bp", "svm", "ann", "rbf"))],
     }
 
-    def __init__(self, combine: str = "stack", members=DEFAULT_MEMBERS, member_options=None,
+    def __init__(self, combine: str = "stack", members=DEFAULT_MEMBERS, estimators=None,
                  cv: str = "random", cv_folds: int = 5, select_margin: float = 1.0, methods=BASE_METHODS,
-                 loss: str = "linear", learning_rate: float = 1.0, base_options=None,
+                 loss: str = "linear", learning_rate: float = 1.0, base=None,
                  member_compensator: str | None = "bp", validation_fraction: float = 0.2, random_state=0):
         self.combine = combine
         self.members = members
-        self.member_options = member_options
+        self.estimators = dict(estimators or {})
         self.cv = cv
         self.cv_folds = cv_folds
         self.select_margin = select_margin
         self.methods = methods
         self.loss = loss
         self.learning_rate = learning_rate
-        self.base_options = base_options
+        self.base = dict(base or {})
         self.member_compensator = member_compensator
         self.validation_fraction = validation_fraction
         self.random_state = random_state
 
+    # ---- the named estimators ------------------------------------------------------------
+
+    def member(self, name: str) -> Calibrator:
+        """The unfitted estimator ``name`` (a member or a member's base): the one set, else the default."""
+        return self.estimators[name] if name in self.estimators else default_member(name)
+
+    def round_method(self, key: str) -> Calibrator:
+        """The unfitted estimator of the boosting rounds of method ``key`` (the ``base`` stage's)."""
+        return self.base[key] if key in self.base else make_calibrator(key)
+
+    @classmethod
+    def _names(cls, members) -> list[str]:
+        """:func:`estimator_names` of ``members``; none while ``members`` breaks its constraint."""
+        return estimator_names(members) if cls._parameter_constraints["members"][0].accepts(members) else []
+
+    @classmethod
+    def _round_keys(cls, methods, member_compensator) -> list[str]:
+        """Method keys of the rounds and the round compensator (those valid), once each."""
+        keys = list(methods) if cls._parameter_constraints["methods"][0].accepts(methods) else []
+        if member_compensator in MEMBER_COMPENSATORS:
+            keys.append(member_compensator)
+        return list(dict.fromkeys(keys))
+
+    @classmethod
+    def option_names(cls) -> list[str]:
+        """The form's options: the own ones, with the members' and the rounds' as their dicts
+        (``member_options``, ``base_options``), since ``name__option`` names depend on ``members``."""
+        dicts = {stage: old for old, stage in cls.legacy_names.items()}
+        return [dicts.get(n, n) for n in cls._option_names() if n != "random_state"]
+
+    @classmethod
+    def option_defaults(cls) -> dict:
+        params = cls().get_params(deep=False)
+        return {name: params.get(name) for name in cls.option_names()}
+
+    @classmethod
+    def option_constraints_for(cls, options: dict) -> dict[str, list]:
+        """The form's constraints and ``name__option`` / ``base__key__option`` ones for the members,
+        rounds and ``base__key`` methods ``options`` names (the defaults where it names none)."""
+        em = cls()
+        out = cls.option_constraints()
+        for name in cls._names(options.get("members", em.members)):
+            out.update(_nested(name, type(default_member(name)), values=False))
+        given = {n.split("__")[1] for n in options if n.startswith("base__") and n.count("__") > 1}
+        keys = cls._round_keys(options.get("methods", em.methods), options.get("member_compensator",
+                                                                               em.member_compensator))
+        for key in dict.fromkeys([*keys, *(k for k in given if k in algorithm_keys() and k != cls.key)]):
+            out.update(_nested(f"base__{key}", calibrator_class(key), values=False))
+        return out
+
+    def get_params(self, deep: bool = True) -> dict:
+        """Options as given to ``__init__``; ``deep``: the members' and the rounds' estimators as
+        ``name__option`` and ``base__key__option`` instead of ``estimators`` and ``base``."""
+        out = super().get_params(deep=False)
+        if not deep:
+            return out
+        del out["estimators"], out["base"]
+        for name in self._names(self.members):
+            out.update(_nested(name, self.member(name), values=True))
+        for key in self._round_keys(self.methods, self.member_compensator):
+            out.update(_nested(f"base__{key}", self.round_method(key), values=True))
+        return out
+
+    def translate_legacy(self, options: dict) -> dict:
+        """``{new name: (value, the name the user gave)}``: ``member_options[part][option]`` for
+        each estimator of the members (given or current) that runs ``part`` (:func:`part_of`),
+        ``base_options[key][option]`` as ``base__key__option``."""
+        names = self._names(options.get("members", self.members))
+        out = {}
+        for name, value in options.items():
+            if name == "member_options":
+                out.update({f"{n}__{k}": (v, f"{name}.{part}.{k}") for part, given in (value or {}).items()
+                            for k, v in given.items() for n in names if part_of(n) == part})
+            elif name == "base_options":
+                out.update({f"base__{key}__{k}": (v, f"{name}.{key}.{k}") for key, given in (value or {}).items()
+                            for k, v in given.items()})
+            else:
+                out[name] = (value, name)
+        return out
+
+    def set_params(self, **options) -> "BoostingEnsemble":
+        """Set own options, a member's or base's option as ``name__option``, a round method's as
+        ``base__key__option``, or by ``member_options`` / ``base_options``.
+
+        Raises ValueError naming each unknown option as it was given; nothing is set then.
+        """
+        given = self.translate_legacy(options)
+        own = {n: dict(v or {}) if n in self.legacy_names.values() else v
+               for n, (v, _) in given.items() if n in self._option_names()}
+        view = {n: getattr(self, n) for n in self._option_names()} | own
+        unknown = []
+        for name, (_, label) in given.items():
+            target, _, option = name.partition("__")
+            if target == "base" and option:
+                key, _, option = option.partition("__")
+                reachable = key in algorithm_keys() and key != self.key and \
+                    option in type(view["base"].get(key) or calibrator_class(key)()).option_names()
+            elif option:
+                reachable = target in self._names(view["members"]) and option in type(
+                    view["estimators"].get(target) or default_member(target)).option_names()
+            else:
+                reachable = name in own
+            if not reachable:
+                unknown.append(label)
+        if unknown:
+            raise ValueError(f"{self.key}: unknown option(s) {sorted(unknown)}; known: {self.option_names()} "
+                             f"and name__option of {self._names(view['members'])} and base__key__option")
+        for name, value in own.items():
+            setattr(self, name, value)
+        for name, (value, _) in given.items():
+            target, _, option = name.partition("__")
+            if target == "base" and option:
+                key, _, option = option.partition("__")
+                self.base.setdefault(key, make_calibrator(key)).set_params(**{option: value})
+            elif option:
+                self.estimators.setdefault(target, default_member(target)).set_params(**{option: value})
+        return self
+
     # ---- stacking -------------------------------------------------------------------------
 
-    def _options(self, name, defaults=MEMBER_OPTIONS):
-        """Method key and options of a member or variant ``name`` (``defaults``: the role's settings)."""
-        key, options = VARIANTS.get(name, (name, {}))
-        return key, {**defaults.get(key, {}), **options, **(self.member_options or {}).get(name, {})}
-
-    def _make(self, name, seed, defaults=MEMBER_OPTIONS):
-        key, options = self._options(name.partition("@")[0], defaults)
-        return make_calibrator(key, **options, random_state=seed)
+    def _make(self, name, seed):
+        return clone(self.member(name), random_state=seed)
 
     def _models(self, train, model, weight):
         """``{parameterisation: model}`` for the members ('' is the run's), and the members left
@@ -253,13 +408,11 @@ class BoostingEnsemble(Calibrator):
             if comp_key == "bp":
                 shift = getattr(base, "joint_errors", None)
                 shifted = train if shift is None else replace(train, joints=train.joints + shift(train.joints))
-                net = self._make("bp", seed, COMPENSATOR_OPTIONS)
+                net = self._make(name, seed)
                 net.fit(shifted, base.model_, sample_weight=weight, progress=member_progress)
                 member = net if shift is None else _ShiftedJoints(base, net)
             else:
-                key, options = self._options(comp_key, COMPENSATOR_OPTIONS)
-                member = compensate(base, train, key, sample_weight=weight, random_state=seed,
-                                    progress=member_progress, **options)
+                member = fit_on(self._make(name, seed), base, train, weight, member_progress)
             member.seconds_ = time.perf_counter() - start + base.seconds_
             fitted[name] = member
         return fitted, bases
@@ -285,10 +438,6 @@ class BoostingEnsemble(Calibrator):
         return oof, seconds
 
     def _fit_stack(self, train, model, weight, rng, progress):
-        for name in self.members:
-            base, _, comp = parse_member(name)
-            for part in filter(None, (base.partition("@")[0], comp)):
-                self._make(part, 0)   # unknown keys and options fail before any fitting
         models, left_out = self._models(train, model, weight)
         names = [n for n in self.members if parse_member(n)[1] in models]
         if not names:
@@ -364,7 +513,6 @@ class BoostingEnsemble(Calibrator):
         if self.loss not in LOSSES:
             raise ValueError(f"em: loss must be one of {sorted(LOSSES)}, got {self.loss!r}")
         loss = LOSSES[self.loss]
-        options = self.base_options or {}
         w_fit, w_val = inner_split(weight, float(self.validation_fraction), rng)
         w = w_fit / w_fit.sum()
         active = w > 0
@@ -372,12 +520,11 @@ class BoostingEnsemble(Calibrator):
         for t, key in enumerate(self.methods):
             seed = int(rng.integers(2 ** 31))
             sub = share(progress, t / len(self.methods), (t + 1) / len(self.methods), f"em round {t + 1}: ")
-            cal = make_calibrator(key, **options.get(key, {}), random_state=seed)
+            cal = clone(self.round_method(key), random_state=seed)
             cal.fit(train, model, sample_weight=w * active.sum(), progress=sub)
             member = cal
             if self.member_compensator and cal.kind == "geometric":
-                member = make_calibrator(self.member_compensator, random_state=seed,
-                                         **options.get(self.member_compensator, {}))
+                member = clone(self.round_method(self.member_compensator), random_state=seed)
                 member.fit(train, cal.model_, sample_weight=w * active.sum(), progress=Silent(progress))
             e = np.abs(metrics.point_errors(train.measurements, member.predict(train.joints)))
             rel = e / max(e[active].max(), 1e-300)

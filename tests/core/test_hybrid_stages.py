@@ -63,9 +63,6 @@ def test_options_of_a_model_file_written_before_rebuild_its_estimator(key, measu
     fixture's data (benchmarks/write_model_fixtures.py), the method predicts what it did then."""
     doc = json.loads((FIXTURES / f"{key}-{measurement}.json").read_text())
     check = json.loads((FIXTURES / f"{key}-{measurement}.check.json").read_text())
-    if key == "em":              # the stack's old options are its own names; rebuilding is enough
-        assert make_calibrator(key, **doc["options"]).get_params() == doc["options"]
-        return
     preset = "paper" if measurement == "cable" else "laser-tracker"
     data, truth = simulate(replace(PRESETS[preset], n_poses=60), seed=7)
     run = run_calibration(data, truth.robot, truth.run_spec.with_method(key, doc["options"]))
