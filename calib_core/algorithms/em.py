@@ -121,6 +121,12 @@ def default_member(name: str) -> Calibrator:
     return make_calibrator(key, **{**MEMBER_OPTIONS.get(key, {}), **options})
 
 
+def _option_of(part: str, option: str) -> bool:
+    """Whether ``option`` is one of the method ``part`` (a key or a ``VARIANTS`` name) runs."""
+    key = VARIANTS.get(part, (part,))[0]
+    return key in algorithm_keys() and option in calibrator_class(key).option_names()
+
+
 def _nested(prefix: str, estimator_or_class, values: bool) -> dict:
     """``{prefix__option: value}`` of an estimator (``values``) or ``{prefix__option: constraints}``
     of a method class; ``random_state`` is the ensemble's to give."""
@@ -306,13 +312,16 @@ class BoostingEnsemble(Calibrator):
     def translate_legacy(self, options: dict) -> dict:
         """``{new name: (value, the name the user gave)}``: ``member_options[part][option]`` for
         each estimator of the members (given or current) that runs ``part`` (:func:`part_of`),
-        ``base_options[key][option]`` as ``base__key__option``."""
+        ``base_options[key][option]`` as ``base__key__option``; the options of a part that no
+        member runs are dropped when they are its method's (as before: nothing used them)."""
         names = self._names(options.get("members", self.members))
         out = {}
         for name, value in options.items():
-            if name == "member_options":
-                out.update({f"{n}__{k}": (v, f"{name}.{part}.{k}") for part, given in (value or {}).items()
-                            for k, v in given.items() for n in names if part_of(n) == part})
+            if name == "member_options":       # a part no member runs keeps only unknown options (named)
+                for part, given in (value or {}).items():
+                    runs = [n for n in names if part_of(n) == part]
+                    out.update({f"{n}__{k}": (v, f"{name}.{part}.{k}") for k, v in given.items()
+                                if runs or not _option_of(part, k) for n in runs or [part]})
             elif name == "base_options":
                 out.update({f"base__{key}__{k}": (v, f"{name}.{key}.{k}") for key, given in (value or {}).items()
                             for k, v in given.items()})
@@ -345,7 +354,7 @@ class BoostingEnsemble(Calibrator):
             if not reachable:
                 unknown.append(label)
         if unknown:
-            raise ValueError(f"{self.key}: unknown option(s) {sorted(unknown)}; known: {self.option_names()} "
+            raise ValueError(f"{self.key}: unknown option(s) {sorted(set(unknown))}; known: {self.option_names()} "
                              f"and name__option of {self._names(view['members'])} and base__key__option")
         for name, value in own.items():
             setattr(self, name, value)
