@@ -99,7 +99,8 @@ def test_clone_copies_the_named_estimators():
                                                                    "bp": {"max_iter": 15}}},
      {"members": ("lm", "phys+rbf", "phys+bp"), "phys+rbf__n_centers": 12, "phys__max_iter": 4,
       "phys+bp__max_iter": 15}),
-    ({"combine": "adaboost", "methods": ("lm", "phys"), "base_options": {"lm": {"max_iter": 1}, "bp": {"max_iter": 15}}},
+    ({"combine": "adaboost", "methods": ("lm", "phys"),
+      "base_options": {"lm": {"max_iter": 1}, "bp": {"max_iter": 15}}},
      {"combine": "adaboost", "methods": ("lm", "phys"), "base__lm__max_iter": 1, "base__bp__max_iter": 15}),
 ])
 def test_a_fit_by_the_old_names_is_the_fit_by_the_new(small, old, new):
