@@ -11,6 +11,7 @@ from calib_core.algorithms import calibrator_class, make_calibrator
 from calib_core.algorithms.base import clone
 from calib_core.algorithms.constraints import OptionError, check_options
 from calib_core.calibrate import prepare
+from calib_core.runspec import Method
 from calib_core.simulate import PRESETS, simulate
 
 MEMBERS = ("lm", "svm", "ekf+svm", "phys3", "phys3@mdh+rbf")
@@ -73,6 +74,7 @@ def test_the_edge_takes_the_names_of_the_members_it_is_given():
     options = {"members": list(MEMBERS), "phys3@mdh+rbf__n_centers": 16, "phys3@mdh__max_iter": 5,
                "base__ga__generations": 30}
     assert check_options("em", options) == options
+    assert Method.parse({"key": "em", "options": options}).options == options      # the CLI's --options
     cal = make_calibrator("em", **options)
     assert (cal.member("phys3@mdh+rbf").n_centers, cal.member("phys3@mdh").max_iter) == (16, 5)
     with pytest.raises(OptionError, match=r"options\.phys3@mdh\+rbf__n_centers: expected an int"):
