@@ -117,6 +117,7 @@ class NamedMembers(Calibrator):
 
     @classmethod
     def option_defaults(cls) -> dict:
+        """``{form option: default}`` (the dicts' default is None: the ensemble's settings)."""
         params = cls().get_params(deep=False)
         return {name: params.get(name) for name in cls.option_names()}
 
