@@ -29,8 +29,10 @@ robot file has no such alternative are left out (``extra["left_out_members"]``).
 parameters are not those of the run's robot file, so the reported parameters come from the
 member of highest weight on the run's own parameterisation. Inside the ensemble the networks
 run fixed settings (``MEMBER_OPTIONS``, and lighter ``COMPENSATOR_OPTIONS`` for the b of
-"a+b"). Every member holds its learned corrections at the ends of its calibrated ranges;
-the members, their settings and the combiner's rule were chosen on tuning seeds, not on the
+"a+b"). Each member and each base is a named estimator, its options ``name__option``, and a
+boosting round's method the ``base`` stage's estimator, ``base__key__option``
+(:mod:`.ensemble_members`). Every member holds its learned corrections at the ends of its
+calibrated ranges; the members, their settings and the combiner's rule were chosen on tuning seeds, not on the
 ones ``benchmarks/bench_accuracy.py`` reports.
 
 ``combine='adaboost'``: the paper's boosting (Drucker 1997, AdaBoost.R2) over
@@ -54,17 +56,19 @@ from dataclasses import replace
 
 import numpy as np
 
-from calib_core.methods.constraints import Choice, Interval, Members, MethodOptions, Methods
 from calib_core.analysis import metrics
 from calib_core.analysis.identifiability import same_setup_model
-from calib_core.models.robots import load_robot
-from calib_core.methods.registry import BASE_METHODS, make_calibrator
-from calib_core.methods.base import Calibrator, CalibrationResult, Silent, notify, share
+from calib_core.methods.base import CalibrationResult, Silent, clone, notify, share
 from calib_core.methods.combiner import choose, joint_blocks
-from calib_core.methods.compensator import compensate
+from calib_core.methods.compensator import fit_on
+from calib_core.methods.constraints import Choice, Interval, MethodOptions
 from calib_core.methods.ensemble_blocks import (RobotModelBlock, ShiftedJointsBlock, StackBlock,
     WeightedMedianBlock, weighted_median)
+from calib_core.methods.ensemble_members import (MEMBER_COMPENSATORS, MEMBERS, METHODS, VARIANTS, NamedMembers,
+    parse_member)
 from calib_core.methods.inner_validation import cv_folds, inner_split, weighted_mse
+from calib_core.methods.registry import BASE_METHODS
+from calib_core.models.robots import load_robot
 
 LOSSES = {
     "linear": lambda r: r,
@@ -74,29 +78,6 @@ LOSSES = {
 COMBINES = ("stack", "select", "adaboost")
 CV_KINDS = ("random", "blocked")
 DEFAULT_MEMBERS = ("lm", "ekf", "phys", "phys3", "phys3+rbf", "phys3+bp", "ekf+svm", "svm", "phys@mdh", "phys3@mdh")
-PARAMETERISATIONS = ("mdh",)                        # the "@p" of a member "base@p"
-MEMBER_COMPENSATORS = ("svm", "rbf", "ann", "bp")   # b of a member "a+b"
-# Named member variants: name -> (method key, options).
-VARIANTS = {"phys3": ("phys", {"harmonics": (1, 2, 3)})}
-# Network settings inside the stack (K + 1 fits per member): a member on its own (``svm``:
-# geometry + network on the nominal model) runs 3 networks of svm's 400 iterations with the
-# sine-cosine features (with 5 folds, 5 networks took two thirds of em's time); a network on a
-# fitted member's residual (the b of "a+b", ``COMPENSATOR_OPTIONS``) runs lighter.
-MEMBER_OPTIONS = {
-    "svm": {"features": "trig", "n_networks": 3},
-    "bp": {"max_iter": 100},
-    "rbf": {"width_factors": (1.0, 2.0), "lambdas": (1e-3, 1e-2, 1e-1)},
-    "ann": {"n_networks": 1, "max_iter": 150},
-}
-COMPENSATOR_OPTIONS = {**MEMBER_OPTIONS, "svm": {"n_networks": 1, "features": "trig", "max_iter": 150}}
-
-
-def parse_member(name: str) -> tuple[str, str, str]:
-    """``"phys3@mdh+rbf"`` -> (base ``"phys3@mdh"``, parameterisation ``"mdh"``, compensator ``"rbf"``)."""
-    base, _, comp = name.partition("+")
-    return base, base.partition("@")[2], comp
-
-
 class _ShiftedJoints:
     """A joint-error network (bp) on top of ``phys``: bp sees the joints phys corrected."""
 
@@ -117,7 +98,7 @@ class _ShiftedJoints:
         return ShiftedJointsBlock(self.base.predictor(), self.network.predictor())
 
 
-class BoostingEnsemble(Calibrator):
+class BoostingEnsemble(NamedMembers):
     """The ensemble: stacking of diverse members (default) or AdaBoost.R2.
 
     Parameters
@@ -129,9 +110,13 @@ class BoostingEnsemble(Calibrator):
         Members of 'stack'/'select': method keys or ``VARIANTS`` names, optionally on another
         parameterisation (``"phys@mdh"``), or "a+b" for compensator b on the fitted member a
         (default ``DEFAULT_MEMBERS``).
+    estimators : dict or None
+        ``{name: unfitted estimator}`` of the members and their bases (:func:`estimator_names`)
+        set otherwise than :func:`default_member`; reached as ``name__option``.
     member_options : dict or None
-        ``{member key or variant: {option: value}}`` over ``MEMBER_OPTIONS`` (a member on its
-        own) or ``COMPENSATOR_OPTIONS`` (the b of "a+b"); e.g. ``{"svm": ...}`` reaches both.
+        The form's (and the older) name of the members' options: ``{member key or variant:
+        {option: value}}``, each set as ``name__option`` of every estimator that runs it (the b
+        of "a+b" or the member before "@"); e.g. ``{"svm": ...}`` reaches "svm" and "ekf+svm".
     cv : {'random', 'blocked'}
         Folds of the stacking cross-validation at random (default) or blocked in joint space
         (measured on random and joint-range splits: random did as well or better on both).
@@ -148,8 +133,12 @@ class BoostingEnsemble(Calibrator):
         Drucker's loss of the relative point error ('adaboost').
     learning_rate : float
         Shrinks each boosting round's reweighting and vote (> 0; 1 is Drucker's).
+    base : dict or None
+        The ``base`` stage: ``{method key: unfitted estimator}`` of the boosting rounds (and
+        ``member_compensator``) set otherwise than the method's defaults; ``base__key__option``.
     base_options : dict or None
-        ``{method key: {option: value}}`` for the boosting rounds.
+        The form's (and the older) name of the rounds' options: ``{method key: {option: value}}``
+        (``base__key__option``).
     member_compensator : {'bp', 'svm', 'ann', 'rbf'} or None
         Completes each geometric boosting round (default 'bp'; not ``phys``, a hybrid whose
         joint corrections a network on its geometry alone would drop).
@@ -165,49 +154,42 @@ class BoostingEnsemble(Calibrator):
     transfer_note = "each member's own rule (see the members' methods), with the same weights"
     _parameter_constraints = {
         "combine": [Choice(COMBINES)],
-        "members": [Members(variants=tuple(VARIANTS), compensators=MEMBER_COMPENSATORS, exclude=("em",),
-                            parameterisations=PARAMETERISATIONS)],
+        "members": [MEMBERS],
         "member_options": [None, MethodOptions(aliases=tuple((n, k) for n, (k, _) in VARIANTS.items()),
                                                exclude=("em",))],
         "cv": [Choice(CV_KINDS)],
         "cv_folds": [Interval(int, 2, 50)],
         "select_margin": [Interval(float, 0, 100)],
         "validation_fraction": [Interval(float, 0, 1, closed="left")],
-        "methods": [Methods(1, 32, exclude=("em",))],
+        "methods": [METHODS],
         "loss": [Choice(("linear", "square", "exponential"))],
         "learning_rate": [Interval(float, 0, 10, closed="right")],
         "base_options": [None, MethodOptions()],
-        "member_compensator": [None, Choice(("bp", "svm", "ann", "rbf"))],
+        "member_compensator": [None, Choice(MEMBER_COMPENSATORS)],
     }
 
-    def __init__(self, combine: str = "stack", members=DEFAULT_MEMBERS, member_options=None,
+    def __init__(self, combine: str = "stack", members=DEFAULT_MEMBERS, estimators=None,
                  cv: str = "random", cv_folds: int = 5, select_margin: float = 1.0, methods=BASE_METHODS,
-                 loss: str = "linear", learning_rate: float = 1.0, base_options=None,
+                 loss: str = "linear", learning_rate: float = 1.0, base=None,
                  member_compensator: str | None = "bp", validation_fraction: float = 0.2, random_state=0):
         self.combine = combine
         self.members = members
-        self.member_options = member_options
+        self.estimators = dict(estimators or {})
         self.cv = cv
         self.cv_folds = cv_folds
         self.select_margin = select_margin
         self.methods = methods
         self.loss = loss
         self.learning_rate = learning_rate
-        self.base_options = base_options
+        self.base = dict(base or {})
         self.member_compensator = member_compensator
         self.validation_fraction = validation_fraction
         self.random_state = random_state
 
     # ---- stacking -------------------------------------------------------------------------
 
-    def _options(self, name, defaults=MEMBER_OPTIONS):
-        """Method key and options of a member or variant ``name`` (``defaults``: the role's settings)."""
-        key, options = VARIANTS.get(name, (name, {}))
-        return key, {**defaults.get(key, {}), **options, **(self.member_options or {}).get(name, {})}
-
-    def _make(self, name, seed, defaults=MEMBER_OPTIONS):
-        key, options = self._options(name.partition("@")[0], defaults)
-        return make_calibrator(key, **options, random_state=seed)
+    def _make(self, name, seed):
+        return clone(self.member(name), random_state=seed)
 
     def _models(self, train, model, weight):
         """``{parameterisation: model}`` for the members ('' is the run's), and the members left
@@ -254,13 +236,11 @@ class BoostingEnsemble(Calibrator):
             if comp_key == "bp":
                 shift = getattr(base, "joint_errors", None)
                 shifted = train if shift is None else replace(train, joints=train.joints + shift(train.joints))
-                net = self._make("bp", seed, COMPENSATOR_OPTIONS)
+                net = self._make(name, seed)
                 net.fit(shifted, base.model_, sample_weight=weight, progress=member_progress)
                 member = net if shift is None else _ShiftedJoints(base, net)
             else:
-                key, options = self._options(comp_key, COMPENSATOR_OPTIONS)
-                member = compensate(base, train, key, sample_weight=weight, random_state=seed,
-                                    progress=member_progress, **options)
+                member = fit_on(self._make(name, seed), base, train, weight, member_progress)
             member.seconds_ = time.perf_counter() - start + base.seconds_
             fitted[name] = member
         return fitted, bases
@@ -286,10 +266,6 @@ class BoostingEnsemble(Calibrator):
         return oof, seconds
 
     def _fit_stack(self, train, model, weight, rng, progress):
-        for name in self.members:
-            base, _, comp = parse_member(name)
-            for part in filter(None, (base.partition("@")[0], comp)):
-                self._make(part, 0)   # unknown keys and options fail before any fitting
         models, left_out = self._models(train, model, weight)
         names = [n for n in self.members if parse_member(n)[1] in models]
         if not names:
@@ -365,7 +341,6 @@ class BoostingEnsemble(Calibrator):
         if self.loss not in LOSSES:
             raise ValueError(f"em: loss must be one of {sorted(LOSSES)}, got {self.loss!r}")
         loss = LOSSES[self.loss]
-        options = self.base_options or {}
         w_fit, w_val = inner_split(weight, float(self.validation_fraction), rng)
         w = w_fit / w_fit.sum()
         active = w > 0
@@ -373,12 +348,11 @@ class BoostingEnsemble(Calibrator):
         for t, key in enumerate(self.methods):
             seed = int(rng.integers(2 ** 31))
             sub = share(progress, t / len(self.methods), (t + 1) / len(self.methods), f"em round {t + 1}: ")
-            cal = make_calibrator(key, **options.get(key, {}), random_state=seed)
+            cal = clone(self.round_method(key), random_state=seed)
             cal.fit(train, model, sample_weight=w * active.sum(), progress=sub)
             member = cal
             if self.member_compensator and cal.kind == "geometric":
-                member = make_calibrator(self.member_compensator, random_state=seed,
-                                         **options.get(self.member_compensator, {}))
+                member = clone(self.round_method(self.member_compensator), random_state=seed)
                 member.fit(train, cal.model_, sample_weight=w * active.sum(), progress=Silent(progress))
             e = np.abs(metrics.point_errors(train.measurements, member.predict(train.joints)))
             rel = e / max(e[active].max(), 1e-300)
