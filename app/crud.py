@@ -16,7 +16,7 @@ from calib_core.runspec import RunSpec, Setup
 
 from .models import (CalibratedModelFile, CalibrationJob, JobEvent, MeasurementSession, Robot, Sample, WorkerProcess,
                      utcnow)
-from .spec_rows import job_columns, setup_columns
+from .spec_rows import job_columns, setup_row
 
 # --- robots ----------------------------------------------------------------------------------
 
@@ -60,7 +60,7 @@ def create_session(db: Session, *, name: str, robot: Robot, dataset: Dataset, fi
     ms = MeasurementSession(name=name, robot_id=robot.id, measurement=dataset.measurement,
                             n_samples=len(dataset), n_joints=dataset.n_joints,
                             has_split=dataset.split is not None, n_test=n_test, n_parameters=n_parameters,
-                            filename=filename, **setup_columns(setup))
+                            filename=filename, setup=setup_row(setup))
     db.add(ms)
     db.flush()
     split = [None] * len(dataset) if dataset.split is None else dataset.split.tolist()

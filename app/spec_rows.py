@@ -1,7 +1,7 @@
 """The run specification and the rows that store it: one function each way.
 
-A session row carries the :class:`~calib_core.runspec.Setup` its runs use (columns ``anchor``,
-``tool``, ``fix_anchor``, ``fix_tool``, ``fit_offset``; lengths mm); a job row the whole
+A session row carries the :class:`~calib_core.runspec.Setup` its runs use (the JSON column
+``setup``, one key per field of ``Setup``: a new field needs no column; lengths mm); a job row the whole
 :class:`~calib_core.runspec.RunSpec` (``spec``) and, for lists and comparisons, the columns
 ``algorithm``, ``options``, ``seed`` and ``test_fraction`` that mirror it.
 """
@@ -15,19 +15,16 @@ from calib_core.runspec import Method, RunSpec, Setup, Split
 from .models import CalibrationJob, MeasurementSession
 
 
-SETUP_FIELDS = tuple(f.name for f in fields(Setup))     # each a session column of the same name
-
-
-def setup_columns(setup: Setup) -> dict:
-    """The session row's setup columns of ``setup`` (points as lists of floats)."""
-    return {name: [float(v) for v in value] if isinstance(value, tuple) else value
-            for name, value in ((name, getattr(setup, name)) for name in SETUP_FIELDS)}
+def setup_row(setup: Setup) -> dict:
+    """The session row's ``setup``: every field of ``setup`` by name (points as lists of floats)."""
+    return {f.name: [float(v) for v in value] if isinstance(value, tuple) else value
+            for f, value in ((f, getattr(setup, f.name)) for f in fields(setup))}
 
 
 def session_setup(session: MeasurementSession) -> Setup:
-    """The session's stored setup as the run specification's ``Setup`` (points as tuples)."""
-    return Setup(**{name: tuple(value) if isinstance(value, list) else value
-                    for name, value in ((name, getattr(session, name)) for name in SETUP_FIELDS)})
+    """The session's stored setup, parsed by Setup's fields (:meth:`Setup.parse`; a field the row
+    lacks, stored before the field existed, takes its default)."""
+    return Setup.parse(session.setup)
 
 
 def job_columns(spec: RunSpec, has_split: bool) -> dict:

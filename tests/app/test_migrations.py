@@ -146,6 +146,7 @@ def test_a_round_trip_with_data_keeps_the_sessions_and_jobs_working(tmp_path, pa
     finally:
         svc.stop()
 
+    assert _cli_db(data, "downgrade").returncode == 0          # 0006 -> 0005: the setup back in its columns
     assert _cli_db(data, "downgrade").returncode == 0          # 0005 -> 0004: no plan job to lose
     refused = _cli_db(data, "downgrade")
     assert refused.returncode == 2, refused.stderr
@@ -182,3 +183,86 @@ def test_a_round_trip_with_data_keeps_the_sessions_and_jobs_working(tmp_path, pa
         assert result["n_test"] == n_test
     finally:
         again.stop()
+
+
+SETUPS = [{"anchor": [1.5, -2.0, 3.25], "fix_anchor": True, "tool": None, "fix_tool": False, "fit_offset": True},
+          {"anchor": None, "fix_anchor": False, "tool": [0.0, 0.0, 118.0], "fix_tool": True, "fit_offset": False},
+          {"anchor": None, "fix_anchor": False, "tool": None, "fix_tool": False, "fit_offset": True}]
+
+
+def _session_setups(url) -> dict[int, dict]:
+    """Each session's setup as the tables at the current revision hold it."""
+    from sqlalchemy import MetaData
+    tables = MetaData()
+    engine = create_engine(url)
+    try:
+        tables.reflect(engine)
+        with engine.connect() as conn:
+            rows = conn.execute(tables.tables["measurement_session"].select()).mappings().all()
+    finally:
+        engine.dispose()
+    return {r["id"]: r["setup"] if "setup" in r else {k: r[k] for k in SETUPS[0]} for r in rows}
+
+
+def check_setup_round_trip(url):
+    """0006 copies every session's five setup columns into ``setup`` and back (sessions written at
+    0005), a row written at head with an empty setup comes back with the defaults, and a setup
+    field the columns cannot keep makes the downgrade refuse (with --force it is the only loss)."""
+    from datetime import datetime
+
+    from sqlalchemy import MetaData
+    from sqlalchemy.orm import Session
+
+    from app.core.db import make_engine
+    from app.core.migrate import DowngradeRefused
+    from app.models import MeasurementSession
+    from app.spec_rows import session_setup
+    from calib_core.runspec import Setup
+
+    migrate.upgrade("0005", url=url)
+    engine = make_engine(url)
+    tables = MetaData()
+    tables.reflect(engine)
+    now = datetime(2026, 1, 1)
+    with engine.begin() as conn:
+        conn.execute(tables.tables["robot"].insert(), [{"id": 1, "key": "r", "name": "r", "builtin": False,
+                                                        "spec": {}, "created_at": now}])
+        conn.execute(tables.tables["measurement_session"].insert(), [{
+            "id": i, "name": f"s{i}", "robot_id": 1, "measurement": "cable", "n_samples": 0, "n_joints": 6,
+            "has_split": False, "created_at": now, **setup} for i, setup in enumerate(SETUPS, 1)])
+    engine.dispose()
+    written = _session_setups(url)
+    assert written == dict(enumerate(SETUPS, 1))
+
+    migrate.upgrade("0006", url=url)
+    assert _session_setups(url) == written
+    engine = make_engine(url)
+    with Session(engine) as db:
+        assert session_setup(db.get(MeasurementSession, 1)) == Setup(anchor=(1.5, -2.0, 3.25), fix_anchor=True)
+        db.add(MeasurementSession(id=4, name="new", robot_id=1, measurement="cable", n_samples=0, n_joints=6))
+        db.commit()
+    engine.dispose()
+    assert migrate.data_lost("0005", url=url) == []
+    migrate.downgrade("0005", url=url)
+    assert _session_setups(url) == {**written, 4: SETUPS[2]}      # {} -> the defaults
+    migrate.upgrade("0006", url=url)
+    assert _session_setups(url) == {**written, 4: SETUPS[2]}
+
+    engine = make_engine(url)
+    with engine.begin() as conn:
+        conn.execute(MeasurementSession.__table__.update().where(MeasurementSession.id == 2)
+                     .values(setup={**SETUPS[1], "a_later_field": 1.0}))
+    engine.dispose()
+    try:
+        migrate.downgrade("0005", url=url)
+        refused = None
+    except DowngradeRefused as exc:
+        refused = str(exc)
+    assert refused is not None and "1 sessions' setup fields besides" in refused
+    assert _session_setups(url)[2] == {**SETUPS[1], "a_later_field": 1.0}    # nothing changed
+    migrate.downgrade("0005", url=url, force=True)
+    assert _session_setups(url) == {**written, 4: SETUPS[2]}
+
+
+def test_0006_keeps_every_sessions_setup_both_ways(tmp_path):
+    check_setup_round_trip(f"sqlite:///{tmp_path / 'setup.db'}")

@@ -21,7 +21,8 @@ def many(tmp_path_factory, browser):
     robot = con.execute("SELECT id FROM robot WHERE key = 'irb120'").fetchone()[0]
     start = datetime(2026, 1, 1)
     con.executemany("INSERT INTO measurement_session (id, name, robot_id, measurement, n_samples, n_joints, has_split, "
-                    "fix_anchor, fix_tool, fit_offset, created_at) VALUES (?, ?, ?, 'cable', 0, 6, 0, 0, 0, 1, ?)",
+                    "setup, created_at) VALUES (?, ?, ?, 'cable', 0, 6, 0, '{\"anchor\": null, \"fix_anchor\": false, "
+                    "\"tool\": null, \"fix_tool\": false, \"fit_offset\": true}', ?)",
                     [(i, f"session {i}", robot, (start + timedelta(seconds=i)).isoformat(" ")) for i in range(1, N + 1)])
     con.commit()
     con.close()

@@ -9,7 +9,7 @@ from sqlalchemy import create_engine, inspect
 from app.core import migrate
 from app.models import Base
 from tests.app.conftest import REPO
-from tests.app.test_migrations import TABLES, _tables
+from tests.app.test_migrations import TABLES, _tables, check_setup_round_trip
 
 
 def test_upgrade_downgrade_upgrade_postgres(servers):
@@ -60,3 +60,7 @@ def test_concurrent_upgrades_serialised(servers):
     results = [(p.wait(timeout=60), p.stderr.read()) for p in procs]
     assert all(rc == 0 for rc, _ in results), results
     assert _tables(url) == TABLES
+
+
+def test_0006_keeps_every_sessions_setup_both_ways_postgres(servers):
+    check_setup_round_trip(servers.new_database())

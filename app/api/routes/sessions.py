@@ -14,6 +14,7 @@ from calib_core.kinematics import Chain, forward
 from ... import crud, plots
 from ...models import FILENAME_MAX, NAME_MAX, CalibrationJob, CalibrationResult, MeasurementSession, Robot, Sample
 from ...schemas import SamplePublic, SamplesPublic, SessionPublic, SessionsPublic
+from ...spec_rows import session_setup, setup_row
 from ...core.storage import check_free_space
 from ...uploads import UploadError, parse_setup, read_upload
 from ..deps import MAX_ID, IdPath, SessionDep, SettingsDep
@@ -22,8 +23,9 @@ router = APIRouter(prefix="/sessions", tags=["sessions"])
 
 
 def session_public(ms: MeasurementSession) -> SessionPublic:
-    return SessionPublic.model_validate({**{c: getattr(ms, c) for c in SessionPublic.model_fields
-                                            if c != "robot_key"}, "robot_key": ms.robot.key})
+    """The session's columns with its setup's fields (those SessionPublic declares)."""
+    columns = {c: getattr(ms, c) for c in SessionPublic.model_fields if c in MeasurementSession.__table__.columns}
+    return SessionPublic.model_validate({**columns, **setup_row(session_setup(ms)), "robot_key": ms.robot.key})
 
 
 def get_session_or_404(db, session_id: int) -> MeasurementSession:
@@ -186,7 +188,8 @@ def _session_arrays(db, ms: MeasurementSession):
 def _nominal_tool_points(ms: MeasurementSession, joints: np.ndarray) -> np.ndarray:
     """Tool points (N, 3) mm in the base frame of the nominal model with the session's tool guess."""
     robot = crud.robot_model(ms.robot)
-    tool = np.asarray(ms.tool if ms.tool is not None else robot.tool, dtype=float)
+    guess = session_setup(ms).tool
+    tool = np.asarray(guess if guess is not None else robot.tool, dtype=float)
     return forward(Chain.from_robot(robot), robot.parameter_vector, joints, tool)
 
 
