@@ -1,13 +1,19 @@
 """Alembic owns the schema: upgrade, downgrade, and the models match the migrations."""
 import subprocess
 import sys
+from datetime import datetime
 
 from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
-from sqlalchemy import create_engine, inspect
+from sqlalchemy import MetaData, create_engine, inspect
+from sqlalchemy.orm import Session
 
 from app.core import migrate
-from app.models import Base
+from app.core.db import make_engine
+from app.core.migrate import DowngradeRefused
+from app.models import Base, MeasurementSession
+from app.spec_rows import session_setup
+from calib_core.runspec import Setup
 
 from .conftest import REPO
 
@@ -71,38 +77,39 @@ def _rows(url) -> dict[str, int]:
         engine.dispose()
 
 
+NOW = datetime(2026, 1, 1)
+
+
+def _tables_with_a_robot(engine) -> MetaData:
+    """The tables as the database's revision has them (reflected, not today's models), robot 1 in."""
+    tables = MetaData()
+    tables.reflect(engine)
+    with engine.begin() as conn:
+        conn.execute(tables.tables["robot"].insert(), [{"id": 1, "key": "r", "name": "r", "builtin": False,
+                                                        "spec": {}, "created_at": NOW}])
+    return tables
+
+
 def test_0002_keeps_every_row_and_ids_are_not_reused(tmp_path):
     """Upgrading a filled 0001 database recreates three tables without losing (or cascading away)
     a row; afterwards a deleted last session's id is not handed out again."""
-    from sqlalchemy.orm import Session
-
-    from app.core.db import make_engine
-    from app.models import MeasurementSession
-
     url = f"sqlite:///{tmp_path / 'ids.db'}"
     migrate.upgrade("0001", url=url)
     engine = make_engine(url)   # the service's engine: foreign keys on
-    # rows written against the 0001 tables as they were (reflected), not today's models
-    from sqlalchemy import MetaData
-    from datetime import datetime
-    tables = MetaData()
-    tables.reflect(engine)
-    now = datetime(2026, 1, 1)
+    tables = _tables_with_a_robot(engine)
     with engine.begin() as conn:
-        conn.execute(tables.tables["robot"].insert(), [{"id": 1, "key": "r", "name": "r", "builtin": False,
-                                                        "spec": {}, "created_at": now}])
         for i in range(1, 4):
             conn.execute(tables.tables["measurement_session"].insert(), [{
                 "id": i, "name": f"s{i}", "robot_id": 1, "measurement": "cable", "n_samples": 2, "n_joints": 6,
-                "has_split": False, "fix_anchor": False, "fix_tool": False, "fit_offset": True, "created_at": now}])
+                "has_split": False, "fix_anchor": False, "fix_tool": False, "fit_offset": True, "created_at": NOW}])
             conn.execute(tables.tables["sample"].insert(), [{"session_id": i, "index": k, "joints": [0.0] * 6,
                                                              "values": [1.0]} for k in range(2)])
             conn.execute(tables.tables["calibration_job"].insert(), [{
                 "id": i, "session_id": i, "algorithm": "lm", "options": {}, "seed": 0, "test_fraction": 0.2,
                 "status": "queued", "progress": 0.0, "message": "", "attempts": 0, "cancel_requested": False,
-                "created_at": now}])
+                "created_at": NOW}])
             conn.execute(tables.tables["job_event"].insert(), [{"job_id": i, "kind": "state", "status": "queued",
-                                                                "progress": 0.0, "message": "", "created_at": now}])
+                                                                "progress": 0.0, "message": "", "created_at": NOW}])
     engine.dispose()
     before = _rows(url)
     assert before["sample"] == 6 and before["job_event"] == 3
@@ -192,7 +199,6 @@ SETUPS = [{"anchor": [1.5, -2.0, 3.25], "fix_anchor": True, "tool": None, "fix_t
 
 def _session_setups(url) -> dict[int, dict]:
     """Each session's setup as the tables at the current revision hold it."""
-    from sqlalchemy import MetaData
     tables = MetaData()
     engine = create_engine(url)
     try:
@@ -208,28 +214,13 @@ def check_setup_round_trip(url):
     """0006 copies every session's five setup columns into ``setup`` and back (sessions written at
     0005), a row written at head with an empty setup comes back with the defaults, and a setup
     field the columns cannot keep makes the downgrade refuse (with --force it is the only loss)."""
-    from datetime import datetime
-
-    from sqlalchemy import MetaData
-    from sqlalchemy.orm import Session
-
-    from app.core.db import make_engine
-    from app.core.migrate import DowngradeRefused
-    from app.models import MeasurementSession
-    from app.spec_rows import session_setup
-    from calib_core.runspec import Setup
-
     migrate.upgrade("0005", url=url)
     engine = make_engine(url)
-    tables = MetaData()
-    tables.reflect(engine)
-    now = datetime(2026, 1, 1)
+    tables = _tables_with_a_robot(engine)
     with engine.begin() as conn:
-        conn.execute(tables.tables["robot"].insert(), [{"id": 1, "key": "r", "name": "r", "builtin": False,
-                                                        "spec": {}, "created_at": now}])
         conn.execute(tables.tables["measurement_session"].insert(), [{
             "id": i, "name": f"s{i}", "robot_id": 1, "measurement": "cable", "n_samples": 0, "n_joints": 6,
-            "has_split": False, "created_at": now, **setup} for i, setup in enumerate(SETUPS, 1)])
+            "has_split": False, "created_at": NOW, **setup} for i, setup in enumerate(SETUPS, 1)])
     engine.dispose()
     written = _session_setups(url)
     assert written == dict(enumerate(SETUPS, 1))
