@@ -62,7 +62,7 @@ class MeasurementSession(Base):
     n_test: Mapped[Optional[int]]                     # test rows of the file's split column
     n_parameters: Mapped[Optional[int]]               # candidates to identify with this setup
     filename: Mapped[Optional[str]] = mapped_column(String(FILENAME_MAX))
-    setup: Mapped[dict[str, Any]] = mapped_column(default=dict)     # app.spec_rows.setup_row; {}: defaults
+    setup: Mapped[dict[str, Any]] = mapped_column(default=dict, server_default="{}")   # spec_rows.setup_row; {}: defaults
     created_at: Mapped[datetime] = mapped_column(default=utcnow, index=True)
 
     robot: Mapped[Robot] = relationship(back_populates="sessions")

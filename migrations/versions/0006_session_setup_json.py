@@ -32,17 +32,16 @@ def _batch():
 
 
 def upgrade() -> None:
-    with _batch() as batch_op:
-        batch_op.add_column(sa.Column('setup', sa.JSON(), nullable=True))
+    # plain ALTER TABLE (SQLite >= 3.35 too): the table keeps its place in the file; the server
+    # default '{}' (every field's default) lets SQLite add the column NOT NULL
+    op.add_column('measurement_session', sa.Column('setup', sa.JSON(), nullable=False, server_default='{}'))
     conn = op.get_bind()
     old = _sessions("id", *DEFAULTS)
     new = _sessions("id", "setup")
     for row in conn.execute(sa.select(old)).mappings().all():
         conn.execute(new.update().where(new.c.id == row["id"]).values(setup={k: row[k] for k in DEFAULTS}))
-    with _batch() as batch_op:
-        batch_op.alter_column('setup', existing_type=sa.JSON(), nullable=False)
-        for name in DEFAULTS:
-            batch_op.drop_column(name)
+    for name in DEFAULTS:
+        op.drop_column('measurement_session', name)
 
 
 def would_lose(conn) -> list[str]:
