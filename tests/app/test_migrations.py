@@ -1,13 +1,19 @@
 """Alembic owns the schema: upgrade, downgrade, and the models match the migrations."""
 import subprocess
 import sys
+from datetime import datetime
 
 from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
-from sqlalchemy import create_engine, inspect
+from sqlalchemy import MetaData, create_engine, inspect
+from sqlalchemy.orm import Session
 
 from app.core import migrate
-from app.models import Base
+from app.core.db import make_engine
+from app.core.migrate import DowngradeRefused
+from app.models import Base, MeasurementSession
+from app.spec_rows import session_setup
+from calib_core.runspec import Setup
 
 from .conftest import REPO
 
@@ -71,38 +77,39 @@ def _rows(url) -> dict[str, int]:
         engine.dispose()
 
 
+NOW = datetime(2026, 1, 1)
+
+
+def _tables_with_a_robot(engine) -> MetaData:
+    """The tables as the database's revision has them (reflected, not today's models), robot 1 in."""
+    tables = MetaData()
+    tables.reflect(engine)
+    with engine.begin() as conn:
+        conn.execute(tables.tables["robot"].insert(), [{"id": 1, "key": "r", "name": "r", "builtin": False,
+                                                        "spec": {}, "created_at": NOW}])
+    return tables
+
+
 def test_0002_keeps_every_row_and_ids_are_not_reused(tmp_path):
     """Upgrading a filled 0001 database recreates three tables without losing (or cascading away)
     a row; afterwards a deleted last session's id is not handed out again."""
-    from sqlalchemy.orm import Session
-
-    from app.core.db import make_engine
-    from app.models import MeasurementSession
-
     url = f"sqlite:///{tmp_path / 'ids.db'}"
     migrate.upgrade("0001", url=url)
     engine = make_engine(url)   # the service's engine: foreign keys on
-    # rows written against the 0001 tables as they were (reflected), not today's models
-    from sqlalchemy import MetaData
-    from datetime import datetime
-    tables = MetaData()
-    tables.reflect(engine)
-    now = datetime(2026, 1, 1)
+    tables = _tables_with_a_robot(engine)
     with engine.begin() as conn:
-        conn.execute(tables.tables["robot"].insert(), [{"id": 1, "key": "r", "name": "r", "builtin": False,
-                                                        "spec": {}, "created_at": now}])
         for i in range(1, 4):
             conn.execute(tables.tables["measurement_session"].insert(), [{
                 "id": i, "name": f"s{i}", "robot_id": 1, "measurement": "cable", "n_samples": 2, "n_joints": 6,
-                "has_split": False, "fix_anchor": False, "fix_tool": False, "fit_offset": True, "created_at": now}])
+                "has_split": False, "fix_anchor": False, "fix_tool": False, "fit_offset": True, "created_at": NOW}])
             conn.execute(tables.tables["sample"].insert(), [{"session_id": i, "index": k, "joints": [0.0] * 6,
                                                              "values": [1.0]} for k in range(2)])
             conn.execute(tables.tables["calibration_job"].insert(), [{
                 "id": i, "session_id": i, "algorithm": "lm", "options": {}, "seed": 0, "test_fraction": 0.2,
                 "status": "queued", "progress": 0.0, "message": "", "attempts": 0, "cancel_requested": False,
-                "created_at": now}])
+                "created_at": NOW}])
             conn.execute(tables.tables["job_event"].insert(), [{"job_id": i, "kind": "state", "status": "queued",
-                                                                "progress": 0.0, "message": "", "created_at": now}])
+                                                                "progress": 0.0, "message": "", "created_at": NOW}])
     engine.dispose()
     before = _rows(url)
     assert before["sample"] == 6 and before["job_event"] == 3
@@ -146,6 +153,7 @@ def test_a_round_trip_with_data_keeps_the_sessions_and_jobs_working(tmp_path, pa
     finally:
         svc.stop()
 
+    assert _cli_db(data, "downgrade").returncode == 0          # 0006 -> 0005: the setup back in its columns
     assert _cli_db(data, "downgrade").returncode == 0          # 0005 -> 0004: no plan job to lose
     refused = _cli_db(data, "downgrade")
     assert refused.returncode == 2, refused.stderr
@@ -182,3 +190,70 @@ def test_a_round_trip_with_data_keeps_the_sessions_and_jobs_working(tmp_path, pa
         assert result["n_test"] == n_test
     finally:
         again.stop()
+
+
+SETUPS = [{"anchor": [1.5, -2.0, 3.25], "fix_anchor": True, "tool": None, "fix_tool": False, "fit_offset": True},
+          {"anchor": None, "fix_anchor": False, "tool": [0.0, 0.0, 118.0], "fix_tool": True, "fit_offset": False},
+          {"anchor": None, "fix_anchor": False, "tool": None, "fix_tool": False, "fit_offset": True}]
+
+
+def _session_setups(url) -> dict[int, dict]:
+    """Each session's setup as the tables at the current revision hold it."""
+    tables = MetaData()
+    engine = create_engine(url)
+    try:
+        tables.reflect(engine)
+        with engine.connect() as conn:
+            rows = conn.execute(tables.tables["measurement_session"].select()).mappings().all()
+    finally:
+        engine.dispose()
+    return {r["id"]: r["setup"] if "setup" in r else {k: r[k] for k in SETUPS[0]} for r in rows}
+
+
+def check_setup_round_trip(url):
+    """0006 copies every session's five setup columns into ``setup`` and back (sessions written at
+    0005), a row written at head with an empty setup comes back with the defaults, and a setup
+    field the columns cannot keep makes the downgrade refuse (with --force it is the only loss)."""
+    migrate.upgrade("0005", url=url)
+    engine = make_engine(url)
+    tables = _tables_with_a_robot(engine)
+    with engine.begin() as conn:
+        conn.execute(tables.tables["measurement_session"].insert(), [{
+            "id": i, "name": f"s{i}", "robot_id": 1, "measurement": "cable", "n_samples": 0, "n_joints": 6,
+            "has_split": False, "created_at": NOW, **setup} for i, setup in enumerate(SETUPS, 1)])
+    engine.dispose()
+    written = _session_setups(url)
+    assert written == dict(enumerate(SETUPS, 1))
+
+    migrate.upgrade("0006", url=url)
+    assert _session_setups(url) == written
+    engine = make_engine(url)
+    with Session(engine) as db:
+        assert session_setup(db.get(MeasurementSession, 1)) == Setup(anchor=(1.5, -2.0, 3.25), fix_anchor=True)
+        db.add(MeasurementSession(id=4, name="new", robot_id=1, measurement="cable", n_samples=0, n_joints=6))
+        db.commit()
+    engine.dispose()
+    assert migrate.data_lost("0005", url=url) == []
+    migrate.downgrade("0005", url=url)
+    assert _session_setups(url) == {**written, 4: SETUPS[2]}      # {} -> the defaults
+    migrate.upgrade("0006", url=url)
+    assert _session_setups(url) == {**written, 4: SETUPS[2]}
+
+    engine = make_engine(url)
+    with engine.begin() as conn:
+        conn.execute(MeasurementSession.__table__.update().where(MeasurementSession.id == 2)
+                     .values(setup={**SETUPS[1], "a_later_field": 1.0}))
+    engine.dispose()
+    try:
+        migrate.downgrade("0005", url=url)
+        refused = None
+    except DowngradeRefused as exc:
+        refused = str(exc)
+    assert refused is not None and "1 sessions' setup fields besides" in refused
+    assert _session_setups(url)[2] == {**SETUPS[1], "a_later_field": 1.0}    # nothing changed
+    migrate.downgrade("0005", url=url, force=True)
+    assert _session_setups(url) == {**written, 4: SETUPS[2]}
+
+
+def test_0006_keeps_every_sessions_setup_both_ways(tmp_path):
+    check_setup_round_trip(f"sqlite:///{tmp_path / 'setup.db'}")
