@@ -26,7 +26,8 @@ from calib_core.analysis.observability import diagnose
 from calib_core.models.parameters import to_display
 from calib_core.models.robots import RobotModel
 from calib_core.analysis.plausibility import judge
-from calib_core.runspec import RunSpec, Setup
+from calib_core.io.dataset import ORIENTATION_SCALE
+from calib_core.runspec import RunSpec, Setup, SpecError
 
 
 @dataclass
@@ -50,9 +51,11 @@ class CalibrationRun:
     prepared: Prepared
     calibrator: Calibrator
     robot_key: str
-    errors: dict = field(default_factory=dict)   # stage -> split -> (N,) errors
+    errors: dict = field(default_factory=dict)   # stage -> split -> (N,) errors per pose (metrics.pose_errors)
     rounds: list | None = None                   # ensembles: metrics after each round
     warnings: list = field(default_factory=list)  # plausibility.judge's, for the method and its parts
+    target_errors: dict = field(default_factory=dict)       # stage -> split -> (N, K) mm
+    orientation_errors: dict = field(default_factory=dict)  # stage -> split -> (N,) deg; {} without orientation
 
     @property
     def status(self) -> str:
@@ -61,8 +64,27 @@ class CalibrationRun:
 
     @property
     def metrics(self) -> dict:
+        """stage -> split -> summary (mm), pooled over every target's readings."""
+        source = self.target_errors or self.errors
+        return {stage: {split: metrics.summarize(np.ravel(e)) for split, e in by_split.items()}
+                for stage, by_split in source.items()}
+
+    def target_metrics(self) -> dict | None:
+        """target -> stage -> split -> summary (mm) for several targets, else None."""
+        names = self.prepared.model.target_names
+        if len(names) < 2:
+            return None
+        return {name: {stage: {split: metrics.summarize(e[:, k]) for split, e in by_split.items()}
+                       for stage, by_split in self.target_errors.items()}
+                for k, name in enumerate(names)}
+
+    def orientation_metrics(self) -> dict | None:
+        """stage -> split -> summary (deg) of the flange orientation error (pose data, or three or
+        more targets), else None."""
+        if not self.orientation_errors:
+            return None
         return {stage: {split: metrics.summarize(e) for split, e in by_split.items()}
-                for stage, by_split in self.errors.items()}
+                for stage, by_split in self.orientation_errors.items()}
 
     def parameters(self) -> list[dict]:
         """Identified parameters, edge units (mm, deg).
@@ -110,6 +132,8 @@ class CalibrationRun:
             "n_test": len(p.test),
             "fit_seconds": result.fit_seconds,
             "metrics": self.metrics,
+            "targets": self.target_metrics(),
+            "orientation": self.orientation_metrics(),
             "test_rmse_interval": stats.bootstrap_rmse(self.errors["after"]["test"]),
             "parameters": self.parameters(),
             "dropped": list(p.identifiability.dropped),
@@ -140,17 +164,28 @@ class CalibrationRun:
 
     def points(self) -> list[dict]:
         """Per-point errors (mm): index in the data set, split, before, after, ``in_region``; for 3-D
-        data also ``dx, dy, dz``, measured - predicted after calibration (tracker frame)."""
+        data also ``dx, dy, dz``, measured - predicted after calibration (tracker frame, the first
+        target's); for several targets ``targets`` ``{name: {"before", "after"}}`` (``before`` and
+        ``after`` are then the RMS over the pose's targets); with orientation
+        ``orientation_before``, ``orientation_after`` (deg)."""
         p = self.prepared
+        names = p.model.target_names
         rows = []
         for split, index, data in (("train", p.train_index, p.train), ("test", p.test_index, p.test)):
-            diff = data.measurements - self.calibrator.predict(data.joints) if data.dim == 3 and len(data) else None
+            diff = data.measurements - self.calibrator.predict(data.joints) \
+                if data.measurement != "cable" and len(data) else None
             inside = self.calibrator.region_.inside(data.joints) if len(data) else []
             for k, i in enumerate(index):
                 row = {"index": int(i), "split": split, "before": float(self.errors["before"][split][k]),
                        "after": float(self.errors["after"][split][k]), "in_region": bool(inside[k])}
                 if diff is not None:
                     row.update(dx=float(diff[k, 0]), dy=float(diff[k, 1]), dz=float(diff[k, 2]))
+                if len(names) > 1:
+                    row["targets"] = {name: {stage: float(self.target_errors[stage][split][k, t])
+                                             for stage in ("before", "after")} for t, name in enumerate(names)}
+                if self.orientation_errors:
+                    row.update(orientation_before=float(self.orientation_errors["before"][split][k]),
+                               orientation_after=float(self.orientation_errors["after"][split][k]))
                 rows.append(row)
         return sorted(rows, key=lambda r: r["index"])
 
@@ -159,11 +194,17 @@ def start_sources(model: CalibrationModel, setup: Setup) -> list[str]:
     """Per parameter of ``model.params``: 'nominal' (robot file), 'guess' (given by the user)
     or 'fitted start' (initialised from the data: multilateration, mean offset, Kabsch)."""
     out = []
-    for group in model.params.groups:
-        if group in ("cable", "tracker_rotation", "tracker_translation"):
+    guessed = model.measurement == "pose" or model.n_targets > 1       # tool points from the data
+    given = dict(setup.tools or ())
+    for index, group in enumerate(model.params.groups):
+        if group in ("cable", "tracker_rotation", "tracker_translation", "tool_rotation"):
             out.append("fitted start")
         elif group == "anchor":
             out.append("fitted start" if setup.anchor is None else "guess")
+        elif group == "tool" and guessed:
+            target = model.target_names[(index - model.n_kin) // 3]
+            out.append("guess" if target in given or (setup.tool is not None and model.n_targets == 1)
+                       else "fitted start")
         elif group == "tool":
             out.append("nominal" if setup.tool is None else "guess")
         else:
@@ -187,16 +228,19 @@ def prepare(dataset: Dataset, robot: RobotModel, spec: RunSpec = RunSpec(),
                            f"{robot.n_joints} joints")
     train_index, test_index = split_indices(len(dataset), test_fraction=test_fraction,
                                             seed=spec.split.seed, split=dataset.split)
-    train, test = dataset.subset(train_index), dataset.subset(test_index)
     setup = spec.setup
-    start = build_model(robot, dataset.measurement, train.joints, train.measurements,
-                        tool=setup.tool, fit_tool=not setup.fix_tool, anchor=setup.anchor,
-                        fix_anchor=setup.fix_anchor, fit_offset=setup.fit_offset)
-    # Fewer rows than candidates would make the rank test drop parameters for want of data.
-    check_dataset(train, n_parameters=int(start.mask.sum()))
-    notify(progress, 0.0, "fitting the setup unknowns on the nominal model")
-    setup_mask = start.mask & ~start.params.group_mask("kinematic")
-    before = LevenbergMarquardt().fit(train, start.with_mask(setup_mask)).model_
+    try:
+        check_targets_setup(setup, dataset)
+    except ValueError as exc:
+        raise SpecError(str(exc)) from None
+    weight = setup.orientation_weight
+    if dataset.measurement == "pose" and weight == "auto":
+        notify(progress, 0.0, "weighing orientation against position")
+        weight = estimate_orientation_weight(dataset.subset(train_index), robot, setup)
+    if dataset.measurement == "pose":
+        dataset = dataset.with_orientation_weight(weight)
+    train, test = dataset.subset(train_index), dataset.subset(test_index)
+    start, before = fit_setup(train, robot, setup, progress)
     report = analyse(before.with_mask(start.mask), train.joints)
     noise = None if spec.identify.drop_near_degenerate in (None, "off") else spec.identify.drop_near_degenerate
     if noise == "auto":          # (spec.check() refused any other text)
@@ -209,13 +253,76 @@ def prepare(dataset: Dataset, robot: RobotModel, spec: RunSpec = RunSpec(),
     return Prepared(train, test, train_index, test_index, model, report, spec, test_fraction)
 
 
+def check_targets_setup(setup: Setup, dataset: Dataset) -> None:
+    """ValueError naming ``tool`` / ``tools`` when the tool guesses do not fit the data's targets."""
+    names = dataset.target_names
+    if setup.tools is not None:
+        unknown = [t for t, _ in setup.tools if t not in names]
+        if unknown:
+            raise ValueError(f"tools: no target named {unknown[0]!r}; the data has {', '.join(names)}")
+    if setup.tool is not None and len(names) > 1:
+        raise ValueError(f"tool: the data has {len(names)} targets ({', '.join(names)}); give a tool "
+                         "point per target (tools, --tool NAME=X,Y,Z)")
+
+
+def fit_setup(train: Dataset, robot: RobotModel, setup: Setup,
+              progress: Progress | None = None) -> tuple[CalibrationModel, CalibrationModel]:
+    """The start model (all candidates) and the "before" model: nominal kinematics with only the
+    setup unknowns fitted by LM on ``train``."""
+    start = build_model(robot, train.measurement, train.joints, train.measurements,
+                        tool=setup.tool_guess(), fit_tool=not setup.fix_tool, anchor=setup.anchor,
+                        fix_anchor=setup.fix_anchor, fit_offset=setup.fit_offset, targets=train.targets,
+                        orientation_weight=train.orientation_weight)
+    # Fewer rows than candidates would make the rank test drop parameters for want of data.
+    check_dataset(train, n_parameters=int(start.mask.sum()))
+    notify(progress, 0.0, "fitting the setup unknowns on the nominal model")
+    setup_mask = start.mask & ~start.params.group_mask("kinematic")
+    return start, LevenbergMarquardt().fit(train, start.with_mask(setup_mask)).model_
+
+
+WEIGHT_RANGE = (1e-3, 1e3)     # mm per degree an estimated orientation weight is held in
+
+
+def estimate_orientation_weight(train: Dataset, robot: RobotModel, setup: Setup) -> float:
+    """mm per degree that levels a pose fit's two residuals: the RMS position residual (mm) over
+    the RMS orientation residual (deg) of an LM fit of the exactly identifiable parameters at
+    weight 1, held in ``WEIGHT_RANGE``."""
+    train = train.with_orientation_weight(1.0)
+    start, before = fit_setup(train, robot, setup)
+    report = analyse(before.with_mask(start.mask), train.joints)
+    fitted = LevenbergMarquardt().fit(train, before.with_mask(report.mask))
+    predicted = fitted.predict(train.joints)
+    position = metrics.target_errors(train.measurements, predicted, measurement="pose")
+    angle = metrics.orientation_errors(train.measurements, predicted, ORIENTATION_SCALE)
+    ratio = float(np.sqrt(np.mean(position ** 2)) / max(np.sqrt(np.mean(angle ** 2)), 1e-12))
+    return float(np.clip(ratio, *WEIGHT_RANGE))
+
+
+def orientation_error(data: Dataset, predicted: np.ndarray) -> np.ndarray | None:
+    """Flange orientation errors (N,) deg of a prediction: a pose data set's orientation, or the
+    frame of three or more targets; None for other data."""
+    if data.measurement == "pose":
+        return metrics.orientation_errors(data.measurements, predicted, ORIENTATION_SCALE * data.orientation_weight)
+    if data.measurement == "position" and data.n_targets >= 3:
+        return metrics.frame_errors(data.points(), np.asarray(predicted).reshape(len(data), data.n_targets, 3))
+    return None
+
+
 def evaluate(prepared: Prepared, calibrator: Calibrator, robot_key: str) -> CalibrationRun:
     """Errors of the before model and of the fitted calibrator on both splits."""
     errors = {"before": {}, "after": {}}
+    by_target = {"before": {}, "after": {}}
+    orientation = {"before": {}, "after": {}}
     for split, data in (("train", prepared.train), ("test", prepared.test)):
-        errors["before"][split] = metrics.point_errors(data.measurements,
-                                                       prepared.model.predict(None, data.joints))
-        errors["after"][split] = metrics.point_errors(data.measurements, calibrator.predict(data.joints))
+        for stage, predicted in (("before", prepared.model.predict(None, data.joints)),
+                                 ("after", calibrator.predict(data.joints))):
+            by_target[stage][split] = metrics.target_errors(data.measurements, predicted,
+                                                            measurement=data.measurement,
+                                                            n_targets=data.n_targets)
+            errors[stage][split] = metrics.pose_errors(by_target[stage][split])
+            angles = orientation_error(data, predicted) if len(data) else np.zeros(0)
+            if angles is not None:
+                orientation[stage][split] = angles
     rounds = None
     if hasattr(calibrator, "staged_predict"):
         staged = {split: list(calibrator.staged_predict(data.joints))
@@ -224,7 +331,9 @@ def evaluate(prepared: Prepared, calibrator: Calibrator, robot_key: str) -> Cali
                    **{split: metrics.summarize(metrics.point_errors(data.measurements, staged[split][t]))
                       for split, data in (("train", prepared.train), ("test", prepared.test))}}
                   for t, key in enumerate(calibrator.round_methods_)]
-    return CalibrationRun(prepared, calibrator, robot_key, errors, rounds)
+    return CalibrationRun(prepared, calibrator, robot_key, errors, rounds,
+                          target_errors=by_target,
+                          orientation_errors=orientation if orientation["after"] else {})
 
 
 class ResultError(ValueError):

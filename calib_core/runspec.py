@@ -68,6 +68,10 @@ class Setup:
     ``anchor``: cable exit point guess (None: multilateration guess); ``fix_anchor`` takes it
     as exact (so it needs one). ``tool``: tool point guess (None: the robot file's);
     ``fix_tool`` takes it (or the robot file's) as exact. ``fit_offset``: fit the cable's L0.
+    ``tools``: tool point guesses of named targets, ``((name, (x, y, z)), ...)`` (a target
+    without one is guessed from the data). ``orientation_weight``: mm per degree of a pose
+    data set's orientation residual, or ``'auto'`` (the ratio of the position and orientation
+    residuals of a first fit).
     """
 
     anchor: tuple | None = None
@@ -75,21 +79,83 @@ class Setup:
     tool: tuple | None = None
     fix_tool: bool = False
     fit_offset: bool = True
+    tools: tuple | None = None
+    orientation_weight: float | str = "auto"
 
     @classmethod
     def parse(cls, data: dict) -> "Setup":
-        """Each field parsed by its type (a point: :func:`parse_triple`; a flag: true/false,
-        missing: the field's default), in the order declared."""
+        """Each field parsed by its name's or its type's parser (a point: :func:`parse_triple`; a
+        flag: true/false, missing: the field's default), in the order declared."""
         _no_extra("setup", data, cls)
-        setup = cls(**{f.name: _FIELD_PARSERS[f.type](f.name, data.get(f.name), f.default) for f in fields(cls)})
+        setup = cls(**{f.name: _NAMED_PARSERS.get(f.name, _FIELD_PARSERS.get(f.type))(f.name, data.get(f.name),
+                                                                               f.default)
+                       for f in fields(cls)})
         if setup.fix_anchor and setup.anchor is None:
             raise SpecError("fix_anchor: true needs an anchor 'x,y,z' (the multilateration guess is "
                             "only a start point)")
+        if setup.tool is not None and setup.tools is not None:
+            raise SpecError("tool: give either one tool point (tool) or tool points per target (tools)")
         return setup
+
+    def tool_guess(self):
+        """``build_model``'s tool argument: the one point, the per-target dict, or None."""
+        return dict(self.tools) if self.tools is not None else self.tool
+
+
+MAX_TARGET_NAME = 200
+MAX_ORIENTATION_WEIGHT = 1e4
+
+
+def parse_tools(name: str, value, default=None) -> tuple | None:
+    """Tool points per target: ``{"SMR1": "x,y,z"}``, ``["SMR1=x,y,z", ...]`` or
+    ``[["SMR1", [x, y, z]], ...]`` -> ``(("SMR1", (x, y, z)), ...)``; None when empty."""
+    if value is None or value == [] or value == {}:
+        return None
+    if isinstance(value, str):
+        value = [value]
+    if isinstance(value, dict):
+        pairs = list(value.items())
+    elif isinstance(value, (list, tuple)):
+        pairs = []
+        for item in value:
+            if isinstance(item, str) and "=" in item:
+                pairs.append(tuple(item.split("=", 1)))
+            elif isinstance(item, (list, tuple)) and len(item) == 2:
+                pairs.append(tuple(item))
+            else:
+                raise SpecError(f"{name}: expected NAME=X,Y,Z per target, got {_short(item)}")
+    else:
+        raise SpecError(f"{name}: expected tool points per target (NAME=X,Y,Z), got {_short(value)}")
+    out = []
+    for target, point in pairs:
+        target = str(target).strip()
+        if not target or len(target) > MAX_TARGET_NAME:
+            raise SpecError(f"{name}: a target name must have 1 to {MAX_TARGET_NAME} characters, got {_short(target)}")
+        if target in dict(out):
+            raise SpecError(f"{name}: target {target!r} is given twice")
+        out.append((target, parse_triple(f"{name}.{target}", point)))
+    return tuple(out)
+
+
+def parse_orientation_weight(name: str, value, default="auto") -> float | str:
+    """``'auto'`` (also None) or a weight in mm per degree, > 0 and at most 10,000."""
+    if value is None or value == "auto":
+        return "auto"
+    number = None
+    if not isinstance(value, bool):
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            number = None
+    if number is None or not (math.isfinite(number) and 0 < number <= MAX_ORIENTATION_WEIGHT):
+        raise SpecError(f"{name}: expected 'auto' or mm per degree (> 0, at most {MAX_ORIENTATION_WEIGHT:g}), "
+                        f"got {_short(value)}")
+    return number
 
 
 _FIELD_PARSERS = {"tuple | None": lambda name, value, default: parse_triple(name, value),
                   "bool": _flag}
+_NAMED_PARSERS = {"tools": parse_tools, "orientation_weight": parse_orientation_weight}
 
 
 @dataclass(frozen=True)
@@ -262,6 +328,8 @@ class RunSpec:
         for key in ("anchor", "tool"):
             if out["setup"][key] is not None:
                 out["setup"][key] = list(out["setup"][key])
+        if out["setup"]["tools"] is not None:
+            out["setup"]["tools"] = {target: list(point) for target, point in out["setup"]["tools"]}
         return out
 
 

@@ -24,7 +24,7 @@ import numpy as np
 from calib_core.models.measurement import CalibrationModel, build_model
 from calib_core.models.robots import RobotModel
 
-PRIORITY = ("tracker_rotation", "tracker_translation", "anchor", "cable", "tool", "kinematic")
+PRIORITY = ("tracker_rotation", "tracker_translation", "anchor", "cable", "tool", "tool_rotation", "kinematic")
 
 
 @dataclass

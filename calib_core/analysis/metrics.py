@@ -29,3 +29,56 @@ def summarize(errors: np.ndarray) -> dict:
 
 def rmse(measured: np.ndarray, predicted: np.ndarray) -> float:
     return summarize(point_errors(measured, predicted))["rmse"]
+
+
+def target_errors(measured: np.ndarray, predicted: np.ndarray, *, measurement: str,
+                  n_targets: int = 1) -> np.ndarray:
+    """Per-target errors (N, K) mm: the signed residual of a cable length, the distance of each of
+    K targets' positions (columns ``3k..3k+2``), or of a pose's position (its first three)."""
+    diff = np.asarray(measured, float) - np.asarray(predicted, float)
+    if measurement == "cable":
+        return diff.reshape(len(diff), 1)
+    if measurement == "pose":
+        return np.linalg.norm(diff[:, :3], axis=-1)[:, None]
+    return np.linalg.norm(diff.reshape(len(diff), n_targets, 3), axis=-1)
+
+
+def pose_errors(errors: np.ndarray) -> np.ndarray:
+    """One figure per pose from per-target errors (N, K): the error itself for one target (signed
+    for cable), else the root mean square over the pose's targets -> (N,) mm."""
+    errors = np.asarray(errors, float)
+    return errors[:, 0] if errors.shape[1] == 1 else np.sqrt(np.mean(errors ** 2, axis=1))
+
+
+def rotation_angles(R: np.ndarray) -> np.ndarray:
+    """Rotation angles (...,) deg of rotation matrices (..., 3, 3)."""
+    cos = (np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def orientation_errors(measured: np.ndarray, predicted: np.ndarray, scale: float) -> np.ndarray:
+    """Angles (N,) deg between measured and predicted orientations of pose rows (N, 12) whose
+    columns 3.. hold ``scale`` times a rotation matrix; a prediction that is not a rotation (a
+    network's) counts as its nearest rotation."""
+    A = np.asarray(measured, float)[:, 3:].reshape(-1, 3, 3) / scale
+    B = np.asarray(predicted, float)[:, 3:].reshape(-1, 3, 3) / scale
+    U, _, Vt = np.linalg.svd(B)
+    D = np.ones(B.shape[:-1])
+    D[..., 2] = np.sign(np.linalg.det(U @ Vt))
+    B = (U * D[..., None, :]) @ Vt
+    return rotation_angles(np.swapaxes(B, -1, -2) @ A)
+
+
+def frame_errors(measured: np.ndarray, predicted: np.ndarray) -> np.ndarray:
+    """Flange orientation error (N,) deg from three or more targets per pose: the angle of the
+    rotation that best (Kabsch) maps the predicted targets (N, K, 3) onto the measured ones."""
+    A = np.asarray(measured, float)
+    B = np.asarray(predicted, float)
+    A = A - A.mean(axis=1, keepdims=True)
+    B = B - B.mean(axis=1, keepdims=True)
+    H = np.swapaxes(B, 1, 2) @ A
+    U, _, Vt = np.linalg.svd(H)
+    D = np.ones((len(A), 3))
+    D[:, 2] = np.sign(np.linalg.det(np.swapaxes(Vt, 1, 2) @ np.swapaxes(U, 1, 2)))
+    R = np.swapaxes(Vt, 1, 2) @ (D[:, :, None] * np.swapaxes(U, 1, 2))
+    return rotation_angles(R)

@@ -111,7 +111,10 @@ def format_report(report: dict) -> str:
 def load_data(args, robot):
     """A data file, or a folder in the laser-tracker layout (joints_deg.txt, smr1_mm.txt)."""
     if Path(args.data).is_dir():
-        return read_lasertracker(args.data, smr=args.smr)
+        try:
+            return read_lasertracker(args.data, smr=args.smr)
+        except ValueError as exc:
+            raise SpecError(str(exc)) from None
     return read_dataset(args.data, measurement=args.measurement, angle_unit=args.angle_unit,
                         length_unit=args.length_unit, n_joints=robot.n_joints)
 
@@ -124,9 +127,17 @@ def run_spec(args, seed: int, algorithm: str = "lm") -> RunSpec:
             options = json.loads(args.options)
         except json.JSONDecodeError as exc:
             raise SpecError(f"options: not valid JSON ({exc})") from None
+    tools = args.tool or []
+    named = [t for t in tools if "=" in t]
+    if named and len(named) != len(tools):
+        raise SpecError("tool: give either one X,Y,Z or NAME=X,Y,Z per target, not both")
+    if len(tools) > 1 and not named:
+        raise SpecError("tool: one X,Y,Z only; several targets take NAME=X,Y,Z each")
     return RunSpec.parse({
-        "setup": {"anchor": args.anchor, "fix_anchor": args.fix_anchor, "tool": args.tool,
-                  "fix_tool": args.fix_tool, "fit_offset": not args.no_cable_offset},
+        "setup": {"anchor": args.anchor, "fix_anchor": args.fix_anchor,
+                  "tool": tools[0] if tools and not named else None, "tools": named or None,
+                  "fix_tool": args.fix_tool, "fit_offset": not args.no_cable_offset,
+                  "orientation_weight": getattr(args, "orientation_weight", None)},
         "split": {"seed": seed, "test_fraction": args.test_fraction},
         "method": {"key": algorithm, "options": options},
         "identify": {"drop_near_degenerate": getattr(args, "drop_near_degenerate", None)},
@@ -226,9 +237,14 @@ def _add_session_arguments(cal) -> None:
     cal.add_argument("--anchor", default=None,
                      help="cable exit point X,Y,Z in the robot base frame, mm (a guess unless --fix-anchor)")
     cal.add_argument("--fix-anchor", action="store_true", help="take --anchor as exact")
-    cal.add_argument("--tool", default=None,
-                     help="tool point X,Y,Z in the flange frame, mm (a guess unless --fix-tool)")
+    cal.add_argument("--tool", default=None, action="append",
+                     help="tool point X,Y,Z in the flange frame, mm (a guess unless --fix-tool); with "
+                          "several targets NAME=X,Y,Z, repeatable (a target without one is guessed "
+                          "from the data)")
     cal.add_argument("--fix-tool", action="store_true", help="take --tool as exact")
+    cal.add_argument("--orientation-weight", default=None, metavar="MM_PER_DEG|auto",
+                     help="pose data: mm of position residual worth one degree of orientation residual "
+                          "(default auto: the ratio of a first fit's residuals)")
     cal.add_argument("--no-cable-offset", action="store_true", help="the cable's zero offset L0 is 0")
     cal.add_argument("--angle-unit", choices=["deg", "rad"], default="deg")
     cal.add_argument("--length-unit", choices=["mm", "m"], default="mm")
@@ -246,7 +262,8 @@ def _add_session_arguments(cal) -> None:
                      help="plausible change of an angle from the data sheet (default 1)")
     cal.add_argument("--max-guess-change-mm", type=float, default=None,
                      help="plausible change of a guessed tool point or anchor (default 25)")
-    cal.add_argument("--smr", type=int, default=1, help="reflector number in a laser-tracker folder")
+    cal.add_argument("--smr", default="1", help="reflector(s) of a laser-tracker folder: a number, a list "
+                     "such as 1,3, or all (one target SMR<k> per reflector, fitted together)")
 
 
 def build_parser():

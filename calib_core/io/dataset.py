@@ -1,18 +1,28 @@
-"""The measurement data set: commanded joint angles with measured cable lengths or positions.
+"""The measurement data set: commanded joint angles with measured cable lengths, positions or poses.
 
-A :class:`Dataset` holds ``N`` poses; joint angles in radians and lengths in millimetres. The
+A :class:`Dataset` holds ``N`` poses; joint angles in radians and lengths in millimetres. A
+position data set may hold several targets (reflectors) per pose, side by side: ``K`` targets
+give ``3 K`` columns ``x, y, z`` per target in ``targets`` order, so that a pose is one row and
+any split keeps all its targets on one side. A ``pose`` data set (6-DoF tracker) holds the
+position and the orientation: ``x, y, z`` (mm) and the nine entries of the rotation matrix
+(row-major) times ``ORIENTATION_SCALE * orientation_weight``, so that a small rotation of
+``theta`` degrees moves the row by about ``orientation_weight * theta`` "mm". The
 ``check_*`` helpers return validated read-only copies of its fields and of counts.
 """
 
 from __future__ import annotations
 
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-MEASUREMENT_COLUMNS = {"cable": ("L",), "position": ("x", "y", "z")}
+MEASUREMENT_COLUMNS = {"cable": ("L",), "position": ("x", "y", "z")}   # the one-target table's columns
+MEASUREMENT_WIDTH = {"cable": 1, "position": 3, "pose": 12}             # values per target and row
 SPLIT_VALUES = ("train", "test")
+ORIENTATION_SCALE = np.degrees(1.0) / np.sqrt(2.0)   # |scale (R - R')|_F ~ theta in deg for small theta
+DEFAULT_ORIENTATION_WEIGHT = 1.0                      # mm per degree of orientation residual
+MAX_TARGETS = 32
 
 
 @dataclass(frozen=True, eq=False)
@@ -26,27 +36,40 @@ class Dataset:
     joints : array-like, shape (N, n_joints)
         Commanded joint angles, rad.
     measurements : array-like, shape (N, m)
-        Measured values, mm: cable length ``L`` (m = 1) or tool position ``x, y, z`` (m = 3).
-    measurement : {'cable', 'position'}
-        Kind of measurement, see ``MEASUREMENT_COLUMNS``.
+        Measured values, mm: cable length ``L`` (m = 1), tool position ``x, y, z`` (m = 3, or
+        3 K for K targets) or a pose (m = 12, see the module text).
+    measurement : {'cable', 'position', 'pose'}
+        Kind of measurement, see ``MEASUREMENT_WIDTH``.
     split : array-like of str, shape (N,), optional
         ``'train'`` or ``'test'`` per row; None when the data fixes no split.
+    targets : sequence of str, optional
+        Names of the K targets of a position data set (None: one unnamed target).
+    orientation_weight : float
+        mm per degree of the orientation columns of a pose data set (see the module text).
     """
 
     joints: np.ndarray
     measurements: np.ndarray
     measurement: str
     split: np.ndarray | None = None
+    targets: tuple | None = None
+    orientation_weight: float = DEFAULT_ORIENTATION_WEIGHT
 
     def __post_init__(self):
         measurement = check_measurement(self.measurement)
         joints = check_float_array("joints", self.joints, ("N", "n_joints"))
-        m = len(MEASUREMENT_COLUMNS[measurement])
+        targets = check_targets(self.targets, measurement)
+        m = MEASUREMENT_WIDTH[measurement] * (1 if targets is None else len(targets))
         measurements = check_float_array("measurements", self.measurements, (len(joints), m))
         split = None if self.split is None else check_split(self.split, len(joints))
+        weight = float(self.orientation_weight)
+        if not np.isfinite(weight) or weight <= 0:
+            raise ValueError(f"orientation_weight must be a positive number (mm per deg), got {weight!r}")
         object.__setattr__(self, "joints", joints)
         object.__setattr__(self, "measurements", measurements)
         object.__setattr__(self, "split", split)
+        object.__setattr__(self, "targets", targets)
+        object.__setattr__(self, "orientation_weight", weight)
 
     def __len__(self) -> int:
         return len(self.joints)
@@ -58,8 +81,47 @@ class Dataset:
 
     @property
     def dim(self) -> int:
-        """Number of values per measurement: 1 for 'cable', 3 for 'position'."""
+        """Number of values per row: 1 for 'cable', 3 K for 'position', 12 for 'pose'."""
         return self.measurements.shape[1]
+
+    @property
+    def n_targets(self) -> int:
+        """Number of targets measured per pose (1 unless ``targets`` names several)."""
+        return 1 if self.targets is None else len(self.targets)
+
+    @property
+    def target_names(self) -> tuple:
+        """The targets' names; ``('tool',)`` for one unnamed target."""
+        return ("tool",) if self.targets is None else self.targets
+
+    def target(self, name: str) -> "Dataset":
+        """The single-target position data set of target ``name`` (same rows and split)."""
+        if name not in self.target_names:
+            raise ValueError(f"target: unknown {name!r}; the data has {', '.join(self.target_names)}")
+        k = self.target_names.index(name)
+        return Dataset(self.joints, self.measurements[:, 3 * k:3 * k + 3], "position", self.split)
+
+    def points(self) -> np.ndarray:
+        """Measured target positions, shape (N, K, 3) mm (position and pose data)."""
+        if self.measurement == "cable":
+            raise ValueError("a cable data set has no points")
+        return self.measurements[:, :3 * self.n_targets].reshape(len(self), self.n_targets, 3) \
+            if self.measurement == "position" else self.measurements[:, None, :3]
+
+    def rotations(self) -> np.ndarray:
+        """Measured orientations of a pose data set, shape (N, 3, 3)."""
+        if self.measurement != "pose":
+            raise ValueError(f"a {self.measurement} data set has no orientations")
+        scale = ORIENTATION_SCALE * self.orientation_weight
+        return self.measurements[:, 3:].reshape(len(self), 3, 3) / scale
+
+    def with_orientation_weight(self, weight: float) -> "Dataset":
+        """The same pose data with the orientation columns rescaled to ``weight`` mm per deg."""
+        if self.measurement != "pose":
+            return self
+        values = self.measurements.copy()
+        values[:, 3:] *= float(weight) / self.orientation_weight
+        return replace(self, measurements=values, orientation_weight=float(weight))
 
     def subset(self, index) -> Dataset:
         """Return the rows selected by ``index``, keeping the split.
@@ -84,7 +146,7 @@ class Dataset:
                 f"got dtype {index.dtype} and shape {index.shape}"
             )
         split = None if self.split is None else self.split[index]
-        return Dataset(self.joints[index], self.measurements[index], self.measurement, split)
+        return replace(self, joints=self.joints[index], measurements=self.measurements[index], split=split)
 
 
 def check_float_array(name, value, shape, *, allow_inf=False):
@@ -138,10 +200,28 @@ def check_split(value, n):
 
 
 def check_measurement(value):
-    """Return ``value`` if it is a key of ``MEASUREMENT_COLUMNS``, else raise ValueError."""
-    if not isinstance(value, str) or value not in MEASUREMENT_COLUMNS:
-        raise ValueError(f"measurement must be 'cable' or 'position', got {value!r}")
+    """Return ``value`` if it is a key of ``MEASUREMENT_WIDTH``, else raise ValueError."""
+    if not isinstance(value, str) or value not in MEASUREMENT_WIDTH:
+        raise ValueError(f"measurement must be 'cable', 'position' or 'pose', got {value!r}")
     return value
+
+
+def check_targets(value, measurement):
+    """Return target names as a tuple of distinct non-empty str (None stays None).
+
+    Several targets are a position data set's; one name is kept only if given."""
+    if value is None:
+        return None
+    names = tuple(value) if not isinstance(value, str) else (value,)
+    if not names or not all(isinstance(n, str) and n.strip() and len(n) <= 200 for n in names):
+        raise ValueError(f"targets must be non-empty names of at most 200 characters, got {value!r}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"targets must be distinct, got {list(names)}")
+    if len(names) > MAX_TARGETS:
+        raise ValueError(f"targets: at most {MAX_TARGETS}, got {len(names)}")
+    if measurement != "position" and len(names) > 1:
+        raise ValueError(f"several targets need position data, not {measurement}")
+    return names
 
 
 def check_count(name, value, minimum):

@@ -145,6 +145,52 @@ def forward_jacobian(chain: Chain, kin: np.ndarray, joints: np.ndarray, tool: np
     return p, J, np.stack(cols, axis=-1)
 
 
+def forward_tools(chain: Chain, kin: np.ndarray, joints: np.ndarray, tools: np.ndarray):
+    """Flange orientations and several tool points in the base frame.
+
+    kin (n_kin,) or (P, n_kin); joints (N, n_joints) rad; tools (K, 3) or (P, K, 3) mm in the
+    flange frame -> R (..., N, 3, 3) and points (..., N, K, 3) mm.
+    """
+    cols, origin, _, _ = _run(chain, kin, joints, record=False)
+    R = np.stack(np.broadcast_arrays(*cols), axis=-1)
+    tools = np.asarray(tools, dtype=float)
+    origin = np.broadcast_to(origin, R.shape[:-1])
+    return R, origin[..., None, :] + np.einsum("...nij,...kj->...nki", R, tools)
+
+
+def forward_tools_jacobian(chain: Chain, kin: np.ndarray, joints: np.ndarray, tools: np.ndarray):
+    """Several tool points, their analytic derivatives and the flange's angular ones, one parameter set.
+
+    Parameters
+    ----------
+    kin : ndarray, shape (n_kin,)
+    joints : ndarray, shape (N, n_joints), rad
+    tools : ndarray, shape (K, 3), flange frame [mm]
+
+    Returns
+    -------
+    p : ndarray, shape (N, K, 3), mm
+    J_kin : ndarray, shape (N, K, 3, n_kin)
+        d p / d kin (mm per mm or mm per rad).
+    R_flange : ndarray, shape (N, 3, 3)
+        Flange orientation; d p_k / d tool_k = R_flange.
+    W_kin : ndarray, shape (N, 3, n_kin)
+        The flange's rotation per unit of each parameter (rad per rad, 0 for lengths), base frame:
+        ``dR_flange = [W_kin[:, :, i]]x R_flange d kin_i``.
+    """
+    cols, origin, axes, origins = _run(chain, kin, joints, record=True)
+    n, columns = len(joints), [step[0] for step in chain.steps]
+    tools = np.asarray(tools, dtype=float).reshape(-1, 3)
+    p = np.stack([_tool_point(cols, origin, tool) for tool in tools], axis=1)
+    J = np.zeros((n, len(tools), 3, chain.n_params))
+    for k in range(len(tools)):
+        J[:, k][:, :, columns] = _step_derivatives(chain, p[:, k], axes, origins).transpose(1, 2, 0)
+    W = np.zeros((n, 3, chain.n_params))
+    rotations = [i for i, (_, _, kind, _) in enumerate(chain.steps) if kind == "R"]
+    W[:, :, [columns[i] for i in rotations]] = np.stack([axes[i] for i in rotations]).transpose(1, 2, 0)
+    return p, J, np.stack(cols, axis=-1), W
+
+
 def forward_pose_jacobian(chain: Chain, kin: np.ndarray, joints: np.ndarray, tool: np.ndarray):
     """Tool frames and their geometric joint Jacobian, for one parameter set.
 

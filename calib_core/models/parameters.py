@@ -17,7 +17,8 @@ from calib_core.models.robots import RobotModel
 # Typical size of an error, per unit kind: GA/PF search box and column scaling.
 KINEMATIC_SCALE = {"mm": 1.0, "rad": np.radians(0.25)}
 SETUP_SCALE = {"tool": 5.0, "anchor": 10.0, "cable": 10.0, "tracker_rotation": np.radians(0.5),
-               "tracker_translation": 5.0}
+               "tracker_translation": 5.0, "tool_rotation": np.radians(0.5)}
+ANGLE_GROUPS = ("tracker_rotation", "tool_rotation")
 
 
 @dataclass(frozen=True)
@@ -30,7 +31,8 @@ class ParameterSet:
     units : tuple of str
         'mm' or 'rad' (reported in degrees at the edges).
     groups : tuple of str
-        'kinematic', 'tool', 'anchor', 'cable', 'tracker_rotation' or 'tracker_translation'.
+        'kinematic', 'tool', 'anchor', 'cable', 'tracker_rotation', 'tracker_translation' or
+        'tool_rotation' (a pose model's measured frame in the flange frame).
     nominal : ndarray
         Data-sheet values and the user's setup guesses (mm, rad).
     scale : ndarray
@@ -69,7 +71,7 @@ def setup_parameters(group_names: dict, values: dict, fitted: dict) -> Parameter
     """Setup unknowns, e.g. ``{"tool": ("tool_x", "tool_y", "tool_z")}`` with values per group."""
     names, units, groups, nominal, scale, fit = [], [], [], [], [], []
     for group, members in group_names.items():
-        unit = "rad" if group == "tracker_rotation" else "mm"
+        unit = "rad" if group in ANGLE_GROUPS else "mm"
         names += members
         units += [unit] * len(members)
         groups += [group] * len(members)

@@ -313,7 +313,7 @@ def test_csv_names_expected_columns_for_n_joints():
     [
         ({"angle_unit": "grad"}, "angle_unit must be 'deg' or 'rad', got 'grad'"),
         ({"length_unit": "cm"}, "length_unit must be 'mm' or 'm', got 'cm'"),
-        ({"measurement": "laser"}, "measurement must be 'cable' or 'position', got 'laser'"),
+        ({"measurement": "laser"}, "measurement must be 'cable', 'position' or 'pose', got 'laser'"),
         ({"n_joints": 0}, "n_joints must be an integer >= 1, got 0"),
     ],
 )
@@ -374,7 +374,7 @@ GOOD = [sample(L=1), sample(L=2)]
         ({"angle_unit": "grad", "samples": GOOD}, "angle_unit must be 'deg' or 'rad', got 'grad'",
          {"field": "angle_unit"}),
         ({"length_unit": ["mm"], "samples": GOOD}, "length_unit must be 'mm' or 'm'", {"field": "length_unit"}),
-        ({"measurement": "laser", "samples": GOOD}, "measurement must be 'cable' or 'position'",
+        ({"measurement": "laser", "samples": GOOD}, "measurement must be 'cable', 'position' or 'pose'",
          {"field": "measurement"}),
         ({"measurement": "position", "samples": GOOD}, "missing key(s) 'x', 'y', 'z' for measurement 'position'",
          {"row": 1, "field": "samples[0]"}),
@@ -421,7 +421,7 @@ def test_dataset_copies_read_only_float64():
 @pytest.mark.parametrize(
     "arguments, message",
     [
-        (([[0.0] * 6], [[1.0]], "laser"), "measurement must be 'cable' or 'position'"),
+        (([[0.0] * 6], [[1.0]], "laser"), "measurement must be 'cable', 'position' or 'pose'"),
         (([0.0] * 6, [[1.0]], "cable"), "joints must have shape (N, n_joints), got (6,)"),
         (([[0.0] * 6] * 2, [[1.0, 2.0, 3.0]], "position"), "measurements must have shape (2, 3), got (1, 3)"),
         (([[0.0] * 6], [[1.0, 2.0, 3.0]], "cable"), "measurements must have shape (1, 1), got (1, 3)"),
