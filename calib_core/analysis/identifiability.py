@@ -144,7 +144,9 @@ def same_setup_model(model: CalibrationModel, robot: RobotModel, joints: np.ndar
     The two files must describe the same flange frame (their nominal kinematics agree).
     """
     n_setup = len(model.values) - model.n_kin
-    start = build_model(robot, model.measurement, joints, model.predict(None, joints))
+    start = build_model(robot, model.measurement, joints, model.predict(None, joints),
+                        tool=dict(zip(model.target_names, model.tools)), targets=model.targets,
+                        orientation_weight=model.orientation_weight)
     if len(start.values) - start.n_kin != n_setup:
         raise ValueError(f"{robot.key}: its set-up parameters do not match {model.robot.key}'s")
     values, fitted = start.values.copy(), start.params.fitted.copy()
