@@ -77,7 +77,7 @@ def format_duration(seconds: float) -> str:
 def format_report(report: dict) -> str:
     """Readable table of a ``calibrate --json`` object."""
     lines = [f"{report['algorithm']} on {report['robot']} ({report['measurement']}): "
-             f"{report['n_train']} train / {report['n_test']} test points, "
+             f"{report['n_train']} train / {report['n_test']} test {'poses' if report.get('targets') else 'points'}, "
              f"fit {format_duration(report['fit_seconds'])}, {report['iterations']} iterations, "
              f"{report['message']}", "",
              f"{'stage':<8}{'split':<7}{'RMSE':>9}{'Std*':>9}{'Max':>9}{'sd':>9}   (mm)"]
@@ -86,6 +86,17 @@ def format_report(report: dict) -> str:
             m = report["metrics"][stage][split]
             lines.append(f"{stage:<8}{split:<7}" + "".join(f"{_fmt(m[k]):>9}" for k in
                                                           ("rmse", "mean_abs", "max", "sd")))
+    if report.get("targets"):
+        lines.append("(pooled over every target's readings)")
+        lines.append(f"\n{'target':<14}{'before test':>12}{'after test':>12}{'after train':>12}   (RMSE, mm)")
+        for name, m in report["targets"].items():
+            lines.append(f"{name:<14}{_fmt(m['before']['test']['rmse']):>12}{_fmt(m['after']['test']['rmse']):>12}"
+                         f"{_fmt(m['after']['train']['rmse']):>12}")
+    if report.get("orientation"):
+        o = report["orientation"]
+        lines.append("\nflange orientation error (deg): " + ", ".join(
+            f"{stage} {split} RMSE {_fmt(o[stage][split]['rmse'])} max {_fmt(o[stage][split]['max'])}"
+            for stage in ("before", "after") for split in ("train", "test")))
     lines += ["* Std is the paper's name for the mean absolute error; sd is the standard deviation.", "",
               f"{'parameter':<14}{'unit':<6}{'nominal':>12}{'estimate':>12}{'change':>11}{'std':>10}"]
     for p in report["parameters"]:
@@ -231,7 +242,7 @@ def cmd_robots(args) -> int:
 
 def _add_session_arguments(cal) -> None:
     """Flags that describe a session and its setup, shared by calibrate and benchmark."""
-    cal.add_argument("--measurement", choices=["cable", "position"], default=None,
+    cal.add_argument("--measurement", choices=["cable", "position", "pose"], default=None,
                      help="default: inferred from the columns")
     cal.add_argument("--robot", default="irb120", help=ROBOT_HELP.format(", ".join(list_robots())))
     cal.add_argument("--anchor", default=None,

@@ -1,0 +1,231 @@
+"""Every reflector at once vs one at a time, on the real IRB120 data (issue 23's Done-when).
+
+For each split seed (80/20 random splits by pose; every target of a pose on the same side) and
+method: the joint fit of all reflectors and the one-reflector fit of each, scored on that
+reflector's test rows; the paired differences joint - single per reflector over the seeds with
+the Nadeau-Bengio corrected t interval (random splits of one data set); the correlated pairs
+(|r| >= 0.9) of each one-reflector fit and their correlation in the joint fit, the condition
+numbers (unit columns) of both, and the flange orientation error before and after the joint fit.
+With ``--transfer``: another tool point, as a lab uses a calibration: fit on some reflectors,
+fit the held-out reflector's tool offset on ``--poses`` training poses (everything else held,
+:func:`calib_core.use.transfer.fit_tool`) and score it on the test rows; the fit on the other two
+reflectors together against the fit on each of them alone.
+
+    python benchmarks/bench_targets.py                      # seeds 10-19 (not tuned on), lm and phys
+    python benchmarks/bench_targets.py --seeds 0-2 --methods lm
+    python benchmarks/bench_targets.py --transfer --methods lm,phys,em
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from calib_core.analysis import stats
+from calib_core.analysis.observability import diagnose
+from calib_core.calibrate import prepare, run_calibration
+from calib_core.io.lasertracker import read_lasertracker
+from calib_core.models.robots import load_robot
+from calib_core.io.dataset import Dataset
+from calib_core.runspec import RunSpec
+from calib_core.use.transfer import fit_tool
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "irb120-lasertracker"
+PAIR_LIMIT = 0.9
+
+
+def seeds_arg(text: str) -> list[int]:
+    """``10-19`` or ``1,4,7`` -> seeds."""
+    if "-" in text:
+        low, high = (int(v) for v in text.split("-"))
+        return list(range(low, high + 1))
+    return [int(v) for v in text.split(",")]
+
+
+def rmse(errors: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(errors))))
+
+
+def correlations(run) -> dict:
+    """``{(a, b): r}`` of the run's identified parameters at its estimate (training poses)."""
+    d = run.diagnostics()
+    names, R = d["names"], np.asarray(d["correlation"], dtype=float)
+    return {(names[i], names[j]): float(R[i, j]) for i in range(len(names)) for j in range(i + 1, len(names))}
+
+
+def in_joint(parameter: str, target: str) -> str:
+    """A one-target fit's parameter name in the joint fit (``tool_x`` -> ``tool_x[SMR1]``)."""
+    return f"{parameter}[{target}]" if parameter.startswith("tool_") else parameter
+
+
+def condition(run) -> tuple[float, float]:
+    """Condition numbers (unit columns): at the start (identifiability) and at the estimate."""
+    at_estimate = run.diagnostics()["indices"].get("condition_number_unit_columns")
+    return run.prepared.identifiability.condition_number, float(at_estimate)
+
+
+def one_seed(data, robot, method: str, seed: int, identify: str) -> dict:
+    spec = RunSpec.parse({"split": {"seed": seed}, "method": {"key": method},
+                          "identify": {"drop_near_degenerate": identify}})
+    joint = run_calibration(data, robot, spec)
+    out = {"joint": {}, "single": {}, "pairs": {}, "orientation": joint.orientation_metrics(),
+           "condition": {"joint": condition(joint)}, "n_test": len(joint.prepared.test),
+           "n_train": len(joint.prepared.train)}
+    joint_r = correlations(joint)
+    for k, name in enumerate(data.target_names):
+        single = run_calibration(data.target(name), robot, spec)
+        assert np.array_equal(single.prepared.test_index, joint.prepared.test_index)
+        out["joint"][name] = rmse(joint.target_errors["after"]["test"][:, k])
+        out["single"][name] = rmse(single.errors["after"]["test"])
+        out["condition"][name] = condition(single)
+        out["pairs"][name] = [(a, b, r, joint_r.get((in_joint(a, name), in_joint(b, name)),
+                                                   joint_r.get((in_joint(b, name), in_joint(a, name)))))
+                              for (a, b), r in correlations(single).items() if abs(r) >= PAIR_LIMIT]
+    return out
+
+
+def of_targets(data: Dataset, names: tuple) -> Dataset:
+    """The data set of the named targets only (same rows)."""
+    columns = np.concatenate([np.arange(3 * k, 3 * k + 3) for k in map(data.target_names.index, names)])
+    return Dataset(data.joints, data.measurements[:, columns], "position", data.split,
+                   targets=names if len(names) > 1 else None)
+
+
+def transfer_seed(data, robot, method: str, seed: int, poses: int) -> dict:
+    """Test RMSE (mm) of each held-out reflector from a fit on the other two together and on each alone."""
+    spec = RunSpec.parse({"split": {"seed": seed}, "method": {"key": method}})
+    out = {}
+    for held in data.target_names:
+        others = tuple(n for n in data.target_names if n != held)
+        row = {}
+        for label, names in [("+".join(others), others)] + [(n, (n,)) for n in others]:
+            run = run_calibration(of_targets(data, names), robot, spec)
+            train, test = run.prepared.train_index, run.prepared.test_index
+            few = np.sort(np.random.default_rng(seed).permutation(train)[:poses])
+            target = data.target(held)
+            moved = run.calibrator.predict_for_tool
+            start = run.prepared.model.tools.mean(axis=0)
+            tool, _ = fit_tool(moved, target.joints[few], target.measurements[few], start)
+            row[label] = rmse(np.linalg.norm(target.measurements[test] - moved(target.joints[test], tool), axis=1))
+        out[held] = row
+    return out
+
+
+def transfer_report(method: str, results: list[dict], names: tuple, ratio: float, poses: int) -> list[str]:
+    lines = [f"\n## {method}: another tool point ({poses} poses fix its offset), test RMSE (mm), "
+             f"{len(results)} seeds"]
+    for held in names:
+        labels = list(results[0][held])
+        joint = [r[held][labels[0]] for r in results]
+        text = f"{held} from {labels[0]} {np.mean(joint):.4f}"
+        for label in labels[1:]:
+            alone = [r[held][label] for r in results]
+            d = stats.paired_difference(joint, alone, test_train_ratio=ratio)
+            text += (f"; from {label} alone {np.mean(alone):.4f} (together - alone {d['mean']:+.4f} "
+                     f"[{d['low']:+.4f}, {d['high']:+.4f}], {d['wins']}/{d['n']} wins)")
+        lines.append(text)
+    return lines
+
+
+def identifiability(data, robot, seed: int) -> list[str]:
+    """Correlations and condition numbers of the same candidates (only exact dependencies dropped),
+    at the start of the fit, one reflector vs all."""
+    spec = RunSpec.parse({"split": {"seed": seed}, "identify": {"drop_near_degenerate": "off"}})
+    rows = {}
+    for names in [(n,) for n in data.target_names] + [data.target_names]:
+        p = prepare(of_targets(data, names), robot, spec)
+        d = diagnose(p.model, p.train.joints)
+        R = np.asarray(d["correlation"], dtype=float)
+        index = {name: i for i, name in enumerate(d["names"])}
+        rows["+".join(names)] = (p.identifiability.condition_number, index, R)
+    lines = [f"\nidentifiability (seed {seed}, drop_near_degenerate off: the same candidates; unit columns, "
+             "at the start):"]
+    joint_cond, joint_index, joint_R = rows["+".join(data.target_names)]
+    for name in data.target_names:
+        cond, index, R = rows[name]
+        lines.append(f"  {name} alone: condition {cond:.1f} -> all together {joint_cond:.1f}")
+        for a, i in index.items():
+            for b, j in index.items():
+                if j <= i or abs(R[i, j]) < PAIR_LIMIT or a.startswith(("tool", "tracker")) \
+                        or b.startswith(("tool", "tracker")):
+                    continue
+                rj = joint_R[joint_index[a], joint_index[b]]
+                lines.append(f"    kinematic pair ({a}, {b}) r {R[i, j]:+.3f} alone -> {rj:+.3f} together")
+    return lines
+
+
+def report(method: str, results: list[dict], names: tuple) -> list[str]:
+    ratio = results[0]["n_test"] / results[0]["n_train"]
+    lines = [f"\n## {method}: test RMSE on each reflector's test rows (mm), {len(results)} seeds",
+             f"{'reflector':<10}{'single':>9}{'joint':>9}{'joint-single':>14}{'95% interval (NB)':>22}"
+             f"{'wins':>6}{'p':>8}"]
+    for name in names:
+        single = [r["single"][name] for r in results]
+        joint = [r["joint"][name] for r in results]
+        d = stats.paired_difference(joint, single, test_train_ratio=ratio)
+        interval = f"[{d['low']:+.4f}, {d['high']:+.4f}]"
+        lines.append(f"{name:<10}{np.mean(single):>9.4f}{np.mean(joint):>9.4f}{d['mean']:>+14.4f}"
+                     f"{interval:>22}{d['wins']:>4}/{d['n']:<2}"
+                     f"{d['p_value']:>7.3g}")
+    lines.append("\ncondition number (unit columns) at the start / at the estimate, mean over seeds:")
+    for key in ("joint",) + tuple(names):
+        start = np.mean([r["condition"][key][0] for r in results])
+        estimate = np.mean([r["condition"][key][1] for r in results])
+        lines.append(f"  {key:<8}{start:>10.1f}{estimate:>10.1f}")
+    lines.append(f"\npairs with |r| >= {PAIR_LIMIT} in a one-reflector fit (seed {results[0]['seed']}) and "
+                 "their r in the joint fit (None: not both identified there):")
+    for name in names:
+        for a, b, r, rj in results[0]["pairs"][name]:
+            joint_text = "None" if rj is None else f"{rj:+.3f}"
+            lines.append(f"  {name}: ({a}, {b}) {r:+.3f} -> joint {joint_text}")
+        if not results[0]["pairs"][name]:
+            lines.append(f"  {name}: none")
+    worst = max((abs(rj) for r in results for name in names for *_, rj in r["pairs"][name] if rj is not None),
+                default=None)
+    lines.append(f"largest joint |r| of those pairs over all seeds: {worst if worst is None else round(worst, 3)}")
+    o = [r["orientation"] for r in results]
+    lines.append("flange orientation error (deg, Kabsch of the reflector triad), mean over seeds: "
+                 f"before {np.mean([x['before']['test']['rmse'] for x in o]):.4f} RMSE / "
+                 f"{np.mean([x['before']['test']['max'] for x in o]):.4f} max, after "
+                 f"{np.mean([x['after']['test']['rmse'] for x in o]):.4f} RMSE / "
+                 f"{np.mean([x['after']['test']['max'] for x in o]):.4f} max (test rows)")
+    return lines
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=seeds_arg, default=seeds_arg("10-19"))
+    parser.add_argument("--methods", default="lm,phys")
+    parser.add_argument("--identify", default="auto", help="drop_near_degenerate: auto, off or a noise (mm)")
+    parser.add_argument("--data", default=str(DATA))
+    parser.add_argument("--transfer", action="store_true", help="another tool point instead (see above)")
+    parser.add_argument("--poses", type=int, default=10, help="--transfer: poses that fix the new offset")
+    args = parser.parse_args(argv)
+    data = read_lasertracker(args.data, smr="all")
+    robot = load_robot("irb120")
+    print(f"# {len(data)} poses, reflectors {', '.join(data.target_names)}; seeds {args.seeds}; "
+          f"identify {args.identify}")
+    if args.transfer:
+        for method in args.methods.split(","):
+            results = []
+            for seed in args.seeds:
+                results.append(transfer_seed(data, robot, method, seed, args.poses))
+                print(f"  {method} seed {seed}: {results[-1]}", file=sys.stderr)
+            print("\n".join(transfer_report(method, results, data.target_names, 197 / 785, args.poses)))
+        return 0
+    print("\n".join(identifiability(data, robot, args.seeds[0])))
+    for method in args.methods.split(","):
+        results = []
+        for seed in args.seeds:
+            results.append({**one_seed(data, robot, method, seed, args.identify), "seed": seed})
+            print(f"  {method} seed {seed}: " + ", ".join(
+                f"{n} {results[-1]['single'][n]:.4f}->{results[-1]['joint'][n]:.4f}" for n in data.target_names),
+                  file=sys.stderr)
+        print("\n".join(report(method, results, data.target_names)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
