@@ -20,8 +20,8 @@ def check_dataset(dataset, *, joint_limits=None, n_parameters=None, joint_names=
         ``[lower, upper]`` per joint, rad (±inf for an unlimited joint).
     n_parameters : int, optional
         Number of parameters to identify; the readings of the training rows (rows whose split
-        is not 'test', or all rows without a split; ``dim`` readings per row: 1 cable length or
-        3 position coordinates) must be at least as many.
+        is not 'test', or all rows without a split; ``readings_per_row`` readings per row: 1 cable
+        length, 3 position coordinates per target, 6 for a 6-DoF pose) must be at least as many.
     joint_names : sequence of str, optional
         Column names used in messages, default ``q1 .. q{n_joints}``.
 
@@ -102,10 +102,11 @@ def _check_enough_rows(dataset, n_parameters):
     else:
         n_train = int(np.count_nonzero(dataset.split != "test"))
         note = " (rows with split 'test' not counted)"
-    if n_train * dataset.dim < n_parameters:
+    per_row = dataset.readings_per_row
+    if n_train * per_row < n_parameters:
         raise DatasetError(
-            f"too few readings: {readings_text(n_train, dataset.dim)} for training but {n_parameters} "
-            f"parameters to identify; need at least {rows_needed(n_parameters, dataset.dim)} training rows "
+            f"too few readings: {readings_text(n_train, per_row)} for training but {n_parameters} "
+            f"parameters to identify; need at least {rows_needed(n_parameters, per_row)} training rows "
             f"({n_parameters} readings){note}"
         )
 
@@ -125,11 +126,13 @@ def check_distinct_poses(dataset, n_parameters: int) -> None:
     """Raise DatasetError when the distinct poses give fewer readings than ``n_parameters``.
 
     Repeated poses add no rank: 120 copies of one pose identify nothing, yet a fit on them
-    reaches a training error of 0. A pose gives ``dataset.dim`` readings (1 cable length, 3
-    coordinates). The message names the first repeated row and its original.
+    reaches a training error of 0. A pose gives ``dataset.readings_per_row`` readings (1 cable
+    length, 3 coordinates per target, 6 for a 6-DoF pose). The message names the first repeated
+    row and its original.
     """
+    per_row = dataset.readings_per_row
     unique, first, inverse = np.unique(dataset.joints, axis=0, return_index=True, return_inverse=True)
-    if len(unique) * dataset.dim >= n_parameters:
+    if len(unique) * per_row >= n_parameters:
         return
     inverse = np.asarray(inverse).ravel()
     repeated = np.flatnonzero(first[inverse] != np.arange(len(dataset)))
@@ -140,9 +143,9 @@ def check_distinct_poses(dataset, n_parameters: int) -> None:
         note = f"it repeats row {int(first[inverse[i]]) + 1}; "
     else:
         note = ""
-    readings = f" ({len(unique) * dataset.dim} readings)" if dataset.dim > 1 else ""
+    readings = f" ({len(unique) * per_row} readings)" if per_row > 1 else ""
     raise DatasetError(f"{note}only {len(unique)} distinct pose(s){readings} among {len(dataset)} rows, "
-                       f"{rows_needed(n_parameters, dataset.dim)} needed ({n_parameters} readings) to identify "
+                       f"{rows_needed(n_parameters, per_row)} needed ({n_parameters} readings) to identify "
                        f"the parameters (the data has no rank)", **where)
 
 
@@ -151,7 +154,8 @@ def check_units(dataset, *, angle_unit: str, length_unit: str) -> None:
 
     Joint angles of a calibration session span tens of degrees: all within +-pi in a file declared
     in degrees means radians. A cable length or a position under 10 mm everywhere in a file
-    declared in mm means metres; over 100 m in a file declared in metres means mm.
+    declared in mm means metres; over 100 m in a file declared in metres means mm. Positions are
+    those of every target (a pose's orientation columns are no lengths).
     """
     if not len(dataset):
         return
@@ -164,7 +168,8 @@ def check_units(dataset, *, angle_unit: str, length_unit: str) -> None:
         raise DatasetError(f"a joint angle of {peak_rad:.4g} rad is beyond 2 turns: the angles look like "
                            "degrees, not the declared radians; give angle_unit=deg "
                            "(or confirm the units are intended)", column="q1..q6")
-    peak_mm = float(np.max(np.abs(dataset.measurements)))
+    lengths = dataset.measurements if dataset.measurement == "cable" else dataset.points()
+    peak_mm = float(np.max(np.abs(lengths)))
     columns = "L" if dataset.measurement == "cable" else "x,y,z"
     if length_unit == "mm" and peak_mm < 10.0:
         raise DatasetError(f"every measurement is under {peak_mm:.3g} mm: the lengths look like metres, not "

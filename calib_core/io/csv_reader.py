@@ -1,15 +1,20 @@
-"""Read a data set from CSV.
+"""Read a data set from CSV, in one of three layouts told by the header.
 
 CSV format
 ----------
-One header line, then one data row per pose::
+One header line, then data rows::
 
     # comment lines and blank lines are skipped
     q1, q2, q3, q4, q5, q6, x, y, z, split
     10.0, -7.7, -8.6, 16.0, 49.1, -58.4, 2641.5, 162.2, -7.85, train
 
-* joint columns ``q1`` .. ``q{n_joints}``; measurement columns ``L`` (``'cable'``) or ``x``,
-  ``y``, ``z`` (``'position'``); an optional ``split`` column with ``train`` or ``test``;
+* one row per pose (this module): joint columns ``q1`` .. ``q{n_joints}``; measurement columns
+  ``L`` (``'cable'``) or ``x``, ``y``, ``z`` (``'position'``); an optional ``split`` column with
+  ``train`` or ``test``;
+* one row per target (a ``target`` column): several reflectors per pose, see
+  :mod:`~calib_core.io.long_csv`;
+* one row per 6-DoF pose (``qw, qx, qy, qz`` or ``rx, ry, rz`` columns): position and
+  orientation, see :mod:`~calib_core.io.pose_csv`;
 * column names are case-insensitive and may come in any order; cells may be surrounded by
   whitespace;
 * the delimiter is ``,``, or ``;`` or a tab when the header uses it more often than ``,``, or
@@ -22,18 +27,15 @@ counted), the file line and the column.
 
 from __future__ import annotations
 
-import csv
-
 import numpy as np
 
+from calib_core.io.csv_cells import (check_some_train, csv_table, data_rows, header_columns, joint_columns,
+                                     require_columns, row_numbers, row_split)
 from calib_core.io.dataset import MEASUREMENT_COLUMNS, Dataset, check_count, check_measurement
-from calib_core.io.errors import DatasetError
-from calib_core.io.source import content_lines, load_text
+from calib_core.io.long_csv import read_long_table
+from calib_core.io.pose_csv import ORIENTATION_COLUMNS, read_pose_table
 from calib_core.io.units import unit_scale
-from calib_core.io.values import finite, names_text, resolve_measurement, short, split_value
-
-DELIMITERS = (",", ";", "\t")
-DELIMITER_NAMES = {",": "commas", ";": "semicolons", "\t": "tabs", None: "spaces"}
+from calib_core.io.values import resolve_measurement
 
 
 def read_csv(source, *, measurement=None, angle_unit="deg", length_unit="mm", n_joints=6) -> Dataset:
@@ -44,20 +46,20 @@ def read_csv(source, *, measurement=None, angle_unit="deg", length_unit="mm", n_
     source : str, path-like, bytes or file object
         A file path, or the file content as bytes or as a str containing a newline (a str
         without a newline is a path).
-    measurement : {'cable', 'position'}, optional
-        Expected kind; its columns must be present (the other kind's are then ignored).
-        Inferred from the columns when None.
+    measurement : {'cable', 'position', 'pose'}, optional
+        Expected kind; its columns must be present (the other kind's are then ignored: a 6-DoF
+        file read as ``'position'`` gives its positions). Inferred from the columns when None.
     angle_unit : {'deg', 'rad'}
-        Unit of the ``q`` columns.
+        Unit of the ``q`` columns (and of ``rx, ry, rz``).
     length_unit : {'mm', 'm'}
-        Unit of the measurement columns.
+        Unit of the lengths and positions.
     n_joints : int
         Number of joint columns ``q1`` .. ``q{n_joints}``.
 
     Returns
     -------
     Dataset
-        Joint angles in rad, measurements in mm, rows in file order.
+        Joint angles in rad, measurements in mm, poses in file order.
 
     Raises
     ------
@@ -66,107 +68,45 @@ def read_csv(source, *, measurement=None, angle_unit="deg", length_unit="mm", n_
     ValueError
         If a keyword has an unknown value.
     """
-    angle_scale = unit_scale("angle_unit", angle_unit)
-    length_scale = unit_scale("length_unit", length_unit)
-    n_joints = check_count("n_joints", n_joints, 1)
+    scales = {"angle_scale": unit_scale("angle_unit", angle_unit),
+              "length_scale": unit_scale("length_unit", length_unit),
+              "n_joints": check_count("n_joints", n_joints, 1)}
     if measurement is not None:
         check_measurement(measurement)
-    lines = content_lines(load_text(source))
-    if not lines:
-        raise DatasetError("empty file: no header and no data rows")
-    header_line, header = lines[0]
-    delimiter = _header_delimiter(header)
-    names = _csv_cells(header, delimiter, {"line": header_line})
-    measurement, columns = _csv_header(names, n_joints, measurement, header_line, delimiter)
-    if len(lines) == 1:
-        raise DatasetError("no data rows after the header", line=header_line)
-    wanted = [f"q{j}" for j in range(1, n_joints + 1)] + list(MEASUREMENT_COLUMNS[measurement])
-    values = np.empty((len(lines) - 1, len(wanted)))
-    split = [] if "split" in columns else None
-    for row, (line, text) in enumerate(lines[1:], start=1):
-        cells = _csv_cells(text, delimiter, {"row": row, "line": line})
-        if len(cells) != len(names):
-            raise DatasetError(
-                f"expected {len(names)} cells separated by {DELIMITER_NAMES[delimiter]} (as in the header), "
-                f"got {len(cells)}", row=row, line=line
-            )
-        for k, name in enumerate(wanted):
-            values[row - 1, k] = _csv_number(cells[columns[name]], {"row": row, "line": line, "column": name})
+    table = csv_table(source)
+    names = table.lowered()
+    if "target" in names:
+        return read_long_table(table, measurement=measurement, **scales)
+    if measurement == "pose" or names.intersection(ORIENTATION_COLUMNS):
+        return read_pose_table(table, measurement=measurement, **scales)
+    return _read_wide_table(table, measurement=measurement, **scales)
+
+
+def _read_wide_table(table, *, measurement, angle_scale, length_scale, n_joints) -> Dataset:
+    """The one-row-per-pose layout of a cable or one-target position data set."""
+    measurement, columns = _wide_header(table, n_joints, measurement)
+    wanted = joint_columns(n_joints) + list(MEASUREMENT_COLUMNS[measurement])
+    values, split = [], [] if "split" in columns else None
+    for row, line, cells in data_rows(table):
+        values.append(row_numbers(cells, columns, wanted, {"row": row, "line": line}))
         if split is not None:
-            split.append(split_value(cells[columns["split"]], {"row": row, "line": line, "column": "split"}))
-    if split is not None and "train" not in split:
-        raise DatasetError("no row has split 'train'; at least one training row is needed", column="split")
+            split.append(row_split(cells, columns, {"row": row, "line": line}))
+    if split is not None:
+        check_some_train(split)
+    values = np.array(values)
     joints, measurements = values[:, :n_joints] * angle_scale, values[:, n_joints:] * length_scale
     return Dataset(joints, measurements, measurement, split)
 
 
-def _header_delimiter(header):
-    """The delimiter of a header line: ``,``, ``;`` or tab, whichever it holds most (``,`` on a
-    tie), or None (runs of spaces) when it holds none of them but several words."""
-    delimiter = max(DELIMITERS, key=header.count)
-    if not header.count(delimiter) and len(header.split()) > 1:
-        return None
-    return delimiter
-
-
-def _csv_cells(text, delimiter, where):
-    """Return the whitespace-stripped cells of one CSV line (``delimiter`` None: runs of spaces)."""
-    if delimiter is None:
-        return text.split()
-    try:
-        cells = next(csv.reader([text], delimiter=delimiter, strict=True))
-    except csv.Error as exc:
-        raise DatasetError(f"cannot parse the line as CSV: {exc}", **where) from None
-    return [cell.strip() for cell in cells]
-
-
-def _csv_number(cell, where):
-    """Return the float in ``cell``; raise DatasetError if it is not a finite number."""
-    try:
-        number = float(cell)
-    except ValueError:
-        raise DatasetError(f"not a number: {short(cell)}", **where) from None
-    return finite(number, cell, where)
-
-
-def _csv_header(names, n_joints, measurement, line, delimiter=","):
+def _wide_header(table, n_joints, measurement):
     """Check the header cells; return the measurement kind and ``{column: cell index}``."""
     expected = (
         f"expected q1..q{n_joints} (n_joints={n_joints}), then L (cable) or x, y, z (position), "
         "and optionally split"
     )
-    if all(is_number(name) for name in names):
-        raise DatasetError(f"no header: the first line holds numbers; {expected}", line=line)
-    known = {f"q{j}": f"q{j}" for j in range(1, n_joints + 1)}
+    known = {name: name for name in joint_columns(n_joints)}
     known.update({name.lower(): name for columns in MEASUREMENT_COLUMNS.values() for name in columns})
     known["split"] = "split"
-    columns, unknown = {}, []
-    for index, cell in enumerate(names):
-        if not cell:
-            raise DatasetError(f"header cell {index + 1} is empty; {expected}", line=line)
-        name = known.get(cell.lower())
-        if name is None:
-            unknown.append(cell)
-        elif name in columns:
-            raise DatasetError(f"duplicate column {name!r}", line=line, column=name)
-        else:
-            columns[name] = index
-    if unknown:
-        other = sorted({DELIMITER_NAMES[d] for d in (*DELIMITERS, None) if d != delimiter
-                        and any((d or " ") in cell for cell in unknown)})
-        hint = (f"; the header was split at {DELIMITER_NAMES[delimiter]}, but the cells hold {' and '.join(other)}: "
-                "use one delimiter (commas, semicolons, tabs or spaces) throughout") if other else ""
-        raise DatasetError(f"unknown column(s) {names_text(unknown)}; {expected}{hint}", line=line)
-    missing = [f"q{j}" for j in range(1, n_joints + 1) if f"q{j}" not in columns]
-    if missing:
-        raise DatasetError(f"missing column(s) {names_text(missing)} (n_joints={n_joints})", line=line)
-    return resolve_measurement(set(columns), measurement, "column", {"line": line}), columns
-
-
-def is_number(text):
-    """Return True if ``float(text)`` succeeds."""
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
+    columns = header_columns(table, known, expected)
+    require_columns(columns, joint_columns(n_joints), table.header_line, f" (n_joints={n_joints})")
+    return resolve_measurement(set(columns), measurement, "column", {"line": table.header_line}), columns

@@ -23,6 +23,8 @@ SPLIT_VALUES = ("train", "test")
 ORIENTATION_SCALE = np.degrees(1.0) / np.sqrt(2.0)   # |scale (R - R')|_F ~ theta in deg for small theta
 DEFAULT_ORIENTATION_WEIGHT = 1.0                      # mm per degree of orientation residual
 MAX_TARGETS = 32
+MAX_TARGET_NAME = 200                                 # characters
+READINGS_PER_TARGET = {"cable": 1, "position": 3, "pose": 6}   # independent readings per target and row
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,6 +85,12 @@ class Dataset:
     def dim(self) -> int:
         """Number of values per row: 1 for 'cable', 3 K for 'position', 12 for 'pose'."""
         return self.measurements.shape[1]
+
+    @property
+    def readings_per_row(self) -> int:
+        """Independent readings a row gives: 1 cable length, 3 K coordinates, or 6 for a pose
+        (3 coordinates and 3 orientation angles; its 9 matrix entries hold 3)."""
+        return READINGS_PER_TARGET[self.measurement] * self.n_targets
 
     @property
     def n_targets(self) -> int:
@@ -213,8 +221,8 @@ def check_targets(value, measurement):
     if value is None:
         return None
     names = tuple(value) if not isinstance(value, str) else (value,)
-    if not names or not all(isinstance(n, str) and n.strip() and len(n) <= 200 for n in names):
-        raise ValueError(f"targets must be non-empty names of at most 200 characters, got {value!r}")
+    if not names or not all(isinstance(n, str) and n.strip() and len(n) <= MAX_TARGET_NAME for n in names):
+        raise ValueError(f"targets must be non-empty names of at most {MAX_TARGET_NAME} characters, got {value!r}")
     if len(set(names)) != len(names):
         raise ValueError(f"targets must be distinct, got {list(names)}")
     if len(names) > MAX_TARGETS:

@@ -18,7 +18,10 @@ def read_dataset(source, *, filename=None, **kw) -> Dataset:
     The format follows the suffix (``.csv``, ``.json``) of ``filename`` or else of the source
     path; otherwise the content decides: JSON if its first non-space character is ``{`` or
     ``[``, CSV if its first line holds a ``,``, ``;`` or tab, or is a space-separated header
-    (with ``q1``) or row of numbers.
+    (with ``q1``) or row of numbers. A CSV header then tells the layout (see
+    :func:`read_csv`): a ``target`` column, several targets per pose; ``qw, qx, qy, qz`` or
+    ``rx, ry, rz`` columns (or ``measurement='pose'``), 6-DoF poses; else one cable length or
+    position per pose.
 
     Parameters
     ----------

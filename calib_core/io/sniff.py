@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from calib_core.io.csv_reader import DELIMITERS, is_number
+from calib_core.io.csv_cells import DELIMITERS, is_number
 from calib_core.io.errors import DatasetError
 from calib_core.io.source import NOT_CSV_OR_JSON, content_lines
 
