@@ -110,4 +110,4 @@ def _quaternion_matrices(quaternions, lines):
         raise DatasetError(f"the quaternion has norm {norms[i]:.6g}, off 1 by more than {QUATERNION_TOLERANCE:g}; "
                            f"give a unit quaternion ({bad.size} row(s) in all)",
                            row=i + 1, line=lines[i], column="qw..qz")
-    return quaternion_rotations(quaternions / norms[:, None])
+    return quaternion_rotations(quaternions)

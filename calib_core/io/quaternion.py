@@ -7,7 +7,7 @@ from scipy.spatial.transform import Rotation
 
 
 def quaternion_rotations(quaternions) -> np.ndarray:
-    """Rotation matrices (N, 3, 3) of quaternions (N, 4) ``w, x, y, z`` (normalised first)."""
+    """Rotation matrices (N, 3, 3) of quaternions (N, 4) ``w, x, y, z`` (scipy normalises them)."""
     q = np.asarray(quaternions, dtype=float)
     return Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()
 
