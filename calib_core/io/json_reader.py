@@ -11,7 +11,14 @@ An object with the samples and optional metadata, or a bare list of samples::
 A sample holds ``"q"`` (``n_joints`` numbers) and either ``"L"`` (a number) or ``"xyz"`` (3
 numbers; separate ``"x"``, ``"y"``, ``"z"`` keys work too), and optionally ``"split"`` (in all
 samples or in none). Unknown keys are errors, so a misspelt ``"angle_units"`` is not silently
-ignored.
+ignored. Two more layouts, told by the first sample, as in CSV:
+
+* several targets: every sample has a ``"target"`` (a name or a number) and ``"xyz"``; samples with
+  equal ``"q"`` are one pose, which has one sample per target (see
+  :mod:`~calib_core.io.target_rows`);
+* 6-DoF poses: every sample has ``"xyz"`` and either ``"quat"`` (``[w, x, y, z]``) or ``"rxyz"``
+  (degrees, or the ``angle_unit``, ``R = Rz(rz) Ry(ry) Rx(rx)``), the same key in all samples (see
+  :mod:`~calib_core.io.orientation`).
 
 Errors raise :class:`~calib_core.io.errors.DatasetError` naming the sample as the row and the
 JSON path of the bad value as the field.
@@ -25,14 +32,23 @@ from functools import partial
 
 import numpy as np
 
-from calib_core.io.dataset import MEASUREMENT_COLUMNS, Dataset, check_count, check_measurement
+from calib_core.io.dataset import DEFAULT_ORIENTATION_WEIGHT, MEASUREMENT_COLUMNS, Dataset, check_count, check_measurement
 from calib_core.io.errors import DatasetError
+from calib_core.io.orientation import (ANGLE_COLUMNS, QUATERNION_COLUMNS, angle_rotations, pose_measurements,
+                                       quaternion_rotations)
 from calib_core.io.source import load_text
+from calib_core.io.target_rows import group_targets, target_name
 from calib_core.io.units import unit_scale
 from calib_core.io.values import finite, names_text, resolve_measurement, short, split_value
 
 _JSON_TOP_KEYS = ("samples", "measurement", "angle_unit", "length_unit")
-_JSON_SAMPLE_KEYS = ("q", "L", "xyz", "x", "y", "z", "split")
+_JSON_SAMPLE_KEYS = {   # per layout: one value per pose, several targets, 6-DoF poses
+    "wide": ("q", "L", "xyz", "x", "y", "z", "split"),
+    "targets": ("q", "target", "xyz", "x", "y", "z", "split"),
+    "pose": ("q", "xyz", "x", "y", "z", "quat", "rxyz", "split"),
+}
+_JSON_ALL_OR_NONE = ("split", "target", "quat", "rxyz")   # keys in every sample or in none
+_ORIENTATION_KEYS = {"quat": QUATERNION_COLUMNS, "rxyz": ANGLE_COLUMNS}
 
 
 def read_json(source, *, measurement=None, angle_unit=None, length_unit=None, n_joints=6) -> Dataset:
@@ -47,10 +63,11 @@ def read_json(source, *, measurement=None, angle_unit=None, length_unit=None, n_
     source : str, path-like, bytes or file object
         A file path, or the file content as bytes or as a str containing a newline (a str
         without a newline is a path).
-    measurement : {'cable', 'position'}, optional
-        Expected kind; its keys must be present in every sample (the other kind's are ignored).
+    measurement : {'cable', 'position', 'pose'}, optional
+        Expected kind; its keys must be present in every sample (the other kind's are ignored:
+        6-DoF samples read as 'position' give their positions).
     angle_unit : {'deg', 'rad'}, optional
-        Unit of ``"q"``.
+        Unit of ``"q"`` (and of ``"rxyz"``).
     length_unit : {'mm', 'm'}, optional
         Unit of ``"L"`` and ``"xyz"``.
     n_joints : int
@@ -84,23 +101,50 @@ def read_json(source, *, measurement=None, angle_unit=None, length_unit=None, n_
     angle_unit = _json_option(meta, "angle_unit", angle_unit, "deg", partial(unit_scale, "angle_unit"))
     length_unit = _json_option(meta, "length_unit", length_unit, "mm", partial(unit_scale, "length_unit"))
     measurement = _json_option(meta, "measurement", measurement, None, check_measurement)
-    joints, measurements, split = [], [], []
-    has_split = isinstance(samples[0], dict) and "split" in samples[0]
+    first = samples[0] if isinstance(samples[0], dict) else {}
+    layout = ("targets" if "target" in first else
+              "pose" if measurement == "pose" or first.keys() & _ORIENTATION_KEYS else "wide")
+    if layout == "targets" and measurement not in (None, "position"):
+        raise DatasetError(f"samples with a 'target' hold positions ('xyz' per target), not measurement "
+                           f"{measurement!r}", row=1, field=f"{prefix}[0]")
+    if layout == "pose" and measurement == "cable":
+        raise DatasetError("samples with 'quat' or 'rxyz' hold poses (or positions), not measurement 'cable'",
+                           row=1, field=f"{prefix}[0]")
+    joints, measured, split, wheres = [], [], [], []
+    q = [f"q{j}" for j in range(1, n_joints + 1)]
     for i, sample in enumerate(samples):
         where = {"row": i + 1, "field": f"{prefix}[{i}]"}
-        keys = _json_sample_keys(sample, has_split, where)
-        measurement = resolve_measurement(keys, measurement, "key", where)
-        joints.append(_json_vector(sample, "q", [f"q{j}" for j in range(1, n_joints + 1)], where))
-        measurements.append(_json_measurement(sample, measurement, where))
-        if has_split:
-            field = f"{where['field']}.split"
-            split.append(split_value(sample["split"], {**where, "column": "split", "field": field}))
-    if has_split and "train" not in split:
+        keys = _json_sample_keys(sample, layout, first, where)
+        if layout == "wide":
+            measurement = resolve_measurement(keys, measurement, "key", where)
+        else:
+            resolve_measurement(keys, "position", "key", where)          # x, y, z are there
+        joints.append(_json_vector(sample, "q", q, where))
+        measured.append(_json_sample_values(sample, layout, measurement, where))
+        wheres.append(where)
+        if "split" in first:
+            split.append(split_value(sample["split"], {**where, "column": "split", "field": f"{where['field']}.split"}))
+    if "split" in first and "train" not in split:
         raise DatasetError("no sample has split 'train'; at least one training sample is needed",
                            column="split", field=prefix or None)
-    joints = np.array(joints) * unit_scale("angle_unit", angle_unit)
-    measurements = np.array(measurements) * unit_scale("length_unit", length_unit)
-    return Dataset(joints, measurements, measurement, split if has_split else None)
+    split = split if "split" in first else None
+    angle_scale, length_scale = unit_scale("angle_unit", angle_unit), unit_scale("length_unit", length_unit)
+    if layout == "targets":
+        rows = [(where, tuple(joint), name, xyz, side) for where, joint, (name, xyz), side
+                in zip(wheres, joints, measured, split or [None] * len(joints))]
+        poses, points, split, targets = group_targets(rows, q)
+        return Dataset(poses * angle_scale, points * length_scale, "position", split, targets=targets)
+    joints = np.array(joints) * angle_scale
+    if layout == "wide":
+        return Dataset(joints, np.array(measured) * length_scale, measurement, split)
+    xyz = np.array([values[:3] for values in measured]) * length_scale
+    if measurement == "position":
+        return Dataset(joints, xyz, "position", split)
+    orientation = np.array([values[3:] for values in measured])
+    key = "quat" if "quat" in first else "rxyz"
+    R = (quaternion_rotations(orientation, [{**w, "field": f"{w['field']}.quat"} for w in wheres]) if key == "quat"
+         else angle_rotations(orientation * angle_scale))
+    return Dataset(joints, pose_measurements(xyz, R), "pose", split, orientation_weight=DEFAULT_ORIENTATION_WEIGHT)
 
 
 def _json_document(document):
@@ -145,22 +189,44 @@ def _json_option(meta, key, keyword, default, check):
     return meta[key]
 
 
-def _json_sample_keys(sample, has_split, where):
-    """Check a sample's keys; return them with 'xyz' expanded into 'x', 'y', 'z'."""
+def _json_sample_keys(sample, layout, first, where):
+    """Check a sample's keys against the layout and the first sample; return them with 'xyz'
+    expanded into 'x', 'y', 'z'."""
     if not isinstance(sample, dict):
         raise DatasetError(f"expected an object with 'q' and 'L' or 'xyz', got {short(sample)}", **where)
-    unknown = [key for key in sample if key not in _JSON_SAMPLE_KEYS]
+    for key in _JSON_ALL_OR_NONE:
+        if (key in sample) != (key in first):
+            raise DatasetError(f"{key!r} must be given in all samples or in none (the first sample "
+                               f"{'has' if key in first else 'has no'} {key!r})", **where)
+    allowed = _JSON_SAMPLE_KEYS[layout]
+    unknown = [key for key in sample if key not in allowed]
     if unknown:
-        raise DatasetError(f"unknown key(s) {names_text(unknown)}; expected {names_text(_JSON_SAMPLE_KEYS)}", **where)
-    if ("split" in sample) != has_split:
-        raise DatasetError("'split' must be given in all samples or in none (the first sample "
-                           f"{'has' if has_split else 'has no'} 'split')", **where)
+        raise DatasetError(f"unknown key(s) {names_text(unknown)}; expected {names_text(allowed)}", **where)
+    if layout == "pose" and not first.keys() & _ORIENTATION_KEYS:
+        raise DatasetError("missing key 'quat' ([w, x, y, z]) or 'rxyz' (deg) for measurement 'pose'", **where)
+    if "quat" in sample and "rxyz" in sample:
+        raise DatasetError("give either 'quat' or 'rxyz', not both", **where)
     keys = set(sample)
     if "xyz" in keys:
         if keys.intersection("xyz"):
             raise DatasetError("give either 'xyz' or 'x', 'y', 'z', not both", **where)
         keys.update("xyz")
     return keys
+
+
+def _json_sample_values(sample, layout, measurement, where):
+    """A sample's measured values: ``[L]`` or ``[x, y, z]`` (one value per pose), ``(target, [x, y,
+    z])`` (several targets) or ``[x, y, z, *orientation]`` (6-DoF; positions only when
+    ``measurement`` is 'position')."""
+    if layout == "wide":
+        return _json_measurement(sample, measurement, where)
+    xyz = _json_measurement(sample, "position", where)
+    if layout == "targets":
+        return target_name(sample["target"], {"row": where["row"], "field": f"{where['field']}.target"}), xyz
+    if measurement == "position":
+        return xyz
+    key = "quat" if "quat" in sample else "rxyz"
+    return xyz + _json_vector(sample, key, list(_ORIENTATION_KEYS[key]), where)
 
 
 def _json_measurement(sample, measurement, where):

@@ -6,9 +6,9 @@
     10.0, -7.7, -8.6, 16.0, 49.1, -58.4, 2641.5, 162.2, -7.85, 0.5, 0.5, -0.5, 0.5, train
 
 The orientation is a unit quaternion ``qw, qx, qy, qz`` (scalar first; a norm off 1 by more than
-``QUATERNION_TOLERANCE`` is an error, the others are normalised) or, instead, angles ``rx, ry, rz``
-about the fixed axes x, then y, then z, ``R = Rz(rz) Ry(ry) Rx(rx)``, in degrees (the file's
-``angle_unit``). The header says which. The result is a ``pose``
+1e-3 is an error, the others are normalised) or, instead, angles ``rx, ry, rz`` about the fixed
+axes x, then y, then z, ``R = Rz(rz) Ry(ry) Rx(rx)``, in degrees (the file's ``angle_unit``); see
+:mod:`~calib_core.io.orientation`. The header says which. The result is a ``pose``
 :class:`~calib_core.io.dataset.Dataset` at ``DEFAULT_ORIENTATION_WEIGHT``; read as
 ``measurement='position'`` the orientation columns are ignored.
 """
@@ -19,15 +19,12 @@ import numpy as np
 
 from calib_core.io.csv_cells import (check_some_train, data_rows, header_columns, joint_columns, require_columns,
                                      row_numbers, row_split)
-from calib_core.io.dataset import DEFAULT_ORIENTATION_WEIGHT, ORIENTATION_SCALE, Dataset
+from calib_core.io.dataset import DEFAULT_ORIENTATION_WEIGHT, Dataset
 from calib_core.io.errors import DatasetError
-from calib_core.io.quaternion import quaternion_rotations
-from calib_core.models.frames import abc_to_matrix
+from calib_core.io.orientation import (ANGLE_COLUMNS, QUATERNION_COLUMNS, angle_rotations, pose_measurements,
+                                       quaternion_rotations)
 
-QUATERNION_COLUMNS = ("qw", "qx", "qy", "qz")
-ANGLE_COLUMNS = ("rx", "ry", "rz")
 ORIENTATION_COLUMNS = QUATERNION_COLUMNS + ANGLE_COLUMNS
-QUATERNION_TOLERANCE = 1e-3   # largest accepted | |q| - 1 |
 
 
 def read_pose_table(table, *, measurement, angle_scale, length_scale, n_joints) -> Dataset:
@@ -66,10 +63,10 @@ def read_pose_table(table, *, measurement, angle_scale, length_scale, n_joints) 
     require_columns(columns, ("x", "y", "z"), table.header_line)
     orientation = () if measurement == "position" else _orientation_columns(columns, table.header_line)
     wanted = q + ["x", "y", "z"] + list(orientation)
-    values, lines, split = [], [], [] if "split" in columns else None
+    values, wheres, split = [], [], [] if "split" in columns else None
     for row, line, cells in data_rows(table):
         values.append(row_numbers(cells, columns, wanted, {"row": row, "line": line}))
-        lines.append(line)
+        wheres.append({"row": row, "line": line})
         if split is not None:
             split.append(row_split(cells, columns, {"row": row, "line": line}))
     if split is not None:
@@ -79,11 +76,9 @@ def read_pose_table(table, *, measurement, angle_scale, length_scale, n_joints) 
     if measurement == "position":
         return Dataset(joints, xyz, "position", split)
     angles = values[:, n_joints + 3:]
-    R = (_quaternion_matrices(angles, lines) if orientation == QUATERNION_COLUMNS
-         else abc_to_matrix(np.degrees(angles * angle_scale)))
-    scale = ORIENTATION_SCALE * DEFAULT_ORIENTATION_WEIGHT
-    return Dataset(joints, np.hstack([xyz, R.reshape(len(R), 9) * scale]), "pose", split,
-                   orientation_weight=DEFAULT_ORIENTATION_WEIGHT)
+    R = (quaternion_rotations(angles, wheres) if orientation == QUATERNION_COLUMNS
+         else angle_rotations(angles * angle_scale))
+    return Dataset(joints, pose_measurements(xyz, R), "pose", split, orientation_weight=DEFAULT_ORIENTATION_WEIGHT)
 
 
 def _orientation_columns(columns, line):
@@ -98,16 +93,3 @@ def _orientation_columns(columns, line):
     wanted = QUATERNION_COLUMNS if has_quaternion else ANGLE_COLUMNS
     require_columns(columns, wanted, line)
     return wanted
-
-
-def _quaternion_matrices(quaternions, lines):
-    """Rotations (N, 3, 3) of quaternions (N, 4); DatasetError naming the first row whose norm
-    is off 1 by more than ``QUATERNION_TOLERANCE``."""
-    norms = np.linalg.norm(quaternions, axis=1)
-    bad = np.flatnonzero(np.abs(norms - 1.0) > QUATERNION_TOLERANCE)
-    if bad.size:
-        i = int(bad[0])
-        raise DatasetError(f"the quaternion has norm {norms[i]:.6g}, off 1 by more than {QUATERNION_TOLERANCE:g}; "
-                           f"give a unit quaternion ({bad.size} row(s) in all)",
-                           row=i + 1, line=lines[i], column="qw..qz")
-    return quaternion_rotations(quaternions)

@@ -14,8 +14,7 @@ import numpy as np
 
 from calib_core.io.dataset import MEASUREMENT_COLUMNS
 from calib_core.io.long_csv import LONG_COLUMNS
-from calib_core.io.pose_csv import QUATERNION_COLUMNS
-from calib_core.io.quaternion import rotation_quaternions
+from calib_core.io.orientation import QUATERNION_COLUMNS, rotation_quaternions
 from calib_core.io.units import unit_scale
 
 

@@ -2,6 +2,7 @@
 splits and the checks on their readings (issue 23)."""
 
 import io
+import json
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from calib_core.io.checks import check_dataset, check_distinct_poses, check_unit
 from calib_core.io.csv_reader import read_csv
 from calib_core.io.dataset import DEFAULT_ORIENTATION_WEIGHT, MAX_TARGETS, ORIENTATION_SCALE, Dataset
 from calib_core.io.errors import DatasetError
+from calib_core.io.json_reader import read_json
 from calib_core.io.lasertracker import read_lasertracker
 from calib_core.io.read import read_dataset
 from calib_core.io.split import split_indices
@@ -348,3 +350,79 @@ def test_real_three_reflectors_as_a_long_csv(lasertracker_dir, tmp_path, order):
     assert_same(back, expected, atol=1e-12)
     write_csv(expected, tmp_path / "written.csv")
     assert_same(read_dataset(tmp_path / "written.csv"), expected, atol=1e-12)
+
+
+# --- JSON ------------------------------------------------------------------------------------
+
+
+def json_text(document):
+    return json.dumps(document) + "\n"
+
+
+def test_json_targets_equal_the_long_csv():
+    dataset = long_dataset(with_split=True)
+    q, points = np.degrees(dataset.joints), dataset.points()
+    samples = [{"q": q[i].tolist(), "target": name, "xyz": points[i, k].tolist(), "split": str(dataset.split[i])}
+               for k, name in enumerate(dataset.targets) for i in range(len(dataset))]   # target by target
+    assert_same(read_dataset(json_text({"samples": samples})), dataset)
+    numbered = [{"q": [1, 2, 3, 4, 5, 6], "target": k, "x": k, "y": 0, "z": 0} for k in (1, 2)]
+    assert read_json(json_text(numbered)).targets == ("1", "2")
+
+
+def test_json_poses_quat_and_rxyz():
+    rotations = Rotation.random(10, random_state=4)
+    angles = rotations.as_euler("xyz", degrees=True)                  # extrinsic x, y, z = Rz Ry Rx
+    base = [{"q": [10.0 * (i + 1), 2, 3, 4, 5, 6], "xyz": [1000, 2, 3]} for i in range(10)]
+    quat = [{**s, "quat": rotations[i].as_quat()[[3, 0, 1, 2]].tolist()} for i, s in enumerate(base)]
+    rxyz = [{**s, "rxyz": angles[i].tolist()} for i, s in enumerate(base)]
+    for samples in (quat, rxyz):
+        dataset = read_dataset(json_text({"samples": samples}))
+        assert dataset.measurement == "pose" and dataset.orientation_weight == DEFAULT_ORIENTATION_WEIGHT
+        np.testing.assert_allclose(dataset.rotations(), rotations.as_matrix(), atol=1e-12)
+    positions = read_json(json_text(quat), measurement="position")
+    assert positions.measurement == "position"
+    np.testing.assert_array_equal(positions.measurements, [[1000, 2, 3]] * 10)
+
+
+def target_sample(q0=1, target="A", **rest):
+    return {"q": [q0, 2, 3, 4, 5, 6], "target": target, "xyz": [1, 2, 3], **rest}
+
+
+def pose_sample(**rest):
+    return {"q": [1, 2, 3, 4, 5, 6], "xyz": [1, 2, 3], **rest}
+
+
+@pytest.mark.parametrize("samples, kw, message, where", [
+    ([target_sample(), target_sample(target="B"), target_sample(q0=7)], {},
+     "the pose of this row has no row for target 'B'", {"row": 3, "column": "target", "field": "[2]"}),
+    ([target_sample(), target_sample()], {}, "target 'A' again for the pose of row 1",
+     {"row": 2, "column": "target", "field": "[1]"}),
+    ([target_sample(split="train"), target_sample(target="B", split="test")], {},
+     "split 'test', but row 1 of the same pose (equal q1..q6) has 'train'",
+     {"row": 2, "column": "split", "field": "[1]"}),
+    ([target_sample(), {"q": [1, 2, 3, 4, 5, 6], "xyz": [1, 2, 3]}], {},
+     "'target' must be given in all samples or in none (the first sample has 'target')", {"row": 2, "field": "[1]"}),
+    ([target_sample(target=["A"])], {}, "a target is a name or a number, got ['A']",
+     {"row": 1, "column": "target", "field": "[0].target"}),
+    ([target_sample(quat=[1, 0, 0, 0])], {}, "unknown key(s) 'quat'", {"row": 1, "field": "[0]"}),
+    ([target_sample()], {"measurement": "cable"}, "samples with a 'target' hold positions",
+     {"row": 1, "field": "[0]"}),
+    ([pose_sample(quat=[1, 0, 0, 0]), pose_sample(quat=[0.5, 0.5, 0.5, 0.6])], {},
+     "the quaternion has norm 1.05357, off 1 by more than 0.001", {"row": 2, "column": "qw..qz",
+                                                                   "field": "[1].quat"}),
+    ([pose_sample(rxyz=[1, "x", 0])], {}, "not a number: 'x'", {"row": 1, "column": "ry", "field": "[0].rxyz[1]"}),
+    ([pose_sample(quat=[1, 0, 0, 0]), pose_sample(rxyz=[0, 0, 0])], {},
+     "'quat' must be given in all samples or in none", {"row": 2, "field": "[1]"}),
+    ([pose_sample(quat=[1, 0, 0, 0], rxyz=[0, 0, 0])], {}, "give either 'quat' or 'rxyz', not both",
+     {"row": 1, "field": "[0]"}),
+    ([pose_sample()], {"measurement": "pose"}, "missing key 'quat' ([w, x, y, z]) or 'rxyz' (deg)",
+     {"row": 1, "field": "[0]"}),
+    ([pose_sample(quat=[1, 0, 0], L=1)], {}, "unknown key(s) 'L'", {"row": 1, "field": "[0]"}),
+])
+def test_json_errors_name_sample_and_field(samples, kw, message, where):
+    with pytest.raises(DatasetError) as info:
+        read_json(json_text(samples), **kw)
+    err = info.value
+    assert message in str(err)
+    assert {k: getattr(err, k) for k in ("row", "column", "field")} == {"row": None, "column": None, "field": None,
+                                                                       **where}
