@@ -16,6 +16,7 @@ from calib_core.use.export import export, export_summary
 from calib_core.io.lasertracker import read_lasertracker
 from calib_core.io.read import read_dataset
 from calib_core.use.model_file import CalibratedModel
+from calib_core.use.pose_table import predict_targets_table
 from calib_core.use.validate import format_validation, validate
 
 
@@ -75,7 +76,8 @@ def cmd_predict(args) -> int:
     model = CalibratedModel.load(args.model)
     joints, _ = read_table(_read(args.poses), model.robot.n_joints, targets=False, angle_unit=args.angle_unit)
     tool = _tool(args.tool)
-    _write(predict_table(model, joints, tool), args.out)
+    several = tool is None and (len(model.targets) > 1 or model.measurement == "pose")
+    _write(predict_targets_table(model, joints) if several else predict_table(model, joints, tool), args.out)
     _notes(model, joints, tool)
     return 0
 
@@ -139,7 +141,8 @@ def add_commands(sub) -> None:
     exp.add_argument("--out", help="output file (default: standard output)")
     exp.set_defaults(func=cmd_export)
 
-    pre = sub.add_parser("predict", help="calibrated tool points (base frame) for joint angles")
+    pre = sub.add_parser("predict", help="calibrated tool points (base frame) for joint angles; for a "
+                         "multi-target or pose model every target's point and the flange pose")
     pre.add_argument("model")
     pre.add_argument("poses", help="CSV with q1..q6")
     _unit_arguments(pre, lengths=False)

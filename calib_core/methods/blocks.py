@@ -18,6 +18,7 @@ from importlib import import_module
 
 import numpy as np
 
+from calib_core.io.dataset import DEFAULT_ORIENTATION_WEIGHT, MEASUREMENT_WIDTH, check_targets
 from calib_core.models.measurement import CalibrationModel, build_model
 from calib_core.models.robots import RobotModelError, parse_robot
 from calib_core.methods.registry import REGISTRY
@@ -114,17 +115,27 @@ def held(ranges, joints: np.ndarray) -> np.ndarray:
 
 def layout(robot_dict, measurement, params: dict, where: str = "") -> CalibrationModel:
     """The model layout (robot, measurement, parameter names, nominal values, identified mask,
-    fixed tracker rotation) of a file's ``robot``, ``measurement`` and ``parameters`` fields."""
+    fixed tracker rotation, targets and orientation weight) of a file's ``robot``,
+    ``measurement`` and ``parameters`` fields (a file without ``targets`` has one unnamed target)."""
     at = f"{where}." if where else ""
     try:
         robot = parse_robot(read_field({"robot": robot_dict} if robot_dict is not None else {}, "robot",
                                        where or "model file"))
     except RobotModelError as exc:
         raise ModelFileError(f"{at}robot: {exc}") from None
-    if measurement not in ("cable", "position"):
-        raise ModelFileError(f"{at}measurement: expected 'cable' or 'position', got {measurement!r}")
-    start = build_model(robot, measurement, np.zeros((1, robot.n_joints)), np.zeros((1, 3 if measurement ==
-                        "position" else 1)))
+    if measurement not in MEASUREMENT_WIDTH:
+        raise ModelFileError(f"{at}measurement: expected 'cable', 'position' or 'pose', got {measurement!r}")
+    extra = params if isinstance(params, dict) else {}
+    try:
+        targets = check_targets(extra.get("targets"), measurement)
+        weight = float(extra.get("orientation_weight", DEFAULT_ORIENTATION_WEIGHT))
+        if not np.isfinite(weight) or weight <= 0:
+            raise ValueError(f"orientation_weight must be a positive number (mm per deg), got {weight!r}")
+        width = MEASUREMENT_WIDTH[measurement] * (1 if targets is None else len(targets))
+        start = build_model(robot, measurement, np.zeros((1, robot.n_joints)), np.zeros((1, width)),
+                            targets=targets, orientation_weight=weight)
+    except (TypeError, ValueError) as exc:
+        raise ModelFileError(f"{at}parameters: {exc}") from None
     names = list(read_field(params, "names", f"{at}parameters"))
     if names != list(start.params.names):
         raise ModelFileError(f"{at}parameters.names: expected {list(start.params.names)} for {robot.key} "

@@ -84,13 +84,16 @@ def tracker_rotation(r: np.ndarray, derivative: int | None = None) -> np.ndarray
 
 
 def kabsch(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rigid transform with ``target ~ R source + t``; points shape (N, 3)."""
-    cs, ct = source.mean(axis=0), target.mean(axis=0)
-    H = (source - cs).T @ (target - ct)
+    """Rigid transform with ``target ~ R source + t``; points shape (..., N, 3) -> R (..., 3, 3),
+    t (..., 3) (one fit per leading index)."""
+    cs, ct = source.mean(axis=-2), target.mean(axis=-2)
+    H = np.swapaxes(source - cs[..., None, :], -1, -2) @ (target - ct[..., None, :])
     U, _, Vt = np.linalg.svd(H)
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
-    R = Vt.T @ D @ U.T
-    return R, ct - R @ cs
+    V, Ut = np.swapaxes(Vt, -1, -2), np.swapaxes(U, -1, -2)
+    D = np.ones(H.shape[:-1])
+    D[..., 2] = np.sign(np.linalg.det(V @ Ut))
+    R = V @ (D[..., :, None] * Ut)
+    return R, ct - (R @ cs[..., None])[..., 0]
 
 
 def multilaterate(points: np.ndarray, lengths: np.ndarray) -> np.ndarray:

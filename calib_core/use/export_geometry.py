@@ -27,7 +27,7 @@ import numpy as np
 
 from calib_core.analysis import metrics
 from calib_core.io.dataset import Dataset
-from calib_core.models.kinematics import forward
+from calib_core.models.kinematics import forward_tools
 from calib_core.methods.least_squares import levenberg_marquardt
 from calib_core.models.measurement import CalibrationModel
 from calib_core.use.registration import euler_zyx, register_anchor, register_frame
@@ -37,20 +37,23 @@ DENSE_SHARE = 0.1
 
 
 def tool_points(geometry: CalibrationModel, values: np.ndarray, joints: np.ndarray) -> np.ndarray:
-    """Tool points (N, 3) mm, base frame, of the geometric model at full ``values``."""
+    """Every target's point (N, K, 3) mm, base frame, of the geometric model at full ``values``."""
     k = geometry.n_kin
-    return forward(geometry.chain, values[:k], joints, values[k:k + 3])
+    tools = values[k:k + 3 * geometry.n_targets].reshape(-1, 3)
+    return forward_tools(geometry.chain, values[:k], joints, tools)[1]
 
 
 def registered_values(geometry: CalibrationModel, values: np.ndarray, data: Dataset) -> np.ndarray:
-    """``values`` (n_full,) with the sensor set-up registered on ``data`` (kinematics and tool kept)."""
+    """``values`` (n_full,) with the sensor set-up registered on ``data`` (kinematics and tools kept;
+    the tracker frame on every target's point, a pose's orientation left out)."""
     k, out = geometry.n_kin, np.array(values, dtype=float)
     points = tool_points(geometry, out, data.joints)
-    if geometry.measurement == "position":
-        frame = register_frame(points, data.measurements)
-        out[k + 3:k + 6] = euler_zyx(geometry.base2tracker.T @ frame.M)
-        out[k + 6:k + 9] = frame.t
+    if geometry.measurement != "cable":
+        frame = register_frame(points.reshape(-1, 3), data.points().reshape(-1, 3))
+        out[-6:-3] = euler_zyx(geometry.base2tracker.T @ frame.M)
+        out[-3:] = frame.t
     else:
+        points = points[:, 0]
         fit_offset = bool(geometry.mask[k + 6])
         anchor = register_anchor(points, data.measurements, out[k + 3:k + 6], out[k + 6], fit_offset=fit_offset)
         out[k + 3:k + 6], out[k + 6] = anchor.anchor, anchor.offset
@@ -91,10 +94,12 @@ def fit_to_predictions(geometry: CalibrationModel, predict: Callable[[np.ndarray
 
 def urdf_errors(geometry: CalibrationModel, values: np.ndarray, register_on: Dataset,
                 data: Dataset) -> np.ndarray:
-    """Errors (N,) mm on ``data`` of the geometry at ``values`` with its set-up registered on
-    ``register_on`` (what a URDF of it scores once the sensor is registered)."""
+    """Errors (N K,) mm on ``data`` (every target's reading, a pose's position) of the geometry at
+    ``values`` with its set-up registered on ``register_on`` (what a URDF of it scores once the
+    sensor is registered)."""
     v = registered_values(geometry, values, register_on)
-    return metrics.point_errors(data.measurements, geometry.predict_full(v, data.joints))
+    return np.ravel(metrics.target_errors(data.measurements, geometry.predict_full(v, data.joints),
+                                          measurement=geometry.measurement, n_targets=geometry.n_targets))
 
 
 def choose(geometry: CalibrationModel, predict: Callable[[np.ndarray], np.ndarray], lm_values: np.ndarray,

@@ -7,8 +7,12 @@ A model file (``format: "armcal-model"``, ``version: 1``; no pickle) holds
   ``nominal`` and ``identified`` flags, and ``base2tracker_fixed`` (3x3, the fixed part of a
   tracker rotation; identity for cable data);
 * ``geometry``: the calibrated geometric model, ``values`` in the order of ``parameters.names``
-  (mm, rad; kinematics then setup: tool, anchor and cable offset, or the tracker frame);
-* ``setup``: the same setup in readable form (mm; ``base2tracker`` as a 4x4 matrix);
+  (mm, rad; kinematics, then one tool point per target, then the setup: anchor and cable offset,
+  or a pose model's tool frame and the tracker frame);
+* ``setup``: the same setup in readable form (mm): ``tool`` (one unnamed target) or ``tools``
+  (``{name: [x, y, z]}``, every target's point in the flange frame; three or more fix the
+  flange frame), a pose model's ``tool_frame`` (4x4, the measured frame in the flange frame),
+  ``base2tracker`` (4x4) or the cable's ``anchor`` and ``cable_offset``;
 * ``predictor``: a tree of typed blocks that gives the method's prediction of the measurement;
   ``non_geometric``: one line per block that is not plain geometry (type, name, what it corrects);
 * ``metrics``: ``after`` (the whole predictor) and ``geometric`` (``geometry`` alone) on the
@@ -17,6 +21,9 @@ A model file (``format: "armcal-model"``, ``version: 1``; no pickle) holds
 Fields added within version 1 (a file without them still loads; its exports and validations
 fall back to ``geometry`` and the nominal parameters):
 
+* ``parameters.targets`` (the K target names of a multi-target model; absent or null: one
+  unnamed target) and ``parameters.orientation_weight`` (a pose model's mm per degree, see
+  :mod:`calib_core.io.dataset`; absent: 1);
 * ``region``: the calibrated region, ``unit`` 'rad', ``joint_min`` and ``joint_max`` (nj,) and
   ``training_joints`` (N, nj): where the model was fitted (validation warns on repeated poses);
 * ``baseline``: ``values`` (n_full,) of the nominal robot with the set-up fitted on the training
@@ -80,8 +87,10 @@ from calib_core.methods.blocks import (Context, KinematicBlock, ModelFileError, 
     read_array, read_field, register_block)
 from calib_core.methods.lm import LevenbergMarquardt
 from calib_core.jsonable import jsonable
-from calib_core.models.kinematics import forward, forward_frames
-from calib_core.models.measurement import CalibrationModel, tracker_rotation
+from calib_core.io.dataset import ORIENTATION_SCALE
+from calib_core.models.frames import make_frames
+from calib_core.models.kinematics import forward, forward_frames, forward_tools
+from calib_core.models.measurement import CalibrationModel, kabsch, nearest_rotation, tracker_rotation
 from calib_core.models.parameters import to_display
 from calib_core.analysis.region import Region
 
@@ -196,8 +205,26 @@ class CalibratedModel:
 
     @property
     def tool(self) -> np.ndarray:
-        """Calibrated tool point in the flange frame (3,), mm."""
+        """Calibrated tool point in the flange frame (3,), mm (the first target's)."""
         return self.geometry.values[self.geometry.n_kin:self.geometry.n_kin + 3].copy()
+
+    @property
+    def targets(self) -> tuple:
+        """The targets' names; ``('tool',)`` for one unnamed target."""
+        return self.geometry.target_names
+
+    @property
+    def tools(self) -> np.ndarray:
+        """Every target's calibrated point in the flange frame (K, 3), mm."""
+        return self.geometry.tools
+
+    def target_index(self, target: str | None) -> int:
+        """The column of target ``target`` (None: the first); ValueError naming the targets."""
+        if target is None:
+            return 0
+        if target not in self.targets:
+            raise ValueError(f"target: the model has no target {target!r}; it has {', '.join(self.targets)}")
+        return self.targets.index(target)
 
     @property
     def kinematics(self) -> np.ndarray:
@@ -205,9 +232,9 @@ class CalibratedModel:
         return self.geometry.values[:self.geometry.n_kin].copy()
 
     def base2tracker(self) -> tuple[np.ndarray, np.ndarray]:
-        """Tracker frame: ``y = M p + t`` with M (3, 3), t (3,) mm (position data only)."""
-        rest = self.geometry.values[self.geometry.n_kin + 3:]
-        return self.geometry.base2tracker @ tracker_rotation(rest[:3]), rest[3:6].copy()
+        """Tracker frame: ``y = M p + t`` with M (3, 3), t (3,) mm (position and pose data only)."""
+        v = self.geometry.values
+        return self.geometry.base2tracker @ tracker_rotation(v[-6:-3]), v[-3:].copy()
 
     def predict(self, joints: np.ndarray) -> np.ndarray:
         """The method's predicted measurements (N, dim) mm for joints (N, nj) rad."""
@@ -218,8 +245,44 @@ class CalibratedModel:
         return self.geometry.predict(None, _joints(joints, self.robot.n_joints))
 
     def tool_positions_geometric(self, joints: np.ndarray) -> np.ndarray:
-        """Tool points (N, 3) mm in the robot base frame from the calibrated geometry."""
+        """Tool points (N, 3) mm in the robot base frame from the calibrated geometry (the first target's)."""
         return forward(self.geometry.chain, self.kinematics, _joints(joints, self.robot.n_joints), self.tool)
+
+    def target_positions(self, joints: np.ndarray, *, geometric: bool = False) -> np.ndarray:
+        """Every target's point (N, K, 3) mm in the robot base frame, as calibrated (see
+        :attr:`tool_prediction`), or with ``geometric`` from the calibrated geometry alone."""
+        q = _joints(joints, self.robot.n_joints)
+        if geometric or self.is_geometric or self.tool_prediction == "geometric":
+            return forward_tools(self.geometry.chain, self.kinematics, q, self.tools)[1]
+        if hasattr(self.predictor, "tool_points"):
+            return np.stack([self.predictor.tool_points(q, tool) for tool in self.tools], axis=1)
+        M, t = self.base2tracker()
+        K = len(self.targets)
+        return (self.predict(q)[:, :3 * K].reshape(len(q), K, 3) - t) @ M
+
+    @property
+    def flange_prediction(self) -> str:
+        """How :meth:`flange_poses` gets the flange orientation: 'measured' from the predicted
+        measured frame (pose model) or from three or more targets' predicted points (a rigid fit),
+        'joints' the geometry at the predictor's corrected joints (``phys``), else 'geometric'."""
+        if self.tool_prediction == "full" and (self.measurement == "pose" or len(self.targets) >= 3):
+            return "measured"
+        return "joints" if self.is_geometric or hasattr(self.predictor, "tool_points") else "geometric"
+
+    def flange_poses(self, joints: np.ndarray) -> np.ndarray:
+        """Calibrated flange poses (N, 4, 4) mm in the robot base frame (see :attr:`flange_prediction`)."""
+        q = _joints(joints, self.robot.n_joints)
+        if self.flange_prediction != "measured":
+            shift = self.predictor.joint_errors(q) if hasattr(self.predictor, "tool_points") else 0.0
+            return forward_frames(self.geometry.chain, self.kinematics, q + shift)
+        points = self.target_positions(q)
+        if self.measurement == "pose":
+            M, _ = self.base2tracker()
+            frame = self.predict(q)[:, 3:].reshape(len(q), 3, 3) / (ORIENTATION_SCALE * self.geometry.orientation_weight)
+            R = M.T @ nearest_rotation(frame) @ self.geometry.tool_rotation.T
+            return make_frames(R, points[:, 0] - R @ self.tool)
+        R, t = kabsch(np.broadcast_to(self.tools, points.shape), points)
+        return make_frames(R, t)
 
     def flange_frames(self, joints: np.ndarray) -> np.ndarray:
         """Flange poses (N, 4, 4) mm in the base frame from the calibrated geometry."""
@@ -233,11 +296,12 @@ class CalibratedModel:
         block counts; a cable model's corrections act on lengths, which give no point, except
         joint-angle corrections alone (``joint_errors``), which give the point at the corrected joints.
         """
-        return "full" if self.measurement == "position" or self.is_geometric or \
+        return "full" if self.measurement in ("position", "pose") or self.is_geometric or \
             hasattr(self.predictor, "tool_points") else "geometric"
 
-    def tool_positions(self, joints: np.ndarray, tool=None) -> np.ndarray:
-        """Tool points (N, 3) mm in the robot base frame, as calibrated (see :attr:`tool_prediction`).
+    def tool_positions(self, joints: np.ndarray, tool=None, target: str | None = None) -> np.ndarray:
+        """Tool points (N, 3) mm in the robot base frame, as calibrated (see :attr:`tool_prediction`):
+        of the target named ``target`` (default the first) of a multi-target or pose model.
 
         A predictor that corrects the joints only (``joint_errors``) gives its points directly,
         the forward kinematics at the corrected joints, for cable and tracker data alike. With
@@ -255,6 +319,8 @@ class CalibratedModel:
                 return forward(self.geometry.chain, self.kinematics, q, tool)
             M, t = self.base2tracker()
             return (self.predictor.predict_for_tool(q, tool) - t) @ M
+        if len(self.targets) > 1 or self.measurement == "pose":
+            return self.target_positions(q)[:, self.target_index(target)]
         if self.is_geometric or self.tool_prediction == "geometric":
             return self.tool_positions_geometric(q)
         if hasattr(self.predictor, "tool_points"):
@@ -273,8 +339,8 @@ class CalibratedModel:
             return self.baseline
         k = self.geometry.n_kin
         values = self.geometry.values.copy()
-        values[:k] = self.geometry.params.nominal[:k]
-        values[k:k + 3] = self.geometry.params.nominal[k:k + 3]
+        t = k + 3 * len(self.targets)
+        values[:t] = self.geometry.params.nominal[:t]
         return self.geometry.with_values(values)
 
 
@@ -303,15 +369,21 @@ def _joints(joints, n_joints: int) -> np.ndarray:
 
 def _setup(model: CalibrationModel) -> dict:
     v, k = model.values, model.n_kin
-    out = {"tool": v[k:k + 3]}
+    tools = model.tools
+    out = {"tool": tools[0]} if model.targets is None else {"tools": dict(zip(model.targets, tools))}
     if model.measurement == "cable":
         out.update(anchor=v[k + 3:k + 6], cable_offset=float(v[k + 6]))
-    else:
-        T = np.eye(4)
-        T[:3, :3] = model.base2tracker @ tracker_rotation(v[k + 3:k + 6])
-        T[:3, 3] = v[k + 6:k + 9]
-        out["base2tracker"] = T
+        return out
+    if model.measurement == "pose":
+        out["tool_frame"] = make_frames(model.tool_rotation, tools[0])
+    out["base2tracker"] = make_frames(model.base2tracker @ tracker_rotation(v[-6:-3]), v[-3:])
     return out
+
+
+def pooled_metrics(measured: np.ndarray, predicted: np.ndarray, model: CalibrationModel) -> dict:
+    """The metrics (mm) over every target's reading (positions only for pose rows), as a run's."""
+    return _metrics.summarize(np.ravel(_metrics.target_errors(measured, predicted, measurement=model.measurement,
+                                                              n_targets=model.n_targets)))
 
 
 def _document(geometry: CalibrationModel, predictor: dict, *, algorithm: str, kind: str, options: dict,
@@ -350,8 +422,7 @@ def model_document(run) -> dict:
     """
     cal, prepared = run.calibrator, run.prepared
     geometry = prepared.model.with_values(cal.result_.values)
-    geometric = {split: _metrics.summarize(_metrics.point_errors(data.measurements,
-                                                                 geometry.predict(None, data.joints)))
+    geometric = {split: pooled_metrics(data.measurements, geometry.predict(None, data.joints), geometry)
                  for split, data in (("train", prepared.train), ("test", prepared.test))}
     q = prepared.train.joints
     region = {"unit": "rad", "joint_min": q.min(axis=0), "joint_max": q.max(axis=0), "training_joints": q}
