@@ -1,0 +1,203 @@
+"""The use side of several targets and pose data: model file, predict, export, compensate, validate.
+
+Simulated sessions with known truth (three reflectors; a 6-DoF tracker) and the real IRB120 data
+(three SMRs, ``../shared/data/irb120-lasertracker``, read in place).
+"""
+import csv
+import io
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from calib_core.calibrate import run_calibration
+from calib_core.cli.main import main
+from calib_core.io.dataset import ORIENTATION_SCALE, Dataset
+from calib_core.io.lasertracker import read_lasertracker
+from calib_core.models.frames import matrix_to_abc
+from calib_core.models.kinematics import forward_frames, forward_tools
+from calib_core.models.measurement import build_model, tracker_rotation
+from calib_core.models.robots import load_robot
+from calib_core.runspec import RunSpec
+from calib_core.use.model_file import CalibratedModel, ModelFileError, model_document
+from tests.core.test_contract import FAST
+
+REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "irb120-lasertracker"
+TOOLS = {"A": (30.0, 0.0, 110.0), "B": (-15.0, 26.0, 120.0), "C": (-15.0, -26.0, 95.0)}
+WEIGHT = 2.0          # mm per degree of the simulated pose data
+
+
+def truth_session(measurement: str, n: int = 80, seed: int = 3, names: tuple = tuple(TOOLS)):
+    """A simulated session (Dataset) and its true model: perturbed IRB120 kinematics, the
+    reflectors ``names`` (position) or one measured frame (pose), a tracker 2 m away; noise 0.01 mm."""
+    robot = load_robot("irb120")
+    rng = np.random.default_rng(seed)
+    lo, hi = robot.joint_limits.T
+    q = rng.uniform(0.6 * lo, 0.6 * hi, size=(n, robot.n_joints))
+    targets = names if measurement == "position" else None
+    tool = {k: TOOLS[k] for k in names} if measurement == "position" else {"tool": TOOLS["A"]}
+    width = 3 * len(names) if measurement == "position" else 12
+    model = build_model(robot, measurement, q, np.zeros((n, width)), tool=tool, targets=targets,
+                        orientation_weight=WEIGHT)
+    values = model.values.copy()
+    k = model.n_kin
+    values[:k] += rng.normal(0.0, 1.0, k) * np.where(np.array(model.params.units[:k]) == "mm", 0.3, 0.002)
+    values[-6:] = [0.01, -0.02, 0.03, 2000.0, 150.0, -400.0]
+    if measurement == "pose":
+        values[k + 3:k + 6] = [0.2, -0.1, 0.4]
+    truth = replace(model, base2tracker=np.eye(3)).with_values(values)
+    y = truth.predict(None, q)
+    y[:, :3 * len(truth.target_names)] += rng.normal(0.0, 0.01, size=(n, 3 * len(truth.target_names)))
+    return Dataset(q, y, measurement, targets=targets, orientation_weight=WEIGHT), truth
+
+
+@pytest.fixture(scope="module", params=["position", "pose"])
+def session(request):
+    return truth_session(request.param)
+
+
+def spec(key: str) -> RunSpec:
+    s = RunSpec().with_method(key, FAST.get(key, {}))
+    return replace(s, setup=replace(s.setup, orientation_weight=WEIGHT))
+
+
+@pytest.fixture(scope="module")
+def saved(session):
+    """Per method: the run and its model file read back from JSON text."""
+    data, truth = session
+    out = {}
+    for key in ("lm", "phys", "em"):
+        run = run_calibration(data, truth.robot, spec(key))
+        out[key] = run, CalibratedModel(json.loads(json.dumps(model_document(run))))
+    return out
+
+
+@pytest.mark.parametrize("key", ["lm", "phys", "em"])
+def test_a_multi_target_or_pose_model_file_predicts_as_its_method(key, saved, session):
+    data, _ = session
+    run, model = saved[key]
+    q = np.random.default_rng(1).uniform(-1.0, 1.0, size=(40, 6))
+    np.testing.assert_allclose(model.predict(q), run.calibrator.predict(q), atol=1e-9, rtol=0)
+    assert model.targets == run.prepared.model.target_names
+    np.testing.assert_allclose(model.tools, run.prepared.model.with_values(run.calibrator.result_.values).tools,
+                               atol=1e-12)
+    assert model.geometry.orientation_weight == pytest.approx(run.prepared.train.orientation_weight)
+    setup = model.document["setup"]
+    if data.measurement == "position":
+        assert set(setup["tools"]) == set(TOOLS) and "tool" not in setup
+        np.testing.assert_allclose([setup["tools"][n] for n in model.targets], model.tools, atol=1e-12)
+    else:
+        np.testing.assert_allclose(np.array(setup["tool_frame"])[:3, :3], model.geometry.tool_rotation, atol=1e-12)
+        np.testing.assert_allclose(np.array(setup["tool_frame"])[:3, 3], model.tool, atol=1e-12)
+    # every target's base-frame point maps back to what the tracker reads
+    M, t = model.base2tracker()
+    K = len(model.targets)
+    np.testing.assert_allclose(model.target_positions(q) @ M.T + t,
+                               model.predict(q)[:, :3 * K].reshape(len(q), K, 3), atol=1e-9)
+    # the geometric metrics are pooled over every target's readings, like the run's
+    geometry = run.prepared.model.with_values(run.calibrator.result_.values)
+    train = run.prepared.train
+    e = np.linalg.norm((train.measurements[:, :3 * K] - geometry.predict(None, train.joints)[:, :3 * K])
+                       .reshape(len(train), K, 3), axis=2)
+    assert model.metrics["geometric"]["train"]["rmse"] == pytest.approx(float(np.sqrt(np.mean(e ** 2))), rel=1e-12)
+
+
+def test_the_flange_pose_of_a_geometric_model_is_its_forward_kinematics(saved):
+    _, model = saved["lm"]
+    q = np.random.default_rng(2).uniform(-1.0, 1.0, size=(25, 6))
+    T = model.flange_poses(q)
+    assert model.flange_prediction == "measured"
+    # from the predicted measured frame (pose) or the rigid fit of three points: exact for geometry
+    np.testing.assert_allclose(T, forward_frames(model.geometry.chain, model.kinematics, q), atol=1e-9)
+
+
+def test_the_flange_pose_of_phys_is_at_its_corrected_joints(saved):
+    _, model = saved["phys"]
+    q = np.random.default_rng(2).uniform(-1.0, 1.0, size=(25, 6))
+    corrected = forward_frames(model.geometry.chain, model.kinematics, q + model.predictor.joint_errors(q))
+    np.testing.assert_allclose(model.flange_poses(q), corrected, atol=1e-9)
+    assert np.abs(model.predictor.joint_errors(q)).max() > 1e-7     # the correction is not zero
+
+
+def test_the_flange_pose_of_two_targets_is_the_geometry_at_the_corrected_joints():
+    data, truth = truth_session("position", names=("A", "B"))
+    run = run_calibration(data, truth.robot, spec("phys"))
+    model = CalibratedModel(json.loads(json.dumps(model_document(run))))
+    q = data.joints[:20]
+    assert model.flange_prediction == "joints"
+    corrected = forward_frames(model.geometry.chain, model.kinematics, q + model.predictor.joint_errors(q))
+    np.testing.assert_allclose(model.flange_poses(q), corrected, atol=1e-9)
+    assert np.abs(model.predictor.joint_errors(q)).max() > 1e-7
+
+
+def test_predict_writes_every_target_and_the_flange_pose(saved, session, tmp_path, capsys):
+    data, _ = session
+    _, model = saved["em"]
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(model.document))
+    q = data.joints[:5]
+    (tmp_path / "q.csv").write_text("q1,q2,q3,q4,q5,q6\n" + "".join(",".join(repr(float(v)) for v in r) + "\n"
+                                                                    for r in np.degrees(q)))
+    assert main(["predict", str(path), str(tmp_path / "q.csv")]) == 0
+    rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
+    names = ["x", "y", "z"] if data.measurement == "pose" else [f"{c}[{n}]" for n in TOOLS for c in "xyz"]
+    flange = [f"flange_{c}" for c in ("x", "y", "z", "qw", "qx", "qy", "qz", "rx", "ry", "rz")]
+    assert list(rows[0]) == [f"q{j}" for j in range(1, 7)] + names + flange + ["in_region"]
+    points = np.array([[float(r[c]) for c in names] for r in rows])
+    np.testing.assert_allclose(points, model.target_positions(q).reshape(5, -1), atol=1e-6)
+    T = model.flange_poses(q)
+    np.testing.assert_allclose([[float(r[c]) for c in flange[:3]] for r in rows], T[:, :3, 3], atol=1e-6)
+    quat = np.array([[float(r[c]) for c in flange[3:7]] for r in rows])
+    np.testing.assert_allclose(Rotation.from_quat(quat[:, [1, 2, 3, 0]]).as_matrix(), T[:, :3, :3], atol=1e-9)
+    angles = np.radians([[float(r[c]) for c in flange[7:]] for r in rows])
+    R = [tracker_rotation(a) for a in angles]           # XYZ fixed axes: Rz(rz) Ry(ry) Rx(rx)
+    np.testing.assert_allclose(R, T[:, :3, :3], atol=1e-9)
+
+
+@pytest.mark.parametrize("session", ["pose"], indirect=True)
+def test_a_pose_model_predicts_the_measured_frame_of_its_flange(saved, session):
+    data, truth = session
+    _, model = saved["lm"]
+    q = data.joints[:10]
+    T = model.flange_poses(q)
+    M, _ = model.base2tracker()
+    frame = M @ T[:, :3, :3] @ model.geometry.tool_rotation * ORIENTATION_SCALE * model.geometry.orientation_weight
+    np.testing.assert_allclose(frame.reshape(10, 9), model.predict(q)[:, 3:], atol=1e-9)
+    # the calibrated tool frame is the true one within a few hundredths of a degree
+    angle = np.degrees(Rotation.from_matrix(model.geometry.tool_rotation.T @ truth.tool_rotation).magnitude())
+    assert angle < 0.05
+
+
+def test_a_bad_layout_is_an_error_naming_the_field(saved):
+    _, model = saved["lm"]
+    for field, value in (("targets", ["A", "A", "C"]), ("orientation_weight", -1.0), ("targets", ["A"])):
+        doc = json.loads(json.dumps(model.document))
+        doc["parameters"][field] = value
+        with pytest.raises(ModelFileError, match=r"parameters"):
+            CalibratedModel(doc)
+
+
+@pytest.fixture(scope="module")
+def real_model(tmp_path_factory):
+    if not REAL.is_dir():
+        pytest.skip(f"{REAL} not found")
+    path = tmp_path_factory.mktemp("real") / "m.json"
+    assert main(["calibrate", str(REAL), "--smr", "all", "--save-model", str(path)]) == 0
+    return CalibratedModel.load(path), read_lasertracker(REAL, smr="all")
+
+
+def test_the_real_three_smr_model_reads_back(real_model):
+    model, data = real_model
+    assert model.targets == ("SMR1", "SMR2", "SMR3")
+    q = data.joints[:50]
+    refit = model.geometry.predict(None, q)
+    np.testing.assert_allclose(model.predict(q), refit, atol=1e-9, rtol=0)
+    # the points of every SMR match the readings to the calibration's accuracy
+    M, t = model.base2tracker()
+    err = np.linalg.norm(model.target_positions(q) @ M.T + t - data.points()[:50], axis=2)
+    assert err.shape == (50, 3) and np.sqrt(np.mean(err ** 2)) < 1.0
+    _, p = forward_tools(model.geometry.chain, model.kinematics, q, model.tools)
+    np.testing.assert_allclose(model.target_positions(q), p, atol=1e-9)
