@@ -114,7 +114,8 @@ def _pose(text: str, n_joints: int, angle_unit: str):
 def cmd_validate(args) -> int:
     model = CalibratedModel.load(args.model)
     if Path(args.data).is_dir():
-        data = read_lasertracker(args.data, smr=args.smr)
+        smr = args.smr if args.smr is not None else ("all" if len(model.targets) > 1 else 1)
+        data = read_lasertracker(args.data, smr=smr)
     else:
         data = read_dataset(args.data, measurement=model.measurement, angle_unit=args.angle_unit,
                             length_unit=args.length_unit, n_joints=model.robot.n_joints)
@@ -174,7 +175,8 @@ def add_commands(sub) -> None:
     val.add_argument("model")
     val.add_argument("data", help="data file (as for calibrate) or a laser-tracker folder")
     _unit_arguments(val)
-    val.add_argument("--smr", type=int, default=1)
+    val.add_argument("--smr", default=None, help="laser-tracker folder: the reflector (1), 'all' or a list "
+                     "'1,3' (default: 'all' for a multi-target model, else 1)")
     val.add_argument("--keep-frame", action="store_true",
                      help="3-D data: keep the stored tracker frame (default: register it on this session)")
     val.add_argument("--sensor-moved", action="store_true",

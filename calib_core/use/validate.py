@@ -19,6 +19,13 @@ model's training poses (every joint within ``repeat_tolerance_deg``) measure rep
 than accuracy, and a session holding the training poses is the training session itself. Per point:
 the errors (signed residual for cable data, Euclidean distance for 3-D data) and, for 3-D data,
 dx, dy, dz (measured - predicted, the session's tracker frame).
+
+A multi-target or pose model (:mod:`calib_core.use.validate_targets`): the tracker frame is
+registered on every target's point at once; the metrics are pooled over every target's reading,
+``targets`` has each target's (``{name: {"metrics", "geometric_metrics", "nominal_metrics"}}``) and
+``orientation`` the flange orientation error (deg; pose rows, or three or more targets; else
+None) of the three parts; a point's ``after``, ``geometric`` and ``nominal`` are the RMS over its
+targets, ``targets`` each one's, ``orientation`` its angles, and ``dx, dy, dz`` the first target's.
 """
 from __future__ import annotations
 
@@ -33,6 +40,7 @@ from calib_core.jsonable import jsonable
 from calib_core.models.kinematics import forward
 from calib_core.use.model_file import CalibratedModel
 from calib_core.use.registration import frame_change, register_anchor, register_frame
+from calib_core.use.validate_targets import PARTS, predict_targets
 
 REPEAT_TOLERANCE_DEG = 0.05        # commanded joints this close are the same pose again
 TRAINING_SESSION_SHARE = 0.95      # a session holding this share of the training poses is that session
@@ -140,6 +148,8 @@ def validate(model: CalibratedModel, data: Dataset, *, keep_frame: bool = False,
         raise DatasetError(f"the session has {len(data)} point(s); registering the "
                            f"{'tracker frame' if needed == 3 else 'cable anchor and offset'} of the nominal "
                            f"baseline needs at least {needed}")
+    if len(model.targets) > 1 or model.measurement == "pose":
+        return _validate_targets(model, data, keep_frame, same_session, repeat_tolerance_deg)
     q = data.joints
     points, geo_points = model.tool_positions(q), model.tool_positions_geometric(q)
     nominal = model.nominal_model()
@@ -153,10 +163,7 @@ def validate(model: CalibratedModel, data: Dataset, *, keep_frame: bool = False,
     else:
         pred, geo, nom, registration = _cable(model, data, stored, points, geo_points, nominal_points, sensor_moved)
     err, err_geo, err_nom = (metrics.point_errors(data.measurements, p) for p in (pred, geo, nom))
-    groups = {"all": np.arange(len(data))}
-    if data.split is not None:
-        for split in ("train", "test"):
-            groups[split] = np.flatnonzero(np.asarray(data.split) == split)
+    groups = _groups(data)
     diff = data.measurements - pred
     inside = model.in_region(q)
     points_out = []
@@ -179,6 +186,58 @@ def validate(model: CalibratedModel, data: Dataset, *, keep_frame: bool = False,
         "warnings": _warnings(repeats, same_session, None if inside is None else int((~inside).sum())),
         "calibration_metrics": model.metrics.get("after"),
         "points": points_out,
+    })
+
+
+def _groups(data: Dataset) -> dict:
+    """``all`` and, with a split column, ``train`` and ``test``: row indices."""
+    groups = {"all": np.arange(len(data))}
+    if data.split is not None:
+        for split in ("train", "test"):
+            groups[split] = np.flatnonzero(np.asarray(data.split) == split)
+    return groups
+
+
+def _validate_targets(model: CalibratedModel, data: Dataset, keep_frame: bool, same_session: bool,
+                      repeat_tolerance_deg: float) -> dict:
+    """The report of a multi-target or pose model (see the module text)."""
+    pred = predict_targets(model, data, keep_frame)
+    measured = data.points()
+    errors = {part: np.linalg.norm(measured - p, axis=2) for part, p in pred.points.items()}   # (N, K)
+    groups = _groups(data)
+    pooled = lambda e: {g: metrics.summarize(np.ravel(e[idx])) for g, idx in groups.items()}  # noqa: E731
+    parts = lambda by_part, f: {"metrics": f(by_part["after"]), "geometric_metrics": f(by_part["geometric"]),  # noqa: E731
+                                "nominal_metrics": f(by_part["nominal"])}
+    orientation = None if pred.orientation is None else parts(pred.orientation, pooled)
+    inside = model.in_region(data.joints)
+    diff = measured[:, 0] - pred.points["after"][:, 0]
+    rms = {part: metrics.pose_errors(e) for part, e in errors.items()}
+    rows = []
+    for i in range(len(data)):
+        row = {"index": i, "split": None if data.split is None else str(data.split[i]),
+               **{part: float(rms[part][i]) for part in PARTS},
+               "in_region": None if inside is None else bool(inside[i]),
+               "dx": float(diff[i, 0]), "dy": float(diff[i, 1]), "dz": float(diff[i, 2]),
+               "targets": {name: {part: float(errors[part][i, k]) for part in PARTS}
+                           for k, name in enumerate(pred.names)}}
+        if pred.orientation is not None:
+            row["orientation"] = {part: float(pred.orientation[part][i]) for part in PARTS}
+        rows.append(row)
+    repeats = _repeats(model, data.joints, repeat_tolerance_deg)
+    outside = None if inside is None else int((~inside).sum())
+    return jsonable({
+        "algorithm": model.document.get("algorithm"), "robot": model.robot.key,
+        "measurement": model.measurement, "n_points": len(data),
+        "metrics": pooled(errors["after"]), "geometric_metrics": pooled(errors["geometric"]),
+        "baseline": {"name": "nominal robot, its own set-up registered on this session",
+                     "metrics": pooled(errors["nominal"])},
+        "targets": {name: parts({p: e[:, [k]] for p, e in errors.items()}, pooled)
+                    for k, name in enumerate(pred.names)},
+        "orientation": orientation,
+        "registration": pred.registration, "repeats": repeats, "out_of_region": outside,
+        "warnings": _warnings(repeats, same_session, outside),
+        "calibration_metrics": model.metrics.get("after"),
+        "points": rows,
     })
 
 
@@ -208,10 +267,19 @@ def format_validation(report: dict) -> str:
     parts = [("model", report["metrics"]), ("geometric", report["geometric_metrics"])]
     if report.get("baseline"):
         parts.append(("nominal", report["baseline"]["metrics"]))
+    parts += [(f"{name} {part}", by_part[key]) for name, by_part in (report.get("targets") or {}).items()
+              for part, key in (("model", "metrics"), ("nominal", "nominal_metrics"))]
     rows = [[part, split] + [fmt(m[k]) for k in ("rmse", "mean_abs", "max", "sd")]
             for part, by_split in parts for split, m in by_split.items()]
     lines += [""] + text_table(["part", "split", "RMSE", "Std*", "Max", "sd"], rows, right={2, 3, 4, 5})
     lines.append("(mm) * Std is the paper's name for the mean absolute error; sd is the standard deviation.")
+    if report.get("orientation"):
+        o = report["orientation"]
+        rows = [[part, split] + [fmt(m[k]) for k in ("rmse", "mean_abs", "max", "sd")]
+                for part, key in (("model", "metrics"), ("geometric", "geometric_metrics"), ("nominal", "nominal_metrics"))
+                for split, m in o[key].items()]
+        lines += ["", "flange orientation error (deg):"] + text_table(["part", "split", "RMSE", "Std*", "Max", "sd"],
+                                                                       rows, right={2, 3, 4, 5})
     if report.get("baseline"):
         lines.append(f"nominal: {report['baseline']['name']}")
     lines += [f"warning: {w}" for w in report.get("warnings", [])]

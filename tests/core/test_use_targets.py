@@ -21,8 +21,10 @@ from calib_core.models.frames import matrix_to_abc
 from calib_core.models.kinematics import forward_frames, forward_tools
 from calib_core.models.measurement import build_model, tracker_rotation
 from calib_core.models.robots import load_robot
-from calib_core.runspec import RunSpec
+from calib_core.runspec import RunSpec, Split
+from calib_core.io.errors import DatasetError
 from calib_core.use.model_file import CalibratedModel, ModelFileError, model_document
+from calib_core.use.validate import format_validation, validate
 from tests.core.test_contract import FAST
 
 REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "irb120-lasertracker"
@@ -32,7 +34,8 @@ WEIGHT = 2.0          # mm per degree of the simulated pose data
 
 def truth_session(measurement: str, n: int = 80, seed: int = 3, names: tuple = tuple(TOOLS)):
     """A simulated session (Dataset) and its true model: perturbed IRB120 kinematics, the
-    reflectors ``names`` (position) or one measured frame (pose), a tracker 2 m away; noise 0.01 mm."""
+    reflectors ``names`` (position) or one measured frame (pose), a tracker 2 m away; noise 0.01 mm
+    (and 0.01 deg)."""
     robot = load_robot("irb120")
     rng = np.random.default_rng(seed)
     lo, hi = robot.joint_limits.T
@@ -51,6 +54,9 @@ def truth_session(measurement: str, n: int = 80, seed: int = 3, names: tuple = t
     truth = replace(model, base2tracker=np.eye(3)).with_values(values)
     y = truth.predict(None, q)
     y[:, :3 * len(truth.target_names)] += rng.normal(0.0, 0.01, size=(n, 3 * len(truth.target_names)))
+    if measurement == "pose":          # the measured frame turned by about 0.01 deg
+        turn = tracker_rotation(rng.normal(0.0, np.radians(0.01), size=(n, 3)))
+        y[:, 3:] = (turn @ y[:, 3:].reshape(n, 3, 3)).reshape(n, 9)
     return Dataset(q, y, measurement, targets=targets, orientation_weight=WEIGHT), truth
 
 
@@ -201,3 +207,95 @@ def test_the_real_three_smr_model_reads_back(real_model):
     assert err.shape == (50, 3) and np.sqrt(np.mean(err ** 2)) < 1.0
     _, p = forward_tools(model.geometry.chain, model.kinematics, q, model.tools)
     np.testing.assert_allclose(model.target_positions(q), p, atol=1e-9)
+
+
+def with_run_split(data: Dataset, run) -> Dataset:
+    """``data`` with the run's train/test split as its split column."""
+    split = np.empty(len(data), dtype=object)
+    split[run.prepared.train_index], split[run.prepared.test_index] = "train", "test"
+    return replace(data, split=split.astype(str))
+
+
+@pytest.mark.parametrize("key", ["lm", "phys"])
+def test_validate_on_the_training_file_gives_the_run_per_target_and_orientation(key, saved, session):
+    data, _ = session
+    run, model = saved[key]
+    report = validate(model, with_run_split(data, run), keep_frame=True)
+    for split in ("train", "test"):
+        assert report["metrics"][split]["rmse"] == pytest.approx(run.metrics["after"][split]["rmse"], rel=1e-9)
+        assert report["orientation"]["metrics"][split]["rmse"] == \
+            pytest.approx(run.orientation_metrics()["after"][split]["rmse"], rel=1e-6)
+        for name, by_stage in (run.target_metrics() or {}).items():
+            assert report["targets"][name]["metrics"][split]["max"] == \
+                pytest.approx(by_stage["after"][split]["max"], rel=1e-9)
+    assert set(report["targets"]) == set(model.targets)
+    row = report["points"][0]
+    assert set(row["targets"]) == set(model.targets) and set(row["orientation"]) == {"after", "geometric", "nominal"}
+    text = format_validation(report)
+    assert "flange orientation error (deg)" in text
+    assert all(f"{name} model" in text for name in model.targets if len(model.targets) > 1)
+
+
+def moved(data: Dataset, degrees: float, shift) -> Dataset:
+    """The same session seen by a tracker turned about z and shifted (mm): points and frames."""
+    R = tracker_rotation(np.array([0.0, 0.0, np.radians(degrees)]))
+    values = data.measurements.copy()
+    K = data.n_targets if data.measurement == "position" else 1
+    values[:, :3 * K] = (data.points() @ R.T + shift).reshape(len(data), 3 * K)
+    if data.measurement == "pose":
+        scale = ORIENTATION_SCALE * data.orientation_weight
+        values[:, 3:] = (R @ data.rotations() * scale).reshape(len(data), 9)
+    return replace(data, measurements=values)
+
+
+def test_validate_registers_a_moved_tracker_on_every_target(saved, session):
+    data, _ = session
+    _, model = saved["em"]
+    day2 = data.subset(np.arange(50, 80))
+    here, there = validate(model, day2), validate(model, moved(day2, 25.0, [300.0, -50.0, 10.0]))
+    assert there["registration"]["change"]["rotation_deg"] == pytest.approx(25.0, abs=0.01)
+    for a, b in ((here, there), (here["orientation"], there["orientation"])):
+        for part in ("metrics", "geometric_metrics"):
+            assert b[part]["all"]["rmse"] == pytest.approx(a[part]["all"]["rmse"], rel=1e-6, abs=1e-9)
+    assert there["baseline"]["metrics"]["all"]["rmse"] == pytest.approx(here["baseline"]["metrics"]["all"]["rmse"],
+                                                                          rel=1e-6)
+    # the stored frame kept: the moved session is far off
+    assert validate(model, moved(day2, 25.0, [300.0, -50.0, 10.0]), keep_frame=True)["metrics"]["all"]["rmse"] > 50
+
+
+def test_validate_names_a_target_the_model_does_not_have(saved, session):
+    data, _ = session
+    if data.measurement == "pose":
+        with pytest.raises(DatasetError, match="calibrated on pose data"):
+            validate(saved["lm"][1], Dataset(data.joints, data.measurements[:, :3], "position"))
+        return
+    with pytest.raises(DatasetError, match="the model has no target 'D'"):
+        validate(saved["lm"][1], replace(data, targets=("A", "B", "D")))
+    # a session of two of the three targets: scored on those, no orientation
+    report = validate(saved["lm"][1], Dataset(data.joints, data.measurements[:, 3:], "position", targets=("B", "C")))
+    assert set(report["targets"]) == {"B", "C"} and report["orientation"] is None
+
+
+def test_validate_a_real_three_smr_model_on_other_rows(tmp_path, capsys):
+    """lm on the real rows 1-800 of SMR1-3 (all training), scored on rows 801-982."""
+    if not REAL.is_dir():
+        pytest.skip(f"{REAL} not found")
+    data = read_lasertracker(REAL, smr="all")
+    run = run_calibration(data.subset(np.arange(800)), load_robot("irb120"),
+                          RunSpec(split=Split(test_fraction=0.0)))
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(model_document(run)))
+    (tmp_path / "day2").mkdir()
+    for name in ("joints_deg.txt", "smr1_mm.txt", "smr2_mm.txt", "smr3_mm.txt"):
+        rows = (REAL / name).read_text().splitlines()[800:]
+        (tmp_path / "day2" / name).write_text("\n".join(rows) + "\n")
+    assert main(["validate", str(path), str(tmp_path / "day2"), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["n_points"] == 182 and set(report["targets"]) == {"SMR1", "SMR2", "SMR3"}
+    for name in report["targets"]:
+        t = report["targets"][name]
+        assert t["metrics"]["all"]["rmse"] < t["nominal_metrics"]["all"]["rmse"]
+    o = report["orientation"]
+    assert o["metrics"]["all"]["rmse"] < o["nominal_metrics"]["all"]["rmse"]
+    assert report["metrics"]["all"]["rmse"] < 1.0
+    assert not any("training session" in w for w in report["warnings"])
