@@ -16,7 +16,10 @@ from calib_core.use.export import export, export_summary
 from calib_core.io.lasertracker import read_lasertracker
 from calib_core.io.read import read_dataset
 from calib_core.use.model_file import CalibratedModel
-from calib_core.use.pose_table import predict_targets_table
+from calib_core.io.table import read_number_table
+from calib_core.use.orientation import has_orientation
+from calib_core.use.pose_compensate import compensate_frames
+from calib_core.use.pose_table import predict_targets_table, read_target_frames
 from calib_core.use.validate import format_validation, validate
 
 
@@ -84,15 +87,28 @@ def cmd_predict(args) -> int:
 
 def cmd_compensate(args) -> int:
     model = CalibratedModel.load(args.model)
-    start, targets = read_table(_read(args.targets), model.robot.n_joints, targets=True,
-                                angle_unit=args.angle_unit, length_unit=args.length_unit)
+    text = _read(args.targets)
+    frames = has_orientation(read_number_table(text))
+    units = {"angle_unit": args.angle_unit, "length_unit": args.length_unit}
+    if frames:
+        start, targets = read_target_frames(text, model.robot.n_joints, **units)
+    else:
+        start, targets = read_table(text, model.robot.n_joints, targets=True, **units)
     start_pose = None if args.start is None else _pose(args.start, model.robot.n_joints, args.angle_unit)
     if start_pose is not None and start is not None:
         raise ValueError("--start: the targets file gives nominal solutions (q1..qn); --start is for the "
                          "nominal inverse kinematics without them")
     tool = _tool(args.tool)
-    result = compensate(model, targets, start, start_pose=start_pose, damping=args.damping,
-                        max_change_deg=args.max_change, nominal_tolerance_mm=args.nominal_tolerance, tool=tool)
+    try:
+        model.target_index(args.target)
+    except ValueError as exc:
+        raise ValueError(f"--{exc}") from None
+    if frames and tool is not None:
+        raise ValueError("--tool: target frames are for a calibrated target (--target), not another tool point")
+    options = {"start_pose": start_pose, "max_change_deg": args.max_change,
+               "nominal_tolerance_mm": args.nominal_tolerance, "target": args.target}
+    result = compensate_frames(model, targets, start, **options) if frames else \
+        compensate(model, targets, start, damping=args.damping, tool=tool, **options)
     _write(json.dumps(result.to_dict()) + "\n" if args.json else result.to_csv(), args.out)
     print(result.summary_line(), file=sys.stderr)
     if tool is not None:
@@ -152,11 +168,16 @@ def add_commands(sub) -> None:
     pre.add_argument("--out")
     pre.set_defaults(func=cmd_predict)
 
-    com = sub.add_parser("compensate", help="joint commands that reach target points on the calibrated robot")
+    com = sub.add_parser("compensate", help="joint commands that reach target points (or tool frames) on the "
+                         "calibrated robot")
     com.add_argument("model")
-    com.add_argument("targets", help="CSV with x,y,z (base frame) and optional q1..q6 nominal solutions")
+    com.add_argument("targets", help="CSV with x,y,z (base frame), for tool frames also qw,qx,qy,qz or rx,ry,rz "
+                     "(deg, XYZ fixed axes), and optional q1..q6 nominal solutions")
+    com.add_argument("--target", metavar="NAME", help="a multi-target model: the target the TCP is "
+                     "(default the first); a pose model's tool frame is its measured frame")
     _unit_arguments(com)
-    com.add_argument("--damping", type=float, default=1.0, help="damped least squares lambda, mm (default 1)")
+    com.add_argument("--damping", type=float, default=1.0, help="damped least squares lambda, mm (default 1; "
+                     "point targets)")
     com.add_argument("--start", metavar="Q1,...,Q6", default=None,
                      help="without nominal solutions in the file: the pose the nominal inverse kinematics "
                           "starts from and prefers (angle unit of --angle-unit; default the zero pose)")

@@ -19,7 +19,10 @@ than ``nominal_tolerance_mm``, a joint on its limit, a correction that did not c
 outside the calibrated region (``out_of_region``: the calibration was not measured there).
 
 With ``tool`` (3,) mm in the flange frame the targets are for another tool point than the
-calibrated one: the prediction uses what transfers (:attr:`CalibratedModel.transfer`).
+calibrated one: the prediction uses what transfers (:attr:`CalibratedModel.transfer`). With
+``target`` (a multi-target model's target name) the targets are for that target's calibrated
+point. Target tool frames (position and orientation) are :func:`pose_compensate.compensate_frames`'s,
+which gives a :class:`Compensation` too, with the orientations and the orientation error.
 
 Tables (CSV) use degrees and mm by default: ``q1..qn`` for poses; ``x, y, z`` and optional
 ``q1..qn`` (nominal solutions) for targets.
@@ -38,6 +41,7 @@ from calib_core.io.units import UNIT_SCALES
 from calib_core.models.kinematics import forward, forward_jacobian
 from calib_core.models.measurement import CalibrationModel, joint_columns
 from calib_core.use.model_file import CalibratedModel
+from calib_core.use.orientation import QUATERNION, orientation_values
 from calib_core.use.pose_solver import damped_step
 
 
@@ -81,7 +85,7 @@ def read_table(text: str, n_joints: int, *, targets: bool, angle_unit: str = "de
     return joints, points
 
 
-def _rounded(value: float, decimals: int) -> str:
+def rounded(value: float, decimals: int) -> str:
     """The shortest text of ``value`` rounded to ``decimals`` places (no 29.999999999999996 for a
     30 typed in; -0.0 shown as 0.0)."""
     return repr(round(float(value), decimals) + 0.0)
@@ -96,13 +100,14 @@ def predict_table(model: CalibratedModel, joints: np.ndarray, tool=None) -> str:
     w = csv.writer(out, lineterminator="\n")
     w.writerow([f"q{j + 1}" for j in range(joints.shape[1])] + ["x", "y", "z", "in_region"])
     for i, (q, xyz) in enumerate(zip(np.degrees(joints), p)):
-        w.writerow([_rounded(v, 9) for v in q] + [_rounded(v, 6) for v in xyz] +
+        w.writerow([rounded(v, 9) for v in q] + [rounded(v, 6) for v in xyz] +
                    ["" if inside is None else int(inside[i])])
     return out.getvalue()
 
 
 FLAGS = ("large_change", "nominal_miss", "at_limit", "not_converged", "out_of_region")
 CONVERGED_MM = 0.01          # a remaining predicted error above this is no convergence
+CONVERGED_DEG = 1e-4         # a remaining predicted orientation error above this is no convergence
 
 
 @dataclass
@@ -136,6 +141,12 @@ class Compensation:
         The command lies inside the calibrated region (None: the model file has no region).
     tool : ndarray (3,) mm or None
         Another tool point the targets are for (None: the calibrated one).
+    target : str or None
+        The model's target the TCP is (None: the first, or the only one).
+    orientations : ndarray (N, 3, 3) or None
+        Wanted tool orientations of target frames (base frame); None for point targets.
+    orientation_error : ndarray (N,) deg or None
+        Remaining predicted orientation error of target frames.
     """
 
     targets: np.ndarray
@@ -152,6 +163,9 @@ class Compensation:
     nominal_tolerance_mm: float = 3.0
     in_region: np.ndarray | None = None
     tool: np.ndarray | None = None
+    target: str | None = None
+    orientations: np.ndarray | None = None
+    orientation_error: np.ndarray | None = None
 
     @property
     def change_deg(self) -> np.ndarray:
@@ -163,7 +177,8 @@ class Compensation:
         """Per flag of :data:`FLAGS`, a (N,) bool array."""
         return {"large_change": np.abs(self.change_deg).max(axis=1) > self.max_change_deg,
                 "nominal_miss": self.nominal_error > self.nominal_tolerance_mm,
-                "at_limit": self.at_limit, "not_converged": ~(self.error <= CONVERGED_MM),
+                "at_limit": self.at_limit, "not_converged": ~(self.error <= CONVERGED_MM) | (
+                    False if self.orientation_error is None else ~(self.orientation_error <= CONVERGED_DEG)),
                 "out_of_region": np.zeros(len(self.targets), bool) if self.in_region is None else ~self.in_region}
 
     def row_flags(self) -> list[list[str]]:
@@ -176,42 +191,61 @@ class Compensation:
                 "max_change_deg": self.max_change_deg, "nominal_tolerance_mm": self.nominal_tolerance_mm,
                 "converged_mm": CONVERGED_MM, "nominal": self.nominal_source,
                 "region_known": self.in_region is not None,
-                "tool": None if self.tool is None else self.tool.tolist()}
+                "tool": None if self.tool is None else self.tool.tolist(), "target": self.target,
+                "frames": self.orientations is not None,
+                **({} if self.orientation_error is None else
+                   {"converged_deg": CONVERGED_DEG, "max_orientation_error_deg": float(self.orientation_error.max())})}
 
     def summary_line(self) -> str:
         """One line for a terminal: targets, iterations, largest error, the flag counts."""
         s = self.summary()
-        return (f"{s['n_targets']} targets ({s['nominal']} nominal solutions), {self.iterations} iterations, largest "
-                f"predicted error {float(self.error.max()):.3g} mm; {s['large_change']} change more than "
+        turn = "" if self.orientation_error is None else f" and {float(self.orientation_error.max()):.3g} deg"
+        return (f"{s['n_targets']} {'target frames' if s['frames'] else 'targets'} ({s['nominal']} nominal solutions), "
+                f"{self.iterations} iterations, largest predicted error {float(self.error.max()):.3g} mm{turn}; "
+                f"{s['large_change']} change more than "
                 f"{self.max_change_deg:g} deg, {s['nominal_miss']} nominal solutions miss their target by more "
                 f"than {self.nominal_tolerance_mm:g} mm, {s['at_limit']} at a joint limit, {s['not_converged']} "
-                f"not converged (remaining error above {CONVERGED_MM:g} mm), "
+                f"not converged (remaining error above {CONVERGED_MM:g} mm"
+                + ("" if self.orientation_error is None else f" or {CONVERGED_DEG:g} deg") + "), "
                 + (f"{s['out_of_region']} outside the calibrated region" if s["region_known"]
                    else "calibrated region unknown (older model file)"))
 
     def to_csv(self) -> str:
-        nj = self.joints.shape[1]
+        """CSV: the target (``x, y, z``, and ``qw, qx, qy, qz`` for frames), the command ``q1..qn``
+        (deg), its change ``dq1_deg..``, ``predicted_error_mm`` (and ``predicted_orientation_error_deg``
+        for frames), ``at_limit``, ``nominal_error_mm`` and the ``flags`` (``;``-separated)."""
+        nj, frames = self.joints.shape[1], self.orientations is not None
+        quaternions = orientation_values(self.orientations)[:, :4] if frames else np.zeros((len(self.targets), 0))
+        turns = [[repr(float(v))] for v in self.orientation_error] if frames else [[]] * len(self.targets)
         out = io.StringIO()
         w = csv.writer(out, lineterminator="\n")
-        w.writerow(["x", "y", "z"] + [f"q{j + 1}" for j in range(nj)] +
-                   [f"dq{j + 1}_deg" for j in range(nj)] +
-                   ["predicted_error_mm", "at_limit", "nominal_error_mm", "flags"])
-        for t, q, dq, e, lim, en, flags in zip(self.targets, np.degrees(self.joints), self.change_deg, self.error,
-                                               self.at_limit, self.nominal_error, self.row_flags()):
-            w.writerow([repr(float(v)) for v in t] + [repr(float(v)) for v in q] +
-                       [repr(float(v)) for v in dq] + [repr(float(e)), int(lim), repr(float(en)), ";".join(flags)])
+        w.writerow(["x", "y", "z"] + (list(QUATERNION) if frames else []) + [f"q{j + 1}" for j in range(nj)] +
+                   [f"dq{j + 1}_deg" for j in range(nj)] + ["predicted_error_mm"] +
+                   (["predicted_orientation_error_deg"] if frames else []) +
+                   ["at_limit", "nominal_error_mm", "flags"])
+        for t, quat, q, dq, e, turn, lim, en, flags in zip(self.targets, quaternions, np.degrees(self.joints),
+                                                           self.change_deg, self.error, turns, self.at_limit,
+                                                           self.nominal_error, self.row_flags()):
+            w.writerow([repr(float(v)) for v in t] + [repr(float(v)) for v in quat] + [repr(float(v)) for v in q] +
+                       [repr(float(v)) for v in dq] + [repr(float(e))] + turn +
+                       [int(lim), repr(float(en)), ";".join(flags)])
         return out.getvalue()
 
     def to_dict(self) -> dict:
+        """The rows (``target`` mm; for frames ``orientation`` as ``[qw, qx, qy, qz]`` and
+        ``predicted_orientation_error_deg``), the summary and the largest errors."""
+        rows = [{"target": t.tolist(), "joints_deg": np.degrees(q).tolist(),
+                 "nominal_deg": np.degrees(q0).tolist(), "change_deg": dq.tolist(),
+                 "predicted_error_mm": float(e), "nominal_error_mm": float(en), "at_limit": bool(lim),
+                 "flags": flags}
+                for t, q, q0, dq, e, en, lim, flags in zip(self.targets, self.joints, self.start, self.change_deg,
+                                                           self.error, self.nominal_error, self.at_limit,
+                                                           self.row_flags())]
+        if self.orientations is not None:
+            for row, quat, turn in zip(rows, orientation_values(self.orientations)[:, :4], self.orientation_error):
+                row.update(orientation=quat.tolist(), predicted_orientation_error_deg=float(turn))
         return {"prediction": self.prediction, "iterations": self.iterations,
-                "max_error_mm": float(self.error.max()), "summary": self.summary(), "rows": [
-                    {"target": t.tolist(), "joints_deg": np.degrees(q).tolist(),
-                     "nominal_deg": np.degrees(q0).tolist(), "change_deg": dq.tolist(),
-                     "predicted_error_mm": float(e), "nominal_error_mm": float(en), "at_limit": bool(lim),
-                     "flags": flags}
-                    for t, q, q0, dq, e, en, lim, flags in zip(self.targets, self.joints, self.start, self.change_deg,
-                                                               self.error, self.nominal_error, self.at_limit,
-                                                               self.row_flags())]}
+                "max_error_mm": float(self.error.max()), "summary": self.summary(), "rows": rows}
 
 
 def _joint_jacobian(geometry: CalibrationModel, kin: np.ndarray, tool: np.ndarray, joints: np.ndarray) -> np.ndarray:
@@ -293,10 +327,37 @@ def nominal_errors(model: CalibratedModel, targets: np.ndarray, joints: np.ndarr
     return np.linalg.norm(forward(model.geometry.chain, kin, joints, tool) - targets, axis=1)
 
 
+def check_start(model: CalibratedModel, n_targets: int, start, start_pose) -> tuple:
+    """The nominal solutions ``start`` (n_targets, nj) rad and the ``start_pose`` (nj,) rad checked
+    (each may be None); ValueError naming the row and the joint outside the limits."""
+    nj = model.robot.n_joints
+    lo, hi = model.robot.joint_limits.T
+    if start_pose is not None:
+        start_pose = np.asarray(start_pose, float)
+        if start_pose.shape != (nj,) or not np.all(np.isfinite(start_pose)):
+            raise ValueError(f"start_pose: expected {nj} finite joint angles, got shape {start_pose.shape}")
+        bad = np.flatnonzero((start_pose < lo - 1e-9) | (start_pose > hi + 1e-9))
+        if len(bad):
+            j = bad[0]
+            raise ValueError(f"start_pose, q{j + 1}: {np.degrees(start_pose[j]):.3f} deg is outside the joint limits "
+                             f"[{np.degrees(lo[j]):.1f}, {np.degrees(hi[j]):.1f}]")
+    if start is None:
+        return None, start_pose
+    q0 = np.asarray(start, float)
+    if q0.shape != (n_targets, nj):
+        raise ValueError(f"start: expected shape ({n_targets}, {nj}), got {q0.shape}")
+    outside = np.argwhere((q0 < lo - 1e-9) | (q0 > hi + 1e-9))
+    if len(outside):
+        i, j = outside[0]
+        raise ValueError(f"row {i + 1}, column q{j + 1}: nominal solution {np.degrees(q0[i, j]):.3f} deg is "
+                         f"outside the joint limits [{np.degrees(lo[j]):.1f}, {np.degrees(hi[j]):.1f}]")
+    return q0, start_pose
+
+
 def compensate(model: CalibratedModel, targets: np.ndarray, start: np.ndarray | None = None, *,
                start_pose: np.ndarray | None = None, damping: float = 1.0, max_iter: int = 100,
                tol: float = 1e-6, max_step: float = 0.2, max_change_deg: float = 1.0,
-               nominal_tolerance_mm: float = 3.0, tool=None) -> Compensation:
+               nominal_tolerance_mm: float = 3.0, tool=None, target: str | None = None) -> Compensation:
     """Joint commands whose calibrated tool point reaches each target.
 
     Parameters
@@ -318,45 +379,35 @@ def compensate(model: CalibratedModel, targets: np.ndarray, start: np.ndarray | 
     tool : array-like (3,) mm, optional
         The targets are for this tool point (flange frame) instead of the calibrated one; the
         prediction then uses what transfers (:attr:`CalibratedModel.transfer`).
+    target : str, optional
+        The targets are for this target's calibrated point (a multi-target model's name; default
+        the first); not with ``tool``.
     """
     targets = np.asarray(targets, dtype=float)
     if targets.ndim != 2 or targets.shape[1] != 3 or not np.all(np.isfinite(targets)):
         raise ValueError(f"targets: expected finite points of shape (N, 3), got {targets.shape}")
-    nj = model.robot.n_joints
     lo, hi = model.robot.joint_limits.T
-    if start_pose is not None:
-        start_pose = np.asarray(start_pose, float)
-        if start_pose.shape != (nj,) or not np.all(np.isfinite(start_pose)):
-            raise ValueError(f"start_pose: expected {nj} finite joint angles, got shape {start_pose.shape}")
-        bad = np.flatnonzero((start_pose < lo - 1e-9) | (start_pose > hi + 1e-9))
-        if len(bad):
-            j = bad[0]
-            raise ValueError(f"start_pose, q{j + 1}: {np.degrees(start_pose[j]):.3f} deg is outside the joint limits "
-                             f"[{np.degrees(lo[j]):.1f}, {np.degrees(hi[j]):.1f}]")
+    q0, start_pose = check_start(model, len(targets), start, start_pose)
     if tool is not None:
         tool = np.asarray(tool, dtype=float)
         if tool.shape != (3,) or not np.all(np.isfinite(tool)):
             raise ValueError(f"tool: expected three finite numbers (mm, flange frame), got {tool!r}")
-    if start is None:
-        q0, nominal_error = nominal_solutions(model, targets, start_pose, damping=damping, tool=tool)
+        if target is not None:
+            raise ValueError("tool: give another tool point or a target of the model, not both")
+    point = model.tools[model.target_index(target)] if tool is None else tool      # the TCP, flange frame
+    if q0 is None:
+        q0, nominal_error = nominal_solutions(model, targets, start_pose, damping=damping, tool=point)
         source = "computed"
     else:
-        q0 = np.asarray(start, float)
-        if q0.shape != (len(targets), nj):
-            raise ValueError(f"start: expected shape ({len(targets)}, {nj}), got {q0.shape}")
-        outside = np.argwhere((q0 < lo - 1e-9) | (q0 > hi + 1e-9))
-        if len(outside):
-            i, j = outside[0]
-            raise ValueError(f"row {i + 1}, column q{j + 1}: nominal solution {np.degrees(q0[i, j]):.3f} deg is "
-                             f"outside the joint limits [{np.degrees(lo[j]):.1f}, {np.degrees(hi[j]):.1f}]")
-        nominal_error, source = nominal_errors(model, targets, q0, tool), "given"
-    q, error, it = _dls(lambda x: model.tool_positions(x, tool), lambda x: _joint_jacobian(model.geometry, model.kinematics, model.tool if tool is None else tool, x),
-                        targets,
+        nominal_error, source = nominal_errors(model, targets, q0, point), "given"
+    q, error, it = _dls(lambda x: model.tool_positions(x, tool, target),
+                        lambda x: _joint_jacobian(model.geometry, model.kinematics, point, x), targets,
                         q0, lo, hi, damping=damping, max_iter=max_iter, tol=tol, max_step=max_step)
     at_limit = np.any((q <= lo + 1e-9) | (q >= hi - 1e-9), axis=1)
-    return Compensation(targets, q0, q, model.tool_positions(q, tool), error, at_limit, it, model.tool_prediction,
-                        nominal_error, source, max_change_deg, nominal_tolerance_mm, model.in_region(q), tool)
+    return Compensation(targets, q0, q, model.tool_positions(q, tool, target), error, at_limit, it,
+                        model.tool_prediction, nominal_error, source, max_change_deg, nominal_tolerance_mm,
+                        model.in_region(q), tool, target)
 
 
 __all__ = ["read_table", "predict_table", "compensate", "nominal_solutions", "nominal_errors", "Compensation",
-           "FLAGS"]
+           "FLAGS", "CONVERGED_MM", "CONVERGED_DEG", "rounded", "check_start"]

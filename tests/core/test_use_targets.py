@@ -24,6 +24,9 @@ from calib_core.models.robots import load_robot
 from calib_core.runspec import RunSpec, Split
 from calib_core.io.errors import DatasetError
 from calib_core.use.model_file import CalibratedModel, ModelFileError, model_document
+from calib_core.use.compensate import compensate
+from calib_core.use.orientation import orientation_values
+from calib_core.use.pose_compensate import compensate_frames, default_tcp
 from calib_core.use.validate import format_validation, validate
 from tests.core.test_contract import FAST
 
@@ -299,3 +302,80 @@ def test_validate_a_real_three_smr_model_on_other_rows(tmp_path, capsys):
     assert o["metrics"]["all"]["rmse"] < o["nominal_metrics"]["all"]["rmse"]
     assert report["metrics"]["all"]["rmse"] < 1.0
     assert not any("training session" in w for w in report["warnings"])
+
+
+def small_turns(n: int, degrees: float, seed: int = 5) -> np.ndarray:
+    return tracker_rotation(np.random.default_rng(seed).normal(0.0, np.radians(degrees), size=(n, 3)))
+
+
+@pytest.mark.parametrize("session", ["position"], indirect=True)
+@pytest.mark.parametrize("key", ["lm", "em"])
+def test_compensate_points_for_a_named_target(key, saved, session):
+    data, _ = session
+    _, model = saved[key]
+    q = data.joints[:12]
+    wanted = model.tool_positions(q, target="B") + [0.4, -0.3, 0.2]
+    comp = compensate(model, wanted, q, target="B")
+    np.testing.assert_allclose(model.tool_positions(comp.joints, target="B"), wanted, atol=1e-5)
+    assert comp.error.max() < 1e-5 and comp.summary()["target"] == "B" and not comp.flags["not_converged"].any()
+    assert np.abs(comp.change_deg).max() < 1.0
+    other = compensate(model, wanted, q)                       # the first target, A, on the points
+    np.testing.assert_allclose(model.tool_positions(other.joints, target="A"), wanted, atol=1e-5)
+    assert np.abs(other.joints - comp.joints).max() > 1e-3
+    with pytest.raises(ValueError, match="no target 'Z'"):
+        compensate(model, wanted, q, target="Z")
+
+
+@pytest.mark.parametrize("key", ["lm", "phys", "em"])
+def test_compensate_frames_reaches_position_and_orientation(key, saved, session):
+    data, _ = session
+    _, model = saved[key]
+    target = None if data.measurement == "pose" else "C"
+    q = data.joints[:10]
+    tcp = default_tcp(model, target)
+    wanted = model.flange_poses(q) @ tcp
+    wanted[:, :3, :3] = small_turns(10, 0.2) @ wanted[:, :3, :3]
+    wanted[:, :3, 3] += [0.3, 0.2, -0.4]
+    comp = compensate_frames(model, wanted, q, target=target, max_change_deg=5.0)
+    reached_R = model.flange_poses(comp.joints)[:, :3, :3] @ tcp[:3, :3]
+    turn = np.degrees(Rotation.from_matrix(np.swapaxes(reached_R, 1, 2) @ wanted[:, :3, :3]).magnitude())
+    np.testing.assert_allclose(model.tool_positions(comp.joints, target=target), wanted[:, :3, 3], atol=1e-5)
+    assert turn.max() < 1e-5
+    np.testing.assert_allclose(comp.orientation_error, turn, atol=1e-6)
+    assert not comp.flags["not_converged"].any() and not comp.flags["large_change"].any()
+    if data.measurement == "pose":       # the TCP is the measured (tool) frame, not the flange's orientation
+        assert Rotation.from_matrix(tcp[:3, :3]).magnitude() > np.radians(5)
+    # from computed nominal solutions: the same reach
+    computed = compensate_frames(model, wanted, target=target, start_pose=q[0])
+    assert computed.summary()["nominal"] == "computed" and computed.error.max() < 1e-5
+    assert computed.orientation_error.max() < 1e-5
+
+
+def test_compensate_from_the_command_line_with_frames(saved, session, tmp_path, capsys):
+    data, _ = session
+    _, model = saved["em"]
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(model.document))
+    q = data.joints[:4]
+    target = [] if data.measurement == "pose" else ["--target", "B"]
+    wanted = model.flange_poses(q) @ default_tcp(model, None if not target else "B")
+    wanted[:, :3, 3] += 0.5
+    values = orientation_values(wanted[:, :3, :3])
+    for columns, part in (("qw,qx,qy,qz", values[:, :4]), ("rx,ry,rz", values[:, 4:])):
+        rows = np.column_stack([wanted[:, :3, 3], part, np.degrees(q)])
+        (tmp_path / "t.csv").write_text(f"x,y,z,{columns},q1,q2,q3,q4,q5,q6\n" +
+                                        "".join(",".join(repr(float(v)) for v in r) + "\n" for r in rows))
+        assert main(["compensate", str(path), str(tmp_path / "t.csv"), *target]) == 0
+        captured = capsys.readouterr()
+        out = list(csv.DictReader(io.StringIO(captured.out)))
+        assert list(out[0])[:7] == ["x", "y", "z", "qw", "qx", "qy", "qz"]
+        assert max(float(r["predicted_orientation_error_deg"]) for r in out) < 1e-5
+        assert "4 target frames (given nominal solutions)" in captured.err and " deg; " in captured.err
+        joints = np.radians([[float(r[f"q{j}"]) for j in range(1, 7)] for r in out])
+        np.testing.assert_allclose(model.tool_positions(joints, target=None if not target else "B"),
+                                   wanted[:, :3, 3], atol=1e-5)
+    assert main(["compensate", str(path), str(tmp_path / "t.csv"), "--target", "nowhere"]) == 2
+    assert "--target: the model has no target 'nowhere'" in capsys.readouterr().err
+    (tmp_path / "bad.csv").write_text("x,y,z,qw,qx,qy,qz\n400,0,500,1,0,0,0\n400,0,500,0.5,0,0,0\n")
+    assert main(["compensate", str(path), str(tmp_path / "bad.csv")]) == 2
+    assert "not a unit quaternion" in capsys.readouterr().err
