@@ -2,7 +2,11 @@
 
 URDF: a serial chain whose revolute joint origins carry the calibrated geometry, so that a
 URDF forward kinematics puts the ``armcal_flange`` link exactly where the model's geometric
-prediction puts the flange (and ``armcal_tool`` at the calibrated tool point). Without a
+prediction puts the flange (and ``armcal_tool`` at the calibrated tool point). The tool link is a
+full frame when the data give one: a pose model's ``armcal_tool`` has the calibrated measured
+frame's orientation; a multi-target model has one fixed link ``armcal_target_NAME`` per target
+(NAME with characters other than letters, digits, ``_`` and ``-`` replaced by ``_``) at its point,
+in the flange's orientation, instead of ``armcal_tool``. Without a
 template the chain is generated from the robot model (links ``base_link``, ``link_1`` ...,
 joint axes z). With a user's URDF as template its links, inertials, visuals and limits are kept:
 the template's chain must match the robot's nominal kinematics (checked), the constant offset
@@ -29,6 +33,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from calib_core.models.frames import make_frames, matrix_to_abc
 from calib_core.use.model_file import CalibratedModel, ModelFileError
 from calib_core.models.parameters import to_display
 
@@ -69,6 +74,23 @@ def exported_parts(model: CalibratedModel) -> tuple[np.ndarray, np.ndarray]:
     (``model.export_geometry``: see :mod:`calib_core.use.export_geometry`)."""
     g = model.export_geometry
     return g.values[:g.n_kin].copy(), g.values[g.n_kin:g.n_kin + 3].copy()
+
+
+def exported_tool_frames(model: CalibratedModel) -> list[tuple[str, np.ndarray]]:
+    """``(link name, frame (4, 4) mm in the flange frame)`` of each tool link of the export geometry:
+    ``armcal_tool`` (a pose model's with its tool frame's orientation), or per target of a
+    multi-target model ``armcal_target_NAME`` (unique names)."""
+    g = model.export_geometry
+    if g.targets is None:
+        return [("armcal_tool", make_frames(g.tool_rotation, g.tools[0]))]
+    out, used = [], set()
+    for name, point in zip(g.targets, g.tools):
+        link = "armcal_target_" + re.sub(r"[^A-Za-z0-9_-]", "_", name)
+        while link in used:
+            link += "_"
+        used.add(link)
+        out.append((link, make_frames(np.eye(3), point)))
+    return out
 
 
 def rpy(R: np.ndarray) -> tuple[float, float, float]:
@@ -247,10 +269,8 @@ def _comment_text(text: str) -> str:
 
 def to_urdf(model: CalibratedModel, template: str | None = None) -> str:
     """URDF text of the calibrated geometry (see the module docstring)."""
-    kin, tool = exported_parts(model)
+    kin, _ = exported_parts(model)
     origins, flange = joint_transforms(model.geometry.chain, kin)
-    T_tool = np.eye(4)
-    T_tool[:3, 3] = tool
     note = export_summary(model)["note"]
     if template is None:
         root = ET.Element("robot", name=f"{model.robot.key}_calibrated")
@@ -286,11 +306,16 @@ def to_urdf(model: CalibratedModel, template: str | None = None) -> str:
         last_offset = np.linalg.inv(C[-1])
         root.set("name", f"{root.get('name', 'robot')}_calibrated")
     _fixed_joint(root, "armcal_flange_joint", parent, "armcal_flange", last_offset @ flange)
-    _fixed_joint(root, "armcal_tool_joint", "armcal_flange", "armcal_tool", T_tool)
+    tools = exported_tool_frames(model)
+    for link, T_tool in tools:
+        _fixed_joint(root, f"{link}_joint", "armcal_flange", link, T_tool)
     ET.indent(root)
+    what = ("armcal_tool the calibrated tool point." if model.measurement != "pose" and len(tools) == 1 else
+            "armcal_tool the calibrated measured frame (position and orientation)." if len(tools) == 1 else
+            f"{', '.join(link for link, _ in tools)} the calibrated points of the targets "
+            f"{', '.join(model.targets)}.")
     header = (f"Calibrated by ArmCal ({model.document.get('algorithm')}, robot {model.robot.key}, "
-              f"{model.measurement} data). Lengths in metres. armcal_flange is the flange, "
-              f"armcal_tool the calibrated tool point.")
+              f"{model.measurement} data). Lengths in metres. armcal_flange is the flange, {what}")
     comments = "".join(f"<!-- {_comment_text(c)} -->\n" for c in (header, note) if c)
     return '<?xml version="1.0"?>\n' + comments + ET.tostring(root, encoding="unicode") + "\n"
 
@@ -302,7 +327,15 @@ def to_dh_csv(model: CalibratedModel) -> str:
     kin, tool = exported_parts(model)
     out.write(f"# ArmCal calibrated {model.robot.convention.upper()} table, robot {model.robot.key}, "
               f"method {model.document.get('algorithm')}; lengths mm, angles deg\n")
-    out.write(f"# tool_mm (flange frame): {','.join(repr(float(v)) for v in tool)}\n")
+    g = model.export_geometry
+    if g.targets is None:
+        out.write(f"# tool_mm (flange frame): {','.join(repr(float(v)) for v in tool)}\n")
+    for name, point in zip(g.targets or (), g.tools):
+        out.write(f"# tool_mm[{name}] (flange frame): {','.join(repr(float(v)) for v in point)}\n")
+    if g.measurement == "pose":
+        angles = matrix_to_abc(g.tool_rotation[None])[0]
+        out.write(f"# tool_rotation_deg (rx,ry,rz, XYZ fixed axes, flange frame): "
+                  f"{','.join(repr(float(v)) for v in angles)}\n")
     if summary["note"]:
         out.write(f"# geometry: {summary['source']}\n")
         out.write("# test_rmse_mm: " + ", ".join(f"{k} {_mm(v)}" for k, v in summary["test_rmse"].items()) + "\n")
@@ -337,4 +370,5 @@ def export(model: CalibratedModel, fmt: str, template: str | None = None) -> str
     raise ValueError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
 
 
-__all__ = ["FORMATS", "export", "export_summary", "export_line", "exported_parts", "to_urdf", "to_dh_csv", "joint_transforms", "rpy"]
+__all__ = ["FORMATS", "export", "export_summary", "export_line", "exported_parts", "exported_tool_frames", "to_urdf",
+           "to_dh_csv", "joint_transforms", "rpy"]

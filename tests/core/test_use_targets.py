@@ -17,7 +17,7 @@ from calib_core.calibrate import run_calibration
 from calib_core.cli.main import main
 from calib_core.io.dataset import ORIENTATION_SCALE, Dataset
 from calib_core.io.lasertracker import read_lasertracker
-from calib_core.models.frames import matrix_to_abc
+from calib_core.models.frames import make_frames
 from calib_core.models.kinematics import forward_frames, forward_tools
 from calib_core.models.measurement import build_model, tracker_rotation
 from calib_core.models.robots import load_robot
@@ -25,10 +25,12 @@ from calib_core.runspec import RunSpec, Split
 from calib_core.io.errors import DatasetError
 from calib_core.use.model_file import CalibratedModel, ModelFileError, model_document
 from calib_core.use.compensate import compensate
+from calib_core.use.export import export
 from calib_core.use.orientation import orientation_values
 from calib_core.use.pose_compensate import compensate_frames, default_tcp
 from calib_core.use.validate import format_validation, validate
 from tests.core.test_contract import FAST
+from tests.core.urdf_reference import urdf_frames, urdf_points
 
 REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "irb120-lasertracker"
 TOOLS = {"A": (30.0, 0.0, 110.0), "B": (-15.0, 26.0, 120.0), "C": (-15.0, -26.0, 95.0)}
@@ -379,3 +381,46 @@ def test_compensate_from_the_command_line_with_frames(saved, session, tmp_path, 
     (tmp_path / "bad.csv").write_text("x,y,z,qw,qx,qy,qz\n400,0,500,1,0,0,0\n400,0,500,0.5,0,0,0\n")
     assert main(["compensate", str(path), str(tmp_path / "bad.csv")]) == 2
     assert "not a unit quaternion" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("key", ["lm", "em"])
+def test_the_urdf_tool_link_is_a_full_frame_when_the_data_give_one(key, saved, session):
+    data, _ = session
+    _, model = saved[key]
+    text = export(model, "urdf")
+    g = model.export_geometry
+    q = np.random.default_rng(4).uniform(-1.5, 1.5, size=(20, 6))
+    flange = forward_frames(g.chain, g.values[:g.n_kin], q)
+    np.testing.assert_allclose(urdf_frames(text, "armcal_flange", q), flange, atol=1e-6)
+    if data.measurement == "pose":
+        tool = flange @ make_frames(g.tool_rotation, g.tools[0])
+        np.testing.assert_allclose(urdf_frames(text, "armcal_tool", q), tool, atol=1e-6)
+        assert Rotation.from_matrix(g.tool_rotation).magnitude() > np.radians(5)      # not the flange's
+        assert "armcal_tool the calibrated measured frame" in text
+    else:
+        assert "armcal_tool" not in text
+        points = forward_tools(g.chain, g.values[:g.n_kin], q, g.tools)[1]
+        for k, name in enumerate(TOOLS):
+            np.testing.assert_allclose(urdf_points(text, f"armcal_target_{name}", q), points[:, k], atol=1e-6)
+            np.testing.assert_allclose(urdf_frames(text, f"armcal_target_{name}", q)[:, :3, :3], flange[:, :3, :3],
+                                       atol=1e-9)
+    table = export(model, "dh-csv")
+    for name, point in zip(g.targets or ("tool",), g.tools):
+        label = "tool_mm" if g.targets is None else f"tool_mm[{name}]"
+        line = next(x for x in table.splitlines() if x.startswith(f"# {label} "))
+        np.testing.assert_allclose([float(v) for v in line.split(": ")[1].split(",")], point, atol=1e-12)
+    if data.measurement == "pose":
+        line = next(x for x in table.splitlines() if x.startswith("# tool_rotation_deg"))
+        R = tracker_rotation(np.radians([float(v) for v in line.split(": ")[1].split(",")]))
+        np.testing.assert_allclose(R, g.tool_rotation, atol=1e-12)
+
+
+@pytest.mark.parametrize("session", ["position"], indirect=True)
+def test_target_link_names_are_safe_and_distinct(saved):
+    _, model = saved["lm"]
+    doc = json.loads(json.dumps(model.document))
+    doc["parameters"]["targets"] = ["SMR 1", "SMR/1", "C"]
+    doc["parameters"]["names"] = [n.replace("[A]", "[SMR 1]").replace("[B]", "[SMR/1]")
+                                  for n in doc["parameters"]["names"]]
+    text = export(CalibratedModel(doc), "urdf")
+    assert 'name="armcal_target_SMR_1"' in text and 'name="armcal_target_SMR_1_"' in text

@@ -21,6 +21,11 @@ def _rotation(rpy: np.ndarray) -> np.ndarray:
 
 def urdf_points(text: str, tip: str, joints: np.ndarray) -> np.ndarray:
     """Origin (N, 3) mm of link ``tip`` of a URDF at joints (N, n) rad: 4x4 products, batched over poses."""
+    return urdf_frames(text, tip, joints)[:, :3, 3]
+
+
+def urdf_frames(text: str, tip: str, joints: np.ndarray) -> np.ndarray:
+    """Frame (N, 4, 4) mm of link ``tip`` of a URDF at joints (N, n) rad (see :func:`urdf_points`)."""
     root = ET.fromstring(text)
     by_child = {j.find("child").get("link"): j for j in root.findall("joint")}
     path, link = [], tip
@@ -44,7 +49,8 @@ def urdf_points(text: str, tip: str, joints: np.ndarray) -> np.ndarray:
             Rq[:, :3, :3] = np.eye(3) + np.sin(q) * K + (1 - np.cos(q)) * (K @ K)
             T = T @ Rq
             k += 1
-    return T[:, :3, 3] * 1000.0
+    T[:, :3, 3] *= 1000.0
+    return T
 
 
 def held_out_rmse(urdf: str, train: Dataset, test: Dataset) -> float:
