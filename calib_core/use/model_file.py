@@ -309,6 +309,7 @@ class CalibratedModel:
         (:attr:`transfer`; for a cable model's length corrections: the geometry's).
         """
         q = _joints(joints, self.robot.n_joints)
+        k = self.target_index(target)
         if tool is not None:
             tool = np.asarray(tool, dtype=float)
             if tool.shape != (3,) or not np.all(np.isfinite(tool)):
@@ -320,7 +321,7 @@ class CalibratedModel:
             M, t = self.base2tracker()
             return (self.predictor.predict_for_tool(q, tool) - t) @ M
         if len(self.targets) > 1 or self.measurement == "pose":
-            return self.target_positions(q)[:, self.target_index(target)]
+            return self.target_positions(q)[:, k]
         if self.is_geometric or self.tool_prediction == "geometric":
             return self.tool_positions_geometric(q)
         if hasattr(self.predictor, "tool_points"):

@@ -70,6 +70,13 @@ def session(request):
     return truth_session(request.param)
 
 
+def written(model: CalibratedModel, folder: Path) -> Path:
+    """The model file of ``model`` written to ``folder``."""
+    path = folder / "m.json"
+    path.write_text(json.dumps(model.document))
+    return path
+
+
 def spec(key: str) -> RunSpec:
     s = RunSpec().with_method(key, FAST.get(key, {}))
     return replace(s, setup=replace(s.setup, orientation_weight=WEIGHT))
@@ -147,8 +154,7 @@ def test_the_flange_pose_of_two_targets_is_the_geometry_at_the_corrected_joints(
 def test_predict_writes_every_target_and_the_flange_pose(saved, session, tmp_path, capsys):
     data, _ = session
     _, model = saved["em"]
-    path = tmp_path / "m.json"
-    path.write_text(json.dumps(model.document))
+    path = written(model, tmp_path)
     q = data.joints[:5]
     (tmp_path / "q.csv").write_text("q1,q2,q3,q4,q5,q6\n" + "".join(",".join(repr(float(v)) for v in r) + "\n"
                                                                     for r in np.degrees(q)))
@@ -356,8 +362,7 @@ def test_compensate_frames_reaches_position_and_orientation(key, saved, session)
 def test_compensate_from_the_command_line_with_frames(saved, session, tmp_path, capsys):
     data, _ = session
     _, model = saved["em"]
-    path = tmp_path / "m.json"
-    path.write_text(json.dumps(model.document))
+    path = written(model, tmp_path)
     q = data.joints[:4]
     target = [] if data.measurement == "pose" else ["--target", "B"]
     wanted = model.flange_poses(q) @ default_tcp(model, None if not target else "B")
@@ -424,3 +429,17 @@ def test_target_link_names_are_safe_and_distinct(saved):
                                   for n in doc["parameters"]["names"]]
     text = export(CalibratedModel(doc), "urdf")
     assert 'name="armcal_target_SMR_1"' in text and 'name="armcal_target_SMR_1_"' in text
+
+
+def test_a_one_target_file_of_before_has_one_unnamed_target(tmp_path, capsys):
+    fixture = Path(__file__).parent / "fixtures" / "model_files_2026-12-18" / "phys-position.json"
+    model = CalibratedModel.load(fixture)
+    assert "targets" not in model.document["parameters"] and model.targets == ("tool",)
+    q = np.random.default_rng(3).uniform(-1.0, 1.0, size=(8, 6))
+    np.testing.assert_allclose(model.tool_positions(q, target="tool"), model.tool_positions(q), atol=0)
+    np.testing.assert_allclose(model.target_positions(q)[:, 0], model.tool_positions(q), atol=1e-9)
+    with pytest.raises(ValueError, match="no target 'SMR1'"):
+        model.tool_positions(q, target="SMR1")
+    (tmp_path / "q.csv").write_text("q1,q2,q3,q4,q5,q6\n10,20,-30,40,50,60\n")
+    assert main(["predict", str(fixture), str(tmp_path / "q.csv")]) == 0
+    assert capsys.readouterr().out.splitlines()[0] == "q1,q2,q3,q4,q5,q6,x,y,z,in_region"
