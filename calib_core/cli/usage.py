@@ -16,6 +16,10 @@ from calib_core.use.export import export, export_summary
 from calib_core.io.lasertracker import read_lasertracker
 from calib_core.io.read import read_dataset
 from calib_core.use.model_file import CalibratedModel
+from calib_core.io.table import read_number_table
+from calib_core.use.orientation import has_orientation
+from calib_core.use.pose_compensate import compensate_frames
+from calib_core.use.pose_table import predict_targets_table, read_target_frames
 from calib_core.use.validate import format_validation, validate
 
 
@@ -75,22 +79,36 @@ def cmd_predict(args) -> int:
     model = CalibratedModel.load(args.model)
     joints, _ = read_table(_read(args.poses), model.robot.n_joints, targets=False, angle_unit=args.angle_unit)
     tool = _tool(args.tool)
-    _write(predict_table(model, joints, tool), args.out)
+    several = tool is None and (len(model.targets) > 1 or model.measurement == "pose")
+    _write(predict_targets_table(model, joints) if several else predict_table(model, joints, tool), args.out)
     _notes(model, joints, tool)
     return 0
 
 
 def cmd_compensate(args) -> int:
     model = CalibratedModel.load(args.model)
-    start, targets = read_table(_read(args.targets), model.robot.n_joints, targets=True,
-                                angle_unit=args.angle_unit, length_unit=args.length_unit)
+    text = _read(args.targets)
+    frames = has_orientation(read_number_table(text))
+    units = {"angle_unit": args.angle_unit, "length_unit": args.length_unit}
+    if frames:
+        start, targets = read_target_frames(text, model.robot.n_joints, **units)
+    else:
+        start, targets = read_table(text, model.robot.n_joints, targets=True, **units)
     start_pose = None if args.start is None else _pose(args.start, model.robot.n_joints, args.angle_unit)
     if start_pose is not None and start is not None:
         raise ValueError("--start: the targets file gives nominal solutions (q1..qn); --start is for the "
                          "nominal inverse kinematics without them")
     tool = _tool(args.tool)
-    result = compensate(model, targets, start, start_pose=start_pose, damping=args.damping,
-                        max_change_deg=args.max_change, nominal_tolerance_mm=args.nominal_tolerance, tool=tool)
+    try:
+        model.target_index(args.target)
+    except ValueError as exc:
+        raise ValueError(f"--{exc}") from None
+    if frames and tool is not None:
+        raise ValueError("--tool: target frames are for a calibrated target (--target), not another tool point")
+    options = {"start_pose": start_pose, "max_change_deg": args.max_change,
+               "nominal_tolerance_mm": args.nominal_tolerance, "target": args.target}
+    result = compensate_frames(model, targets, start, **options) if frames else \
+        compensate(model, targets, start, damping=args.damping, tool=tool, **options)
     _write(json.dumps(result.to_dict()) + "\n" if args.json else result.to_csv(), args.out)
     print(result.summary_line(), file=sys.stderr)
     if tool is not None:
@@ -112,7 +130,8 @@ def _pose(text: str, n_joints: int, angle_unit: str):
 def cmd_validate(args) -> int:
     model = CalibratedModel.load(args.model)
     if Path(args.data).is_dir():
-        data = read_lasertracker(args.data, smr=args.smr)
+        smr = args.smr if args.smr is not None else ("all" if len(model.targets) > 1 else 1)
+        data = read_lasertracker(args.data, smr=smr)
     else:
         data = read_dataset(args.data, measurement=model.measurement, angle_unit=args.angle_unit,
                             length_unit=args.length_unit, n_joints=model.robot.n_joints)
@@ -139,7 +158,8 @@ def add_commands(sub) -> None:
     exp.add_argument("--out", help="output file (default: standard output)")
     exp.set_defaults(func=cmd_export)
 
-    pre = sub.add_parser("predict", help="calibrated tool points (base frame) for joint angles")
+    pre = sub.add_parser("predict", help="calibrated tool points (base frame) for joint angles; for a "
+                         "multi-target or pose model every target's point and the flange pose")
     pre.add_argument("model")
     pre.add_argument("poses", help="CSV with q1..q6")
     _unit_arguments(pre, lengths=False)
@@ -148,11 +168,16 @@ def add_commands(sub) -> None:
     pre.add_argument("--out")
     pre.set_defaults(func=cmd_predict)
 
-    com = sub.add_parser("compensate", help="joint commands that reach target points on the calibrated robot")
+    com = sub.add_parser("compensate", help="joint commands that reach target points (or tool frames) on the "
+                         "calibrated robot")
     com.add_argument("model")
-    com.add_argument("targets", help="CSV with x,y,z (base frame) and optional q1..q6 nominal solutions")
+    com.add_argument("targets", help="CSV with x,y,z (base frame), for tool frames also qw,qx,qy,qz or rx,ry,rz "
+                     "(deg, XYZ fixed axes), and optional q1..q6 nominal solutions")
+    com.add_argument("--target", metavar="NAME", help="a multi-target model: the target the TCP is "
+                     "(default the first); a pose model's tool frame is its measured frame")
     _unit_arguments(com)
-    com.add_argument("--damping", type=float, default=1.0, help="damped least squares lambda, mm (default 1)")
+    com.add_argument("--damping", type=float, default=1.0, help="damped least squares lambda, mm (default 1; "
+                     "point targets)")
     com.add_argument("--start", metavar="Q1,...,Q6", default=None,
                      help="without nominal solutions in the file: the pose the nominal inverse kinematics "
                           "starts from and prefers (angle unit of --angle-unit; default the zero pose)")
@@ -171,7 +196,8 @@ def add_commands(sub) -> None:
     val.add_argument("model")
     val.add_argument("data", help="data file (as for calibrate) or a laser-tracker folder")
     _unit_arguments(val)
-    val.add_argument("--smr", type=int, default=1)
+    val.add_argument("--smr", default=None, help="laser-tracker folder: the reflector (1), 'all' or a list "
+                     "'1,3' (default: 'all' for a multi-target model, else 1)")
     val.add_argument("--keep-frame", action="store_true",
                      help="3-D data: keep the stored tracker frame (default: register it on this session)")
     val.add_argument("--sensor-moved", action="store_true",
