@@ -89,8 +89,11 @@ class ResidualPrediction:
         of the geometry with ``tool`` and the network's correction as the minimum-norm
         joint-angle change dq that makes it at the calibrated tool point, moved to ``tool``
         (:func:`transfer_correction`); with ``carry_whole`` the network's and the first-order
-        term's correction together as that joint change. Either is :meth:`predict` at the
-        calibrated tool point (the joint change gives back the correction)."""
+        term's correction together as that joint change. With one target either is :meth:`predict`
+        at the calibrated tool point (the joint change gives back the correction); with several
+        targets or a pose the joint change is the least-squares one of all their corrections
+        (:func:`transfer_correction`), so at a calibrated target it gives back that target's
+        correction only as far as one joint change explains them all."""
         geometry = self.base.geometry()
         moved = geometry.with_tool(tool)
         if self.carry_whole:
@@ -177,15 +180,22 @@ class ResidualCompensator(Calibrator):
 
 
 def transfer_correction(calibrated: CalibrationModel, moved: CalibrationModel, joints, correction):
-    """A measurement correction (N, dim) at ``calibrated``'s tool point carried to ``moved``'s.
+    """A measurement correction (N, dim) at ``calibrated``'s tool point(s) carried to ``moved``'s.
 
-    The smallest joint-angle change dq with ``J_q dq = correction`` (J_q the calibrated model's
-    joint Jacobian, (N, dim, nj)) is applied through ``moved``'s joint Jacobian: (N, dim) mm.
+    The joint-angle change dq with ``J_q dq = correction`` (J_q the calibrated model's joint
+    Jacobian, (N, dim, nj)): the smallest one when a reading has fewer values than the arm has
+    joints (one target), else the least-squares one (several targets, a pose: the joint change
+    that best makes the corrections of all of them); applied through ``moved``'s joint Jacobian:
+    (N, dim of moved) mm.
     """
     _, Jc = joint_jacobian(calibrated, joints)
     _, Jm = joint_jacobian(moved, joints)
-    gram = Jc @ np.swapaxes(Jc, 1, 2) + 1e-9 * np.eye(Jc.shape[1])
-    dq = np.einsum("ndj,nd->nj", Jc, np.linalg.solve(gram, correction[..., None])[..., 0])
+    Jt = np.swapaxes(Jc, 1, 2)
+    if Jc.shape[1] > Jc.shape[2]:
+        dq = np.linalg.solve(Jt @ Jc + 1e-9 * np.eye(Jc.shape[2]), (Jt @ correction[..., None]))[..., 0]
+    else:
+        gram = Jc @ Jt + 1e-9 * np.eye(Jc.shape[1])
+        dq = np.einsum("ndj,nd->nj", Jc, np.linalg.solve(gram, correction[..., None])[..., 0])
     return np.einsum("ndj,nj->nd", Jm, dq)
 
 

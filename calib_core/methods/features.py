@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from calib_core.models import parameters as prm
 from calib_core.models.measurement import CalibrationModel
 from calib_core.methods.blocks import ModelFileError, read_array, read_field
 
@@ -99,8 +100,15 @@ class FirstOrderTerm:
         return cls(model, read_array(beta, f"{where} coefficients", (int(mask.sum()),)))
 
     def __call__(self, joints, tool=None):
-        """The term at the model's tool point, or (``tool`` (3,) mm) at another one."""
+        """The term (N, dim) mm at the model's tool point, or (``tool`` (3,) mm) at another one:
+        (N, 3) of the one-target model ``with_tool(tool)`` under the same parameter change
+        (several targets or a pose: the geometry, the first target's tool point change and
+        the tracker frame's, as :meth:`CalibrationModel.position_model` keeps them)."""
         if self.model is None:
             return 0.0
-        model = self.model if tool is None else self.model.with_tool(tool)
-        return geometric_basis(model, joints) @ self.beta
+        if tool is None:
+            return geometric_basis(self.model, joints) @ self.beta
+        m = self.model
+        change = m.with_values(prm.write(np.zeros_like(m.values), m.mask, m.scale * self.beta))
+        moved = m.with_tool(tool)
+        return moved.jacobian_full(moved.values, joints)[1] @ change.position_model().values
