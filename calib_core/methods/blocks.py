@@ -18,7 +18,8 @@ from importlib import import_module
 
 import numpy as np
 
-from calib_core.models.measurement import CalibrationModel, build_model
+from calib_core.io.dataset import DEFAULT_ORIENTATION_WEIGHT, check_targets
+from calib_core.models.measurement import MEASUREMENTS, CalibrationModel, build_model
 from calib_core.models.robots import RobotModelError, parse_robot
 from calib_core.methods.registry import REGISTRY
 
@@ -114,17 +115,21 @@ def held(ranges, joints: np.ndarray) -> np.ndarray:
 
 def layout(robot_dict, measurement, params: dict, where: str = "") -> CalibrationModel:
     """The model layout (robot, measurement, parameter names, nominal values, identified mask,
-    fixed tracker rotation) of a file's ``robot``, ``measurement`` and ``parameters`` fields."""
+    fixed tracker rotation, targets and a pose model's orientation weight) of a file's ``robot``,
+    ``measurement`` and ``parameters`` fields (a file without ``targets`` has one unnamed target,
+    one without ``orientation_weight`` the default weight)."""
     at = f"{where}." if where else ""
     try:
         robot = parse_robot(read_field({"robot": robot_dict} if robot_dict is not None else {}, "robot",
                                        where or "model file"))
     except RobotModelError as exc:
         raise ModelFileError(f"{at}robot: {exc}") from None
-    if measurement not in ("cable", "position"):
-        raise ModelFileError(f"{at}measurement: expected 'cable' or 'position', got {measurement!r}")
-    start = build_model(robot, measurement, np.zeros((1, robot.n_joints)), np.zeros((1, 3 if measurement ==
-                        "position" else 1)))
+    if measurement not in MEASUREMENTS:
+        raise ModelFileError(f"{at}measurement: expected 'cable', 'position' or 'pose', got {measurement!r}")
+    targets, weight = _targets(params, measurement, at), _orientation_weight(params, at)
+    width = MEASUREMENTS[measurement] * (1 if targets is None else len(targets))
+    start = build_model(robot, measurement, np.zeros((1, robot.n_joints)), np.zeros((1, width)),
+                        targets=targets, orientation_weight=weight)
     names = list(read_field(params, "names", f"{at}parameters"))
     if names != list(start.params.names):
         raise ModelFileError(f"{at}parameters.names: expected {list(start.params.names)} for {robot.key} "
@@ -138,6 +143,29 @@ def layout(robot_dict, measurement, params: dict, where: str = "") -> Calibratio
                     f"{at}parameters.base2tracker_fixed", (3, 3))
     return replace(start, params=replace(start.params, nominal=nominal), values=nominal.copy(), mask=mask,
                    base2tracker=R0)
+
+
+def _targets(params: dict, measurement: str, at: str) -> tuple | None:
+    """The ``parameters.targets`` names (None: one unnamed target); ModelFileError naming the field."""
+    value = params.get("targets") if isinstance(params, dict) else None
+    if value is None:
+        return None
+    if measurement != "position" and len(value) != 1:
+        raise ModelFileError(f"{at}parameters.targets: a {measurement} model has one target, got {len(value)}")
+    try:
+        return check_targets(list(value), measurement)
+    except (TypeError, ValueError) as exc:
+        raise ModelFileError(f"{at}parameters.targets: {exc}") from None
+
+
+def _orientation_weight(params: dict, at: str) -> float:
+    """``parameters.orientation_weight`` (mm per deg; missing: the default); ModelFileError naming it."""
+    value = params.get("orientation_weight", DEFAULT_ORIENTATION_WEIGHT) if isinstance(params, dict) else \
+        DEFAULT_ORIENTATION_WEIGHT
+    weight = float(read_array(value, f"{at}parameters.orientation_weight", ()))
+    if weight <= 0:
+        raise ModelFileError(f"{at}parameters.orientation_weight: must be a positive number (mm per deg)")
+    return weight
 
 
 @register_block("kinematic")
