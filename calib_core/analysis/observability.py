@@ -30,7 +30,8 @@ import re
 
 import numpy as np
 
-from calib_core.models.measurement import CalibrationModel
+from calib_core.blas_threads import single_blas_thread
+from calib_core.models.measurement import TOOL_NAMES, CalibrationModel, tool_names
 
 CORRELATION_LIMIT = 0.9
 CONDITION_LIMIT = 100.0
@@ -138,8 +139,16 @@ def diagnose(model: CalibrationModel, joints: np.ndarray, values: np.ndarray | N
         ``names``, ``correlation`` (n x n), ``vif`` (n,), ``indices`` (:func:`indices`),
         ``correlated_pairs`` (``{"a", "b", "r", "advice"}``, |r| > ``limit``, strongest
         first), ``weakest_direction`` (the parameters with the largest share in the
-        worst-determined combination) and ``warnings`` (plain sentences).
+        worst-determined combination), ``warnings`` (plain sentences) and ``targets``
+        (:func:`target_comparison`: what the other targets or a pose's orientation buy).
+    The linear algebra runs on one BLAS thread (its matrices are small, see
+    :mod:`calib_core.blas_threads`).
     """
+    with single_blas_thread():
+        return _diagnose(model, joints, values, limit, condition_limit)
+
+
+def _diagnose(model, joints, values, limit, condition_limit) -> dict:
     G = _triangular(scaled_regressor(model, joints, values))
     n_rows = len(joints) * model.dim
     names = model.names
@@ -148,9 +157,10 @@ def diagnose(model: CalibrationModel, joints: np.ndarray, values: np.ndarray | N
     ix["O1"] = None if ix["O1"] is None else ix["O1"] * np.sqrt(G.shape[0] / n_rows)   # per reading
     out = {"names": names, "indices": ix, "correlation_limit": limit,
            "condition_limit": condition_limit, "correlation": [], "vif": [], "correlated_pairs": [],
-           "weakest_direction": [], "warnings": []}
+           "weakest_direction": [], "warnings": [], "targets": []}
     if not names:
         return out
+    out["targets"] = target_comparison(model, joints, values, limit)
     R = correlation(G)
     out["correlation"] = R
     out["vif"] = variance_inflation(G)
@@ -177,4 +187,60 @@ def diagnose(model: CalibrationModel, joints: np.ndarray, values: np.ndarray | N
     for pair in out["correlated_pairs"][:5]:
         out["warnings"].append(f"{pair['a']} and {pair['b']} are correlated (r = {pair['r']:+.3f}): "
                                f"{pair['advice']}")
+    return out
+
+
+def _in_full(model: CalibrationModel, target: str | None, name: str) -> str:
+    """The name in ``model`` of a parameter ``name`` of its one-target position model of ``target``."""
+    if name not in TOOL_NAMES:
+        return name
+    k = model.target_names.index(target) if target is not None else 0
+    return tool_names(model.targets)["tool"][3 * k + TOOL_NAMES.index(name)]
+
+
+def target_comparison(model: CalibrationModel, joints: np.ndarray, values: np.ndarray | None = None,
+                      limit: float = CORRELATION_LIMIT) -> list[dict]:
+    """What several targets, or a pose's orientation, buy over one target's positions.
+
+    Per target (a pose: its position only), the one-target position fit of that target's readings
+    alone with the parameters this fit identifies (:meth:`CalibrationModel.position_model`: the
+    other targets' tool points and the tool frame left out), linearised at the same ``values``
+    on the same ``joints`` (N, nj) rad. Empty for one position target and for cable data.
+
+    Returns
+    -------
+    list of dict
+        ``{"alone", "condition_number_unit_columns": {"alone", "joint"}, "pairs", "summary"}``:
+        ``alone`` the target's name (a pose: ``"position only"``), the two condition numbers
+        (unit columns), ``pairs`` the pairs correlated beyond ``limit`` in the fit alone
+        (``{"a", "b", "r_alone", "r"}``, r in this fit, names as in this fit, strongest first)
+        and ``summary`` a sentence.
+    """
+    if model.measurement == "cable" or (model.measurement == "position" and model.n_targets == 1):
+        return []
+    full = model if values is None else model.with_values(values)
+    G = _triangular(scaled_regressor(full, joints))
+    R, joint_cond = correlation(G), indices(G)["condition_number_unit_columns"]
+    index = {n: i for i, n in enumerate(full.names)}
+    pose = full.measurement == "pose"
+    out = []
+    for target in ((None,) if pose else full.target_names):
+        alone = full.position_model(target)
+        G_alone = _triangular(scaled_regressor(alone, joints))
+        R_alone, cond = correlation(G_alone), indices(G_alone)["condition_number_unit_columns"]
+        names = [_in_full(full, target, n) for n in alone.names]
+        iu, ju = np.triu_indices(len(names), k=1)
+        strong = np.flatnonzero(np.abs(R_alone[iu, ju]) > limit)
+        strong = strong[np.argsort(-np.abs(R_alone[iu[strong], ju[strong]]))]
+        pairs = [{"a": names[iu[k]], "b": names[ju[k]], "r_alone": float(R_alone[iu[k], ju[k]]),
+                  "r": float(R[index[names[iu[k]]], index[names[ju[k]]]])} for k in strong]
+        label = "position only" if pose else target
+        what = "the orientation" if pose else f"all {full.n_targets} targets"
+        separated = [p for p in pairs if abs(p["r"]) <= limit]
+        shown = "; ".join(f"{p['a']}/{p['b']} r {p['r_alone']:+.3f} -> {p['r']:+.3f}" for p in pairs[:5])
+        summary = (f"{label}: condition number (unit columns) {cond:,.0f}, with {what} {joint_cond:,.0f}; "
+                   + (f"{len(pairs)} pair(s) correlated beyond |r| {limit:g} alone, {len(separated)} separated "
+                      f"with {what} ({shown})" if pairs else f"no pair correlated beyond |r| {limit:g} alone"))
+        out.append({"alone": label, "condition_number_unit_columns": {"alone": cond, "joint": joint_cond},
+                    "pairs": pairs, "summary": summary})
     return out
