@@ -11,9 +11,14 @@ converge at all; neither may pass as a plain success. :func:`judge` looks at one
 * ``undetermined``: a parameter's standard deviation exceeds that same limit: the data do not
   pin it within the plausible range.
 
-Setup values the run made up from the data (the tracker frame, a multilaterated anchor, the
-cable offset) and the robot file's default tool (the flange, not the tool) are not judged.
-The limits are :class:`calib_core.runspec.Checks` (defaults 5 mm, 1 deg, 25 mm).
+With several targets or pose data the tool points the run guessed from the data (on nominal
+kinematics) are judged against their guesses with ``max_guess_change_mm`` (a guessed tool point
+that moved that far is a wrong target assignment or a bad guess, not a calibration), and a pose
+model's tool frame (``tool_rx..rz``, guessed from the data) may turn by as much as the kinematics
+may turn the flange: the joints' count times ``max_change_deg``. The other setup values the run
+made up from the data (the tracker frame, a multilaterated anchor, the cable offset) and the
+robot file's default tool (the flange, not the tool) are not judged. The limits are
+:class:`calib_core.runspec.Checks` (defaults 5 mm, 1 deg, 25 mm).
 """
 from __future__ import annotations
 
@@ -24,13 +29,20 @@ from calib_core.models.parameters import to_display
 from calib_core.runspec import Checks
 
 
-def _limit(group: str, unit: str, source: str, checks: Checks) -> float | None:
+def _limit(group: str, unit: str, source: str, checks: Checks, n_joints: int) -> float | None:
     """The allowed change (mm or rad) of one parameter, or None when it is not judged."""
     if group == "kinematic":
         return checks.max_change_mm if unit == "mm" else np.radians(checks.max_change_deg)
     if group in ("tool", "anchor") and source == "guess":
         return checks.max_guess_change_mm
+    if group == "tool" and source == "fitted start":
+        return checks.max_guess_change_mm
+    if group == "tool_rotation":
+        return np.radians(n_joints * checks.max_change_deg)
     return None
+
+
+REFERENCES = {"kinematic": "the data sheet", "guess": "your guess", "fitted start": "its guess from the data"}
 
 
 def _shown(value: float, unit: str) -> str:
@@ -62,10 +74,10 @@ def judge(model: CalibrationModel, values: np.ndarray, std: np.ndarray, sources:
                     "message": f"{where}did not converge ({message})"})
     p = model.params
     for i in np.flatnonzero(model.mask):
-        limit = _limit(p.groups[i], p.units[i], sources[i], checks)
+        limit = _limit(p.groups[i], p.units[i], sources[i], checks, model.robot.n_joints)
         if limit is None:
             continue
-        reference = "the data sheet" if p.groups[i] == "kinematic" else "your guess"
+        reference = REFERENCES["kinematic" if p.groups[i] == "kinematic" else sources[i]]
         change, sd = float(values[i] - p.nominal[i]), float(std[i])
         if not abs(change) <= limit:
             out.append({"check": "change", "name": p.names[i], "message": (
