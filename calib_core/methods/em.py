@@ -48,6 +48,13 @@ prediction stops at the round with the lowest validation RMSE (early stop);
 is completed by ``member_compensator`` (default ``bp``) fitted on the same
 weights. Consensus parameters: the vote-weighted median of the rounds that
 identify parameters.
+
+Several targets and pose data: every member fits the stacked residual (all targets' columns; a
+pose's orientation columns at the data's orientation weight), so the combiner's losses, the
+out-of-fold RMSEs (``oof_rmse``: root mean square of a row's norm) and AdaBoost's per-sample
+loss (the norm of a row's stacked residual) are on that same residual, deliberately: they judge
+what the members minimise. ``consensus_train_rmse`` is in mm per reading, pooled over the targets'
+positions (:func:`metrics.target_errors`, :func:`metrics.pose_errors`).
 """
 from __future__ import annotations
 
@@ -395,8 +402,9 @@ class BoostingEnsemble(NamedMembers):
                     f"{', '.join(self.methods[i] for i in members) or 'none (start point)'}",
             extra={"combine": "adaboost", "rounds": rounds, "stopped_at_round": self.n_rounds_,
                    "consensus_members": [self.methods[i] for i in members],
-                   "consensus_train_rmse": metrics.rmse(train.measurements,
-                                                        self.model_.predict(None, train.joints))})
+                   "consensus_train_rmse": metrics.summarize(metrics.pose_errors(metrics.target_errors(
+                       train.measurements, self.model_.predict(None, train.joints), measurement=model.measurement,
+                       n_targets=model.n_targets)))["rmse"]})
 
     # ---- shared ---------------------------------------------------------------------------
 

@@ -200,7 +200,8 @@ class JointErrorBlock:
         return self.model
 
     def tool_points(self, joints, tool=None):
-        """Tool points (N, 3) mm in the base frame at the corrected joints (``tool``: another one)."""
+        """Tool points (N, 3) mm in the base frame at the corrected joints: the first target's, or
+        (``tool`` (3,) mm in the flange frame) another one."""
         m = self.model
         return forward(m.chain, m.values[:m.n_kin], joints + self.joint_errors(joints),
                        m.values[m.n_kin:m.n_kin + 3] if tool is None else np.asarray(tool, dtype=float))

@@ -4,7 +4,7 @@ Features ``K(q_i, q_j) = q_i q_j`` (all pairwise products of the joint angles,
 i <= j) together with the angles themselves and their sines and cosines (the
 ``'kernel_trig'`` map: 39 features for six joints) feed one sigmoid hidden
 layer ``h2 = g(w1 K + b1)``; the output ``L' = w2 h2 + b2`` is the residual in
-the measurement's dimension (1 cable, 3 position). The loss is Eq. 18, the
+the measurement's dimension (``model.dim``: 1 cable, 3 per target, 12 pose). The loss is Eq. 18, the
 weighted mean squared residual plus ``lambda/2 |w2|^2``, minimised full-batch by
 L-BFGS on the analytic gradient (Eq. 20 by back-propagation).
 
