@@ -182,20 +182,17 @@ class ResidualCompensator(Calibrator):
 def transfer_correction(calibrated: CalibrationModel, moved: CalibrationModel, joints, correction):
     """A measurement correction (N, dim) at ``calibrated``'s tool point(s) carried to ``moved``'s.
 
-    The joint-angle change dq with ``J_q dq = correction`` (J_q the calibrated model's joint
-    Jacobian, (N, dim, nj)): the smallest one when a reading has fewer values than the arm has
-    joints (one target), else the least-squares one (several targets, a pose: the joint change
-    that best makes the corrections of all of them); applied through ``moved``'s joint Jacobian:
-    (N, dim of moved) mm.
+    The joint-angle change ``dq = J_q^T (J_q J_q^T + 1e-9 I)^-1 correction`` (J_q the calibrated
+    model's joint Jacobian, (N, dim, nj)): the smallest dq with ``J_q dq = correction`` when a
+    reading has fewer values than the arm has joints (one target), and (the same formula, equal to
+    ``(J_q^T J_q + 1e-9 I)^-1 J_q^T correction``) the least-squares one when it has more (several
+    targets, a pose: the joint change that best makes all their corrections); applied through
+    ``moved``'s joint Jacobian: (N, dim of moved) mm.
     """
     _, Jc = joint_jacobian(calibrated, joints)
     _, Jm = joint_jacobian(moved, joints)
-    Jt = np.swapaxes(Jc, 1, 2)
-    if Jc.shape[1] > Jc.shape[2]:
-        dq = np.linalg.solve(Jt @ Jc + 1e-9 * np.eye(Jc.shape[2]), (Jt @ correction[..., None]))[..., 0]
-    else:
-        gram = Jc @ Jt + 1e-9 * np.eye(Jc.shape[1])
-        dq = np.einsum("ndj,nd->nj", Jc, np.linalg.solve(gram, correction[..., None])[..., 0])
+    gram = Jc @ np.swapaxes(Jc, 1, 2) + 1e-9 * np.eye(Jc.shape[1])
+    dq = np.einsum("ndj,nd->nj", Jc, np.linalg.solve(gram, correction[..., None])[..., 0])
     return np.einsum("ndj,nj->nd", Jm, dq)
 
 
