@@ -378,12 +378,12 @@ def fitted_parts(calibrator: Calibrator) -> dict:
 
 def plausibility_warnings(run: CalibrationRun) -> list[dict]:
     """:func:`plausibility.judge` over :func:`fitted_parts` (each in its own parameter layout)."""
-    spec = run.prepared.spec
+    spec, start = run.prepared.spec, run.prepared.model
     out = []
     for label, part in fitted_parts(run.calibrator).items():
         model, result = part.model_, part.result_
         out += judge(model, result.values, result.std, start_sources(model, spec.setup), bool(result.success),
-                     result.message, spec.checks, label)
+                     result.message, spec.checks, label, dict(zip(start.params.names, start.values)))
     return out
 
 

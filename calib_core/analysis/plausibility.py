@@ -11,11 +11,12 @@ converge at all; neither may pass as a plain success. :func:`judge` looks at one
 * ``undetermined``: a parameter's standard deviation exceeds that same limit: the data do not
   pin it within the plausible range.
 
-With several targets or pose data the tool points the run guessed from the data (on nominal
-kinematics) are judged against their guesses with ``max_guess_change_mm`` (a guessed tool point
-that moved that far is a wrong target assignment or a bad guess, not a calibration), and a pose
-model's tool frame (``tool_rx..rz``, guessed from the data) may turn by as much as the kinematics
-may turn the flange: the joints' count times ``max_change_deg``. The other setup values the run
+With several targets or pose data the tool points the run guessed from the data are judged
+against their start (the guess, with the setup fitted on nominal kinematics) with
+``max_guess_change_mm`` (a tool point that moves that far in the calibration is a wrong target
+or a weakly determined direction, not a calibration), and a pose model's tool frame
+(``tool_rx..rz``, against its start) may turn by as much as the kinematics may turn the flange:
+the joints' count times ``max_change_deg``. The other setup values the run
 made up from the data (the tracker frame, a multilaterated anchor, the cable offset) and the
 robot file's default tool (the flange, not the tool) are not judged. The limits are
 :class:`calib_core.runspec.Checks` (defaults 5 mm, 1 deg, 25 mm).
@@ -42,7 +43,8 @@ def _limit(group: str, unit: str, source: str, checks: Checks, n_joints: int) ->
     return None
 
 
-REFERENCES = {"kinematic": "the data sheet", "guess": "your guess", "fitted start": "its guess from the data"}
+REFERENCES = {"kinematic": "the data sheet", "guess": "your guess",
+              "fitted start": "its start (guessed from the data, the setup fitted on nominal kinematics)"}
 
 
 def _shown(value: float, unit: str) -> str:
@@ -51,7 +53,8 @@ def _shown(value: float, unit: str) -> str:
 
 
 def judge(model: CalibrationModel, values: np.ndarray, std: np.ndarray, sources: list[str],
-          converged: bool, message: str, checks: Checks = Checks(), label: str = "") -> list[dict]:
+          converged: bool, message: str, checks: Checks = Checks(), label: str = "",
+          start: dict | None = None) -> list[dict]:
     """Warnings ``{"check", "name", "message"}`` for one fitted parameter vector.
 
     Parameters
@@ -66,6 +69,9 @@ def judge(model: CalibrationModel, values: np.ndarray, std: np.ndarray, sources:
         The method's ``success`` and ``message``.
     label : str
         Prefix of each message (an ensemble member's name).
+    start : dict of str to float, optional
+        The run's start values by name (the setup fitted on nominal kinematics): the reference
+        of a value guessed from the data ('fitted start'); without, its guess (``nominal``).
     """
     where = f"{label}: " if label else ""
     out = []
@@ -78,11 +84,12 @@ def judge(model: CalibrationModel, values: np.ndarray, std: np.ndarray, sources:
         if limit is None:
             continue
         reference = REFERENCES["kinematic" if p.groups[i] == "kinematic" else sources[i]]
-        change, sd = float(values[i] - p.nominal[i]), float(std[i])
+        was = p.nominal[i] if sources[i] != "fitted start" or start is None else start.get(p.names[i], p.nominal[i])
+        change, sd = float(values[i] - was), float(std[i])
         if not abs(change) <= limit:
             out.append({"check": "change", "name": p.names[i], "message": (
                 f"{where}{p.names[i]} moved {_shown(change, p.units[i])} from {reference} "
-                f"({_shown(p.nominal[i], p.units[i])}), beyond the plausible {_shown(limit, p.units[i])}; "
+                f"({_shown(was, p.units[i])}), beyond the plausible {_shown(limit, p.units[i])}; "
                 "check the set-up guesses and the dropped parameters, or fix it")})
         elif np.isfinite(sd) and sd > limit:
             out.append({"check": "undetermined", "name": p.names[i], "message": (

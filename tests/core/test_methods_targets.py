@@ -225,21 +225,22 @@ def test_one_position_target_has_no_target_comparison():
 
 
 def test_a_guessed_tool_point_or_tool_frame_that_moved_far_is_a_warning():
-    """Tool points and a pose's tool frame guessed from the data are judged against their guesses;
-    unchanged estimates give no warning, a tool point 30 mm off (limit 25 mm) and a tool frame
-    turned 7 deg (limit 6 joints x 1 deg) do."""
+    """Tool points and a pose's tool frame guessed from the data are judged against their start
+    (the setup fitted on nominal kinematics), not the raw guess; the start itself gives no
+    warning, a tool point 30 mm off it (limit 25 mm) and a tool frame turned 7 deg (limit 6 joints
+    x 1 deg) do."""
     for kind, name, change, limit in (("targets", "tool_y[C]", 30.0, "25 mm"), ("pose", "tool_rz", np.radians(7.0),
                                                                            "6 deg")):
         r = run(kind, "lm")
         model, setup = r.prepared.model, r.prepared.spec.setup
-        sources = start_sources(model, setup)
+        sources, start = start_sources(model, setup), dict(zip(model.params.names, model.values))
         std = np.zeros(len(model.values))
-        assert judge(model, model.params.nominal, std, sources, True, "") == []
-        values = model.params.nominal.copy()
+        assert judge(model, model.values, std, sources, True, "", start=start) == []
+        values = model.values.copy()
         values[model.params.index(name)] += change
-        (warning,) = judge(model, values, std, sources, True, "")
+        (warning,) = judge(model, values, std, sources, True, "", start=start)
         assert warning["check"] == "change" and warning["name"] == name
-        assert "its guess from the data" in warning["message"] and limit in warning["message"]
+        assert "its start (guessed from the data" in warning["message"] and limit in warning["message"]
 
 
 def test_one_target_tool_point_from_the_robot_file_is_still_not_judged():
@@ -265,6 +266,9 @@ def test_real_three_reflectors_networks_and_phys_beat_the_geometry_on_every_refl
             for key in ("lm", "phys", "svm", "rbf", "bp")}
     lm = rms(runs["lm"].target_errors["after"]["test"])
     for key, r in runs.items():
+        # the tool points guessed from the data (SMR1 ~70 mm off its ~118 mm on the flange axis
+        # before the setup fit) are judged against their start, so no false alarm
+        assert r.warnings == [], (key, r.warnings)
         assert r.calibrator.predict(r.prepared.test.joints).shape == (len(r.prepared.test), 9)
         if key != "lm":
             assert np.all(rms(r.target_errors["after"]["test"]) < lm), (key, lm, rms(r.target_errors["after"]["test"]))
