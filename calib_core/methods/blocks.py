@@ -150,11 +150,11 @@ def _targets(params: dict, measurement: str, at: str) -> tuple | None:
     value = params.get("targets") if isinstance(params, dict) else None
     if value is None:
         return None
-    if measurement != "position" and len(value) != 1:
-        raise ModelFileError(f"{at}parameters.targets: a {measurement} model has one target, got {len(value)}")
+    if not isinstance(value, (list, tuple)):
+        raise ModelFileError(f"{at}parameters.targets: expected a list of target names, got {value!r}")
     try:
-        return check_targets(list(value), measurement)
-    except (TypeError, ValueError) as exc:
+        return check_targets(value, measurement)
+    except ValueError as exc:
         raise ModelFileError(f"{at}parameters.targets: {exc}") from None
 
 

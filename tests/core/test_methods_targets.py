@@ -173,8 +173,12 @@ def test_another_tool_point_at_the_first_target_is_that_target(key, kind):
 def test_layout_refuses_bad_targets_and_orientation_weight():
     model = run("pose", "lm").calibrator.model_
     stored = json.loads(json.dumps(jsonable(model.layout())))
-    with pytest.raises(ModelFileError, match=r"parameters\.targets: a pose model has one target"):
+    with pytest.raises(ModelFileError, match=r"parameters\.targets: several targets need position data"):
         layout(stored["robot"], "pose", {**stored["parameters"], "targets": ["a", "b"]})
+    with pytest.raises(ModelFileError, match=r"parameters\.targets: expected a list of target names"):
+        layout(stored["robot"], "pose", {**stored["parameters"], "targets": 3})
+    with pytest.raises(ModelFileError, match=r"parameters\.targets: targets must be non-empty names"):
+        layout(stored["robot"], "pose", {**stored["parameters"], "targets": [""]})
     with pytest.raises(ModelFileError, match=r"parameters\.orientation_weight: must be a positive"):
         layout(stored["robot"], "pose", {**stored["parameters"], "orientation_weight": -1.0})
     many = json.loads(json.dumps(jsonable(run("targets", "lm").calibrator.model_.layout())))
