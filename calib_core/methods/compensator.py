@@ -89,8 +89,11 @@ class ResidualPrediction:
         of the geometry with ``tool`` and the network's correction as the minimum-norm
         joint-angle change dq that makes it at the calibrated tool point, moved to ``tool``
         (:func:`transfer_correction`); with ``carry_whole`` the network's and the first-order
-        term's correction together as that joint change. Either is :meth:`predict` at the
-        calibrated tool point (the joint change gives back the correction)."""
+        term's correction together as that joint change. With one target either is :meth:`predict`
+        at the calibrated tool point (the joint change gives back the correction); with several
+        targets or a pose the joint change is the least-squares one of all their corrections
+        (:func:`transfer_correction`), so at a calibrated target it gives back that target's
+        correction only as far as one joint change explains them all."""
         geometry = self.base.geometry()
         moved = geometry.with_tool(tool)
         if self.carry_whole:
@@ -177,10 +180,14 @@ class ResidualCompensator(Calibrator):
 
 
 def transfer_correction(calibrated: CalibrationModel, moved: CalibrationModel, joints, correction):
-    """A measurement correction (N, dim) at ``calibrated``'s tool point carried to ``moved``'s.
+    """A measurement correction (N, dim) at ``calibrated``'s tool point(s) carried to ``moved``'s.
 
-    The smallest joint-angle change dq with ``J_q dq = correction`` (J_q the calibrated model's
-    joint Jacobian, (N, dim, nj)) is applied through ``moved``'s joint Jacobian: (N, dim) mm.
+    The joint-angle change ``dq = J_q^T (J_q J_q^T + 1e-9 I)^-1 correction`` (J_q the calibrated
+    model's joint Jacobian, (N, dim, nj)): the smallest dq with ``J_q dq = correction`` when a
+    reading has fewer values than the arm has joints (one target), and (the same formula, equal to
+    ``(J_q^T J_q + 1e-9 I)^-1 J_q^T correction``) the least-squares one when it has more (several
+    targets, a pose: the joint change that best makes all their corrections); applied through
+    ``moved``'s joint Jacobian: (N, dim of moved) mm.
     """
     _, Jc = joint_jacobian(calibrated, joints)
     _, Jm = joint_jacobian(moved, joints)
