@@ -151,6 +151,12 @@ class CalibrationModel:
         return 1 if self.targets is None else len(self.targets)
 
     @property
+    def row_dof(self) -> int:
+        """Independent values per row (for residual variances): ``dim``, but 6 for a pose, whose
+        nine rotation entries hold three angles."""
+        return 6 if self.measurement == "pose" else self.dim
+
+    @property
     def target_names(self) -> tuple:
         return ("tool",) if self.targets is None else self.targets
 

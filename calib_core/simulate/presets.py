@@ -51,6 +51,24 @@ drawstring sensor           typical data-sheet figures of an incremental draw-wi
                             cable's direction: ``+ r (1 - cos(angle to the exit axis))``)
 tracker (realistic-tracker) noise sd 0.01 mm per axis
 ==========================  =====================================================
+
+Two presets add several targets and full poses (issue 23); both keep the fitted model family
+(standard DH ``irb120``) as the truth, so every kinematic estimate has a true value, and the
+``realistic`` non-geometric sizes with the geometry scaled to 0.70 mm (3-D, the first target):
+
+==========================  =====================================================
+multi-target                three reflectors SMR1-3 on one tool at the tool points
+                            lm estimates on the real IRB120 data with ``--smr all``
+                            (SMR1 near the flange axis, SMR2 and SMR3 75 and 150 mm
+                            off it); tracker noise sd 0.01 mm per axis (the real
+                            reflectors keep their distances to about 5 um)
+pose-tracker                a 6-DoF probe (T-Mac style) measuring position and
+                            orientation: the tool point near the flange axis, the
+                            probe frame rotated off the flange by rx, ry, rz =
+                            (3, -2, 40) deg (E = Rz Ry Rx); noise sd 0.03 mm per
+                            axis and 0.008 deg
+                            about each axis (a small random rotation in the probe frame)
+==========================  =====================================================
 """
 from __future__ import annotations
 
@@ -82,7 +100,7 @@ class Preset:
     n_poses: int
     test_fraction: float
     tool: tuple                      # true tool point, flange frame
-    tool_guess: tuple                # what the user gives
+    tool_guess: tuple | None         # what the user gives (None: each target's from the data)
     anchor: tuple = (245.0, -456.0, 6.65)
     anchor_guess_error: tuple = (2.0, -1.5, 1.0)
     cable_offset: float = 12.5
@@ -98,6 +116,9 @@ class Preset:
     cable_sensor: CableSensor | None = None    # None: Gaussian noise_sd only
     before_in_3d: bool = False      # scale the geometry by its 3-D before-RMSE (any sensor)
     harmonic_joints: int = 6        # joints 1..k carry gear harmonics
+    targets: tuple | None = None    # ((name, (x, y, z)), ...): several reflectors (``tool`` the first's)
+    tool_rotation_deg: tuple = (0.0, 0.0, 0.0)   # pose data: measured frame in the flange frame, rx, ry, rz
+    orientation_noise_deg: float = 0.0           # pose data: sd of the rotation noise about each axis
 
 
 REALISTIC_ERRORS = NonGeometric(compliance2=0.139, compliance3=0.075, harmonic_base=0.03,
@@ -120,4 +141,15 @@ PRESETS = {
                                 before_rmse=0.70, before_in_3d=True, noise_sd=0.01,
                                 nongeometric=REALISTIC_ERRORS, truth_robot="irb120_mdh",
                                 beta_sd_deg=0.05, harmonic_joints=5),
+    "multi-target": Preset(robot="irb120", measurement="position", n_poses=300, test_fraction=0.2,
+                           tool=(0.4, -3.6, 123.3), tool_guess=None,
+                           targets=(("SMR1", (0.4, -3.6, 123.3)), ("SMR2", (75.4, 87.8, 216.2)),
+                                    ("SMR3", (150.9, -4.1, 124.5))),
+                           before_rmse=0.70, before_in_3d=True, noise_sd=0.01,
+                           nongeometric=REALISTIC_ERRORS, harmonic_joints=5),
+    "pose-tracker": Preset(robot="irb120", measurement="pose", n_poses=300, test_fraction=0.2,
+                           tool=(0.6, -0.4, 118.3), tool_guess=(0.0, 0.0, 118.0),
+                           tool_rotation_deg=(3.0, -2.0, 40.0), orientation_noise_deg=0.008,
+                           before_rmse=0.70, before_in_3d=True, noise_sd=0.03,
+                           nongeometric=REALISTIC_ERRORS, harmonic_joints=5),
 }

@@ -16,10 +16,12 @@ import numpy as np
 
 from calib_core.methods.lm import LevenbergMarquardt
 from calib_core.analysis.identifiability import analyse
-from calib_core.io.dataset import Dataset
+from scipy.spatial.transform import Rotation
+
+from calib_core.io.dataset import ORIENTATION_SCALE, Dataset
 from calib_core.io.writer import write_csv
-from calib_core.models.kinematics import Chain, forward
-from calib_core.models.measurement import CalibrationModel, build_model, tracker_rotation
+from calib_core.models.kinematics import Chain, forward, forward_tools
+from calib_core.models.measurement import CalibrationModel, build_model, euler_zyx, tracker_rotation
 from calib_core.planning.poses import sample_poses
 from calib_core.simulate.presets import PRESETS, NonGeometric, Preset
 from calib_core.models.robots import RobotModel, load_robot
@@ -81,6 +83,8 @@ class SimulationTruth:
 
     def _read(self, actual: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         sensor = self.spec.cable_sensor if self.spec is not None else None
+        if self.model.measurement == "pose":
+            return self._read_pose(actual, rng)
         if sensor is None or self.model.measurement != "cable":
             y = self.model.predict(None, actual)
             return y + rng.normal(0.0, self.noise_sd, size=y.shape)
@@ -90,6 +94,16 @@ class SimulationTruth:
         length = np.linalg.norm(diff, axis=1)
         reading = sensor.read(length, diff / length[:, None], self.exit_axis, self.sensor_phase, rng)
         return (reading + rest[3])[:, None]
+
+    def _read_pose(self, actual: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Pose rows (N, 12): the position with noise ``noise_sd`` per axis, the frame turned by a
+        small random rotation in the measured frame (sd ``orientation_noise_deg`` about each axis)."""
+        y = self.model.predict(None, actual)
+        scale = ORIENTATION_SCALE * self.model.orientation_weight
+        frames = y[:, 3:].reshape(-1, 3, 3) / scale
+        turn = Rotation.from_rotvec(rng.normal(0.0, self.spec.orientation_noise_deg * DEG, size=(len(y), 3)))
+        position = y[:, :3] + rng.normal(0.0, self.noise_sd, size=(len(y), 3))
+        return np.hstack([position, scale * (frames @ turn.as_matrix()).reshape(-1, 9)])
 
     def _run_options(self) -> dict:
         """The truth file's flat ``run_options``: the setup, the preset's test fraction, the seed,
@@ -112,8 +126,15 @@ class SimulationTruth:
                "run_options": self._run_options()}
         if self.spec is not None and self.spec.cable_sensor is not None:
             out["cable_sensor_mm"] = vars(self.spec.cable_sensor)
-        if self.model.measurement == "position":
-            out["base2tracker_rotation"] = self.model.base2tracker.tolist()
+        m = self.model
+        if m.measurement != "cable":
+            out["base2tracker_rotation"] = m.base2tracker.tolist()
+            M, t = m._tracker(m._split(m.values)[2])
+            out["tracker_frame"] = {"rotation": M.tolist(), "translation_mm": t.tolist()}
+            out["targets"] = {name: point.tolist() for name, point in zip(m.target_names, m.tools)}
+        if m.measurement == "pose":
+            out["tool_rotation"] = m.tool_rotation.tolist()
+            out["orientation_noise_deg"] = self.spec.orientation_noise_deg
         return out
 
 
@@ -147,26 +168,47 @@ def joint_errors(q: np.ndarray, sizes: NonGeometric, rng: np.random.Generator,
 
 
 def _true_model(robot, preset, q) -> CalibrationModel:
-    """Nominal-layout model whose values are the true setup (kinematics still nominal)."""
+    """Nominal-layout model whose values are the true setup (kinematics still nominal): the tool
+    points (and a pose's tool frame), the anchor and cable offset or the tracker frame."""
     tool = np.asarray(preset.tool)
     if preset.measurement == "cable":
         model = build_model(robot, "cable", q, np.zeros((len(q), 1)), tool=tool, anchor=preset.anchor)
         values = model.values.copy()
         values[model.params.index("cable_offset")] = preset.cable_offset
         return model.with_values(values)
+    targets = None if preset.targets is None else tuple(name for name, _ in preset.targets)
+    tools = np.array([point for _, point in preset.targets]) if targets else tool[None, :]
     # the tracker frame: the Kabsch start of build_model is exact on noise-free nominal points
     R = tracker_rotation(DEG * np.asarray(preset.tracker_rotation_deg)[::-1])
-    p = forward(Chain.from_robot(robot), robot.parameter_vector, q, tool)
-    return build_model(robot, "position", q, p @ R.T + np.asarray(preset.tracker_translation), tool=tool)
+    t = np.asarray(preset.tracker_translation)
+    _, p = forward_tools(Chain.from_robot(robot), robot.parameter_vector, q, tools)
+    y = (p @ R.T + t).reshape(len(q), -1)
+    if preset.measurement == "position":
+        return build_model(robot, "position", q, y, tool=dict(zip(targets, tools)) if targets else tool,
+                           targets=targets)
+    E_tool = tracker_rotation(DEG * np.asarray(preset.tool_rotation_deg))
+    R_f, _ = forward_tools(Chain.from_robot(robot), robot.parameter_vector, q, tools)
+    frames = R @ R_f @ E_tool
+    model = build_model(robot, "pose", q, np.hstack([y, ORIENTATION_SCALE * frames.reshape(len(q), 9)]),
+                        tool=tool)
+    values = model.values.copy()
+    values[model.n_kin + 3:model.n_kin + 6] = DEG * np.asarray(preset.tool_rotation_deg)
+    values[-6:-3] = euler_zyx(model.base2tracker.T @ R)
+    values[-3:] = t
+    return model.with_values(values)
 
 
 def _before_rmse(truth: CalibrationModel, q: np.ndarray, setup: Setup, in_3d: bool = False) -> float:
     """RMSE of the nominal model with only the setup fitted to the true geometry; ``in_3d``:
-    of 3-D points (tracker frame and tool fitted), whatever the preset's sensor."""
-    if in_3d and truth.measurement != "position":
-        kin, tool, _ = truth._split(truth.values)
-        y = forward(truth.chain, kin, q, tool)
-        start = build_model(truth.robot, "position", q, y, tool=setup.tool)
+    of 3-D points of the first target (tracker frame and tool fitted), whatever the sensor."""
+    if in_3d and truth.measurement != "position" or truth.n_targets > 1:
+        if truth.measurement == "cable":
+            kin, tool, _ = truth._split(truth.values)
+            y = forward(truth.chain, kin, q, tool)
+        else:
+            y = truth.position_model().predict(None, q)
+        tool = truth.tools[0] if setup.tool is None else setup.tool
+        start = build_model(truth.robot, "position", q, y, tool=tool)
         data = Dataset(joints=q, measurements=y, measurement="position")
     else:
         y = truth.predict(None, q)
@@ -185,7 +227,8 @@ def simulate(preset: str | Preset = "paper", seed: int = 0, nongeometric: bool =
     ----------
     preset : str or Preset
         ``paper`` (IRB120, cable, 120 poses), ``laser-tracker`` (IRB120, 3-D, 300 poses),
-        ``realistic`` (cable, 120 poses, sized to the real IRB120) or ``realistic-tracker``.
+        ``realistic`` (cable, 120 poses, sized to the real IRB120), ``realistic-tracker``,
+        ``multi-target`` (three reflectors, 300 poses) or ``pose-tracker`` (6-DoF, 300 poses).
     seed : int
         Everything (poses, errors, noise, split) follows from it.
     nongeometric : bool
@@ -207,7 +250,8 @@ def simulate(preset: str | Preset = "paper", seed: int = 0, nongeometric: bool =
     q = _sample_poses(robot, preset, rng)
     anchor_guess = tuple(np.add(preset.anchor, preset.anchor_guess_error)) \
         if preset.measurement == "cable" else None
-    run_spec = RunSpec(Setup(anchor=anchor_guess, tool=tuple(preset.tool_guess)), Split(seed=seed))
+    tool_guess = None if preset.tool_guess is None else tuple(preset.tool_guess)
+    run_spec = RunSpec(Setup(anchor=anchor_guess, tool=tool_guess), Split(seed=seed))
     truth = _true_model(truth_robot, preset, q)
     kin = np.arange(truth.n_kin)
     units = np.array(truth.params.units[:truth.n_kin])
@@ -240,7 +284,8 @@ def simulate(preset: str | Preset = "paper", seed: int = 0, nongeometric: bool =
     y = result._read(q + dq, rng)
     split = np.full(len(q), "train", dtype=object)
     split[rng.permutation(len(q))[:round(preset.test_fraction * len(q))]] = "test"
-    dataset = Dataset(joints=q, measurements=y, measurement=preset.measurement, split=split.astype(str))
+    dataset = Dataset(joints=q, measurements=y, measurement=preset.measurement, split=split.astype(str),
+                      targets=truth.targets)
     return dataset, result
 
 
