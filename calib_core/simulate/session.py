@@ -89,8 +89,8 @@ class SimulationTruth:
             y = self.model.predict(None, actual)
             return y + rng.normal(0.0, self.noise_sd, size=y.shape)
         m = self.model
-        kin, tool, rest = m._split(m.values)
-        diff = forward(m.chain, kin, actual, tool) - rest[:3]
+        kin, tools, rest = m._split(m.values)
+        diff = forward(m.chain, kin, actual, tools[0]) - rest[:3]
         length = np.linalg.norm(diff, axis=1)
         reading = sensor.read(length, diff / length[:, None], self.exit_axis, self.sensor_phase, rng)
         return (reading + rest[3])[:, None]
@@ -203,8 +203,7 @@ def _before_rmse(truth: CalibrationModel, q: np.ndarray, setup: Setup, in_3d: bo
     of 3-D points of the first target (tracker frame and tool fitted), whatever the sensor."""
     if in_3d and truth.measurement != "position" or truth.n_targets > 1:
         if truth.measurement == "cable":
-            kin, tool, _ = truth._split(truth.values)
-            y = forward(truth.chain, kin, q, tool)
+            y = forward(truth.chain, truth.values[:truth.n_kin], q, truth.tools[0])
         else:
             y = truth.position_model().predict(None, q)
         tool = truth.tools[0] if setup.tool is None else setup.tool
