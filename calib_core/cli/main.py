@@ -167,7 +167,8 @@ def cmd_calibrate(args) -> int:
 def cmd_simulate(args) -> int:
     dataset, truth = simulate(args.preset, seed=args.seed, nongeometric=not args.no_nongeometric)
     csv_path, truth_path = write_simulation(dataset, truth, args.out)
-    print(f"wrote {csv_path} ({len(dataset)} poses, {dataset.measurement}) and {truth_path}")
+    targets = f", targets {', '.join(dataset.targets)}" if dataset.n_targets > 1 else ""
+    print(f"wrote {csv_path} ({len(dataset)} poses, {dataset.measurement}{targets}) and {truth_path}")
     if args.calibrate:
         run = run_calibration(dataset, truth.robot, truth.run_spec.with_method(args.algorithm))
         print(format_report(run.to_dict()))
@@ -284,7 +285,8 @@ def build_parser():
     cal.add_argument("--save-model", metavar="MODEL.json", help="write the calibrated model file")
     cal.set_defaults(func=cmd_calibrate)
 
-    sim = sub.add_parser("simulate", help="write a simulated session with its ground truth")
+    sim = sub.add_parser("simulate", help="write a simulated session with its ground truth (multi-target: "
+                                          "three reflectors; pose-tracker: 6-DoF poses)")
     sim.add_argument("--preset", default="paper", choices=list(PRESETS))
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--out", default="out", help="output folder")
