@@ -25,18 +25,19 @@ class SimulatedRobot:
     Parameters
     ----------
     truth : SimulationTruth
-        From :func:`calib_core.simulate.session.simulate` with a tracker preset.
+        From :func:`calib_core.simulate.session.simulate` with a tracker preset (position or pose;
+        the tool point is the first target's).
     approach : {+1, -1}
         Direction from which every joint arrives (takes up the backlash).
     """
 
     def __init__(self, truth: SimulationTruth, approach: int = 1):
-        if truth.model.measurement != "position":
-            raise ValueError("SimulatedRobot: needs a tracker (position) simulation")
+        if truth.model.measurement == "cable":
+            raise ValueError("SimulatedRobot: needs a tracker (position or pose) simulation")
         if approach not in (1, -1):
             raise ValueError(f"approach: expected +1 or -1, got {approach!r}")
         self.truth, self.approach = truth, approach
-        m = truth.model
+        m = truth.model.position_model()        # the first target's tool point and the tracker frame
         v = m.values
         self.kin, self.tool = v[:m.n_kin], v[m.n_kin:m.n_kin + 3]
         self.M = m.base2tracker @ tracker_rotation(v[m.n_kin + 3:m.n_kin + 6])

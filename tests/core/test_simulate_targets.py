@@ -20,6 +20,7 @@ from calib_core.models.measurement import CalibrationModel
 from calib_core.runspec import RunSpec, Setup, Split
 from calib_core.simulate.pose_baseline import orientation_related, position_only_orientation_errors, position_part
 from calib_core.simulate.truth import find_simulation, run_z_scores, truth_comparison
+from calib_core.simulate.robot import SimulatedRobot
 from calib_core.simulate.session import simulate
 
 SEEDS = range(4)
@@ -200,3 +201,10 @@ def test_truth_comparison_covers_every_target():
     assert "tool_x[SMR3]" in names and not any(n.startswith("tracker") for n in names)
     after, before = comparison["tool_points"]["after"]["rmse"], comparison["tool_points"]["before"]["rmse"]
     assert after < 0.02 < 0.3 < before
+
+
+@pytest.mark.parametrize("preset", ["multi-target", "pose-tracker"])
+def test_simulated_robot_drives_the_first_target_of_the_truth(preset):
+    data, truth = simulate(preset, seed=2, nongeometric=False)
+    robot = SimulatedRobot(truth)
+    np.testing.assert_allclose(robot.positions(data.joints), truth.predict(data.joints)[:, :3], atol=1e-9)
