@@ -13,11 +13,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from calib_core.methods.lm import LevenbergMarquardt
 from calib_core.analysis.identifiability import analyse
-from scipy.spatial.transform import Rotation
-
 from calib_core.io.dataset import ORIENTATION_SCALE, Dataset
 from calib_core.io.writer import write_csv
 from calib_core.models.kinematics import Chain, forward, forward_tools
@@ -181,13 +180,12 @@ def _true_model(robot, preset, q) -> CalibrationModel:
     # the tracker frame: the Kabsch start of build_model is exact on noise-free nominal points
     R = tracker_rotation(DEG * np.asarray(preset.tracker_rotation_deg)[::-1])
     t = np.asarray(preset.tracker_translation)
-    _, p = forward_tools(Chain.from_robot(robot), robot.parameter_vector, q, tools)
+    R_f, p = forward_tools(Chain.from_robot(robot), robot.parameter_vector, q, tools)
     y = (p @ R.T + t).reshape(len(q), -1)
     if preset.measurement == "position":
         return build_model(robot, "position", q, y, tool=dict(zip(targets, tools)) if targets else tool,
                            targets=targets)
     E_tool = tracker_rotation(DEG * np.asarray(preset.tool_rotation_deg))
-    R_f, _ = forward_tools(Chain.from_robot(robot), robot.parameter_vector, q, tools)
     frames = R @ R_f @ E_tool
     model = build_model(robot, "pose", q, np.hstack([y, ORIENTATION_SCALE * frames.reshape(len(q), 9)]),
                         tool=tool)
@@ -201,7 +199,7 @@ def _true_model(robot, preset, q) -> CalibrationModel:
 def _before_rmse(truth: CalibrationModel, q: np.ndarray, setup: Setup, in_3d: bool = False) -> float:
     """RMSE of the nominal model with only the setup fitted to the true geometry; ``in_3d``:
     of 3-D points of the first target (tracker frame and tool fitted), whatever the sensor."""
-    if in_3d and truth.measurement != "position" or truth.n_targets > 1:
+    if (in_3d and truth.measurement != "position") or truth.n_targets > 1:
         if truth.measurement == "cable":
             y = forward(truth.chain, truth.values[:truth.n_kin], q, truth.tools[0])
         else:
