@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from calib_core.models.kinematics import Chain, forward
+from calib_core.models.kinematics import Chain, forward_tools
 from calib_core.models.robots import RobotModel
 
 
@@ -18,19 +18,22 @@ def pose_bounds(robot: RobotModel, limit_share: float = 0.9) -> np.ndarray:
 
 def feasible(robot: RobotModel, q: np.ndarray, tool, min_height: float, anchor=None,
              cable_range=None) -> np.ndarray:
-    """Which poses q (N, nj) rad put the nominal tool point above ``min_height`` (mm, base z)
-    and, with an ``anchor``, the cable length inside ``cable_range`` (mm): bool (N,)."""
-    p = forward(Chain.from_robot(robot), robot.parameter_vector, q, np.asarray(tool, dtype=float))
-    ok = p[:, 2] > min_height
+    """Which poses q (N, nj) rad put the nominal tool point (3,), or every one of several (K, 3),
+    above ``min_height`` (mm, base z) and, with an ``anchor``, the (first) tool point's cable
+    length inside ``cable_range`` (mm): bool (N,)."""
+    tools = np.asarray(tool, dtype=float).reshape(-1, 3)
+    _, p = forward_tools(Chain.from_robot(robot), robot.parameter_vector, q, tools)    # (N, K, 3)
+    ok = np.all(p[:, :, 2] > min_height, axis=1)
     if anchor is not None:
-        L = np.linalg.norm(p - np.asarray(anchor, dtype=float), axis=1)
+        L = np.linalg.norm(p[:, 0] - np.asarray(anchor, dtype=float), axis=1)
         ok &= (L > cable_range[0]) & (L < cable_range[1])
     return ok
 
 
 def sample_poses(robot: RobotModel, n: int, rng: np.random.Generator, tool, min_height: float,
                  anchor=None, cable_range=None, limit_share: float = 0.9) -> np.ndarray:
-    """``n`` uniform poses (n, nj) rad inside :func:`pose_bounds` that are :func:`feasible`."""
+    """``n`` uniform poses (n, nj) rad inside :func:`pose_bounds` that are :func:`feasible`
+    (``tool``: a point (3,) or several (K, 3), mm in the flange frame)."""
     lo, hi = pose_bounds(robot, limit_share)
     poses = np.empty((0, robot.n_joints))
     for _ in range(1000):
