@@ -28,6 +28,7 @@ from calib_core.cli.progress import ProgressBar, line_printer
 from calib_core.cli.robot import add_robot_commands
 from calib_core.models.robots import RobotModelError, list_robots, load_robot
 from calib_core.runspec import RunSpec, SpecError, parse_triple
+from calib_core.cli.tool_option import TOOL_HELP, tool_fields
 from calib_core.simulate.session import simulate, write_simulation
 from calib_core.cli.usage import add_commands as add_usage_commands
 
@@ -127,15 +128,8 @@ def run_spec(args, seed: int, algorithm: str = "lm") -> RunSpec:
             options = json.loads(args.options)
         except json.JSONDecodeError as exc:
             raise SpecError(f"options: not valid JSON ({exc})") from None
-    tools = args.tool or []
-    named = [t for t in tools if "=" in t]
-    if named and len(named) != len(tools):
-        raise SpecError("tool: give either one X,Y,Z or NAME=X,Y,Z per target, not both")
-    if len(tools) > 1 and not named:
-        raise SpecError("tool: one X,Y,Z only; several targets take NAME=X,Y,Z each")
     return RunSpec.parse({
-        "setup": {"anchor": args.anchor, "fix_anchor": args.fix_anchor,
-                  "tool": tools[0] if tools and not named else None, "tools": named or None,
+        "setup": {"anchor": args.anchor, "fix_anchor": args.fix_anchor, **tool_fields(args.tool),
                   "fix_tool": args.fix_tool, "fit_offset": not args.no_cable_offset,
                   "orientation_weight": getattr(args, "orientation_weight", None)},
         "split": {"seed": seed, "test_fraction": args.test_fraction},
@@ -237,10 +231,7 @@ def _add_session_arguments(cal) -> None:
     cal.add_argument("--anchor", default=None,
                      help="cable exit point X,Y,Z in the robot base frame, mm (a guess unless --fix-anchor)")
     cal.add_argument("--fix-anchor", action="store_true", help="take --anchor as exact")
-    cal.add_argument("--tool", default=None, action="append",
-                     help="tool point X,Y,Z in the flange frame, mm (a guess unless --fix-tool); with "
-                          "several targets NAME=X,Y,Z, repeatable (a target without one is guessed "
-                          "from the data)")
+    cal.add_argument("--tool", default=None, action="append", help=TOOL_HELP)
     cal.add_argument("--fix-tool", action="store_true", help="take --tool as exact")
     cal.add_argument("--orientation-weight", default=None, metavar="MM_PER_DEG|auto",
                      help="pose data: mm of position residual worth one degree of orientation residual "

@@ -7,11 +7,13 @@ from pathlib import Path
 
 import numpy as np
 
+from calib_core.io.lasertracker import read_lasertracker
 from calib_core.io.read import read_dataset
 from calib_core.planning.design import CRITERIA
-from calib_core.planning.optimal_poses import (DEFAULT_CABLE_RANGE, MODELS, PlanSetup, format_plan,
+from calib_core.planning.optimal_poses import (DEFAULT_CABLE_RANGE, MEASUREMENTS, MODELS, PlanSetup, format_plan,
     plan_poses)
 from calib_core.cli.help import ROBOT_HELP
+from calib_core.cli.tool_option import TOOL_HELP, tool_fields
 from calib_core.models.robots import list_robots, load_robot
 from calib_core.runspec import Setup
 
@@ -35,12 +37,15 @@ def cmd_plan(args) -> int:
         raise ValueError("plan: give --out FILE for the poses' CSV, or --json to print everything "
                          "(the poses in joints_deg) on standard output")
     robot = load_robot(args.robot)
+    given = Setup.parse({"anchor": args.anchor, "fix_anchor": args.fix_anchor, **tool_fields(args.tool),
+                         "fix_tool": args.fix_tool, "fit_offset": not args.no_cable_offset,
+                         "orientation_weight": args.orientation_weight})
     existing = None
-    if args.existing:
+    if args.existing and Path(args.existing).is_dir():
+        existing = read_lasertracker(args.existing, smr=args.smr)
+    elif args.existing:
         existing = read_dataset(args.existing, measurement=args.measurement, angle_unit=args.angle_unit,
                                 n_joints=robot.n_joints)
-    given = Setup(anchor=args.anchor, fix_anchor=args.fix_anchor, tool=args.tool, fix_tool=args.fix_tool,
-                  fit_offset=not args.no_cable_offset)
     setup = PlanSetup(measurement=args.measurement, setup=given, floor=args.floor, cable_range=args.cable_range,
                       limit_share=args.limit_share, model=args.model)
     plan = plan_poses(robot, setup, args.n, existing=existing, seed=args.seed,
@@ -59,12 +64,21 @@ def add_plan_parser(sub, triple) -> None:
     """Register ``plan`` on the ``armcal`` subparsers; ``triple`` parses X,Y,Z."""
     pl = sub.add_parser("plan", help="propose poses that determine the parameters well (D-optimal)")
     pl.add_argument("--robot", default="irb120", help=ROBOT_HELP.format(", ".join(list_robots())))
-    pl.add_argument("--measurement", choices=["cable", "position"], required=True)
+    pl.add_argument("--measurement", choices=MEASUREMENTS, required=True,
+                    help="cable lengths, positions of one or several targets, or poses (6-DoF: position "
+                         "and orientation)")
     pl.add_argument("--anchor", type=triple, default=None,
                     help="cable exit point X,Y,Z in the base frame, mm (cable; default: from --existing)")
-    pl.add_argument("--tool", type=triple, default=None, help="tool point X,Y,Z in the flange frame, mm")
+    pl.add_argument("--tool", default=None, action="append", help=TOOL_HELP + "; the plan measures every "
+                    "target named (position) and keeps each above the floor")
+    pl.add_argument("--orientation-weight", default=None, metavar="MM_PER_DEG|auto",
+                    help="pose data: mm of position reading worth one degree of orientation (default auto: "
+                         "estimated from --existing pose data, else 1)")
     pl.add_argument("--n", type=int, required=True, help="number of new poses")
-    pl.add_argument("--existing", default=None, help="a session's data file: add to its poses")
+    pl.add_argument("--existing", default=None,
+                    help="a session's data file or laser-tracker folder: add to its poses (its targets)")
+    pl.add_argument("--smr", default="1", help="reflector(s) of a laser-tracker folder --existing: a number, "
+                    "a list such as 1,3, or all")
     pl.add_argument("--angle-unit", choices=["deg", "rad"], default="deg", help="of --existing")
     pl.add_argument("--seed", type=int, default=0, help="candidate poses and restarts")
     pl.add_argument("--floor", type=float, default=80.0, help="lowest tool height in the base frame, mm")
