@@ -5,7 +5,8 @@ truth, compliance, harmonics, tracker noise) carrying three reflectors at the re
 layout (``TOOLS``, rounded). Four arms of N poses each: a plan for the three targets and a plan for
 SMR1 alone (``plan_poses``, geometric model, from tool guesses ``GUESS``), and N random feasible
 poses measured with three targets or with SMR1 alone. Each arm is fitted with the same method and
-tested on the same 200 random poses.
+tested on the same 200 random poses. ``--geometric-only`` drops the truth's non-geometric errors
+(the geometry and the tracker noise are left: the premise of a plan for the geometric model).
 
 ``real``: the 982 measured poses of ../shared/data/irb120-lasertracker, split 80/20 by pose per
 seed; the plan chooses N of the training pool's poses (``select_poses`` on their rows, no
@@ -19,7 +20,8 @@ one and three targets), the pooled test RMSE and the flange orientation error (d
 targets. Paired differences plan - random and three - one with 95 % intervals (real: the
 Nadeau-Bengio correction for the shared pool, n_test / n_pool).
 
-    python benchmarks/bench_planning_targets.py [--data sim|real] [--n 20] [--seeds 0-9] [--method lm]
+    python benchmarks/bench_planning_targets.py [--data sim|real] [--n 20] [--seeds 0-9] [--method lm|phys]
+                                                [--criterion D|A] [--geometric-only]
 """
 from __future__ import annotations
 
@@ -95,7 +97,7 @@ def _with_split(q_train, y_train, q_test, y_test, targets) -> Dataset:
     return Dataset(np.vstack([q_train, q_test]), np.vstack([y_train, y_test]), "position", split, targets)
 
 
-def sim_seed(seed: int, n: int, method: str, model: str) -> dict:
+def sim_seed(seed: int, n: int, method: str, model: str, criterion: str = "D", geometric_only: bool = False) -> dict:
     spec = PRESETS["realistic-tracker"]
     _, truth = simulate("realistic-tracker", seed=seed)
     tm = truth.model
@@ -103,12 +105,14 @@ def sim_seed(seed: int, n: int, method: str, model: str) -> dict:
     three = build_model(tm.robot, "position", q0, nominal_readings(tm.robot, "position", q0, TOOLS),
                         tool=dict(zip(NAMES, TOOLS)), targets=NAMES)
     values = np.concatenate([tm.values[:tm.n_kin], TOOLS.ravel(), tm.values[-6:]])
-    truth3 = replace(truth, model=replace(three, values=values, base2tracker=tm.base2tracker))
+    truth3 = replace(truth, model=replace(three, values=values, base2tracker=tm.base2tracker),
+                     nongeometric=None if geometric_only else truth.nongeometric)
     setups = _setups(spec.min_height, model)
     test_rng = np.random.default_rng(10_000 + seed)
     q_test = sample_poses(truth.robot, 200, test_rng, TOOLS, spec.min_height)
     y_test = truth3.measure(q_test, test_rng)
-    poses = {"plan": {k: plan_poses(truth.robot, s, n, seed=seed).joints for k, s in setups.items()}}
+    poses = {"plan": {k: plan_poses(truth.robot, s, n, seed=seed, criterion=criterion).joints
+                      for k, s in setups.items()}}
     rand = random_poses(truth.robot, setups["three"], n, seed=seed)
     poses["random"] = {"three": rand, "one": rand}
     out = {"seed": seed}
@@ -123,7 +127,7 @@ def sim_seed(seed: int, n: int, method: str, model: str) -> dict:
     return out
 
 
-def real_seed(seed: int, n: int, method: str, model: str, data: Dataset) -> dict:
+def real_seed(seed: int, n: int, method: str, model: str, data: Dataset, criterion: str = "D") -> dict:
     train, test = split_indices(len(data), test_fraction=0.2, seed=seed)
     pool = data.subset(train)
     from_data = {"three": PlanSetup("position", Setup(), model=model),
@@ -136,7 +140,8 @@ def real_seed(seed: int, n: int, method: str, model: str, data: Dataset) -> dict
     for targets, setup in from_data.items():
         start = planning_model(robot, setup, pool.joints, pools[targets])
         rows = PlanningRows.for_setup(start, setup)
-        chosen, _ = select_poses(rows(pool.joints), n, prior=rows.prior(), rng=np.random.default_rng(seed))
+        chosen, _ = select_poses(rows(pool.joints), n, prior=rows.prior(), criterion=criterion,
+                                 rng=np.random.default_rng(seed))
         for arm, pick in (("plan", chosen), ("random", rand)):
             full = data.subset(np.concatenate([train[pick], test]))
             full = replace(full, split=np.array(["train"] * n + ["test"] * len(test)))
@@ -160,21 +165,26 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="0-9")
     ap.add_argument("--method", default="lm", choices=["lm", "phys"],
                     help="fit of every arm; the plans are for its model (phys: physical)")
+    ap.add_argument("--criterion", choices=["D", "A"], default="D")
+    ap.add_argument("--geometric-only", action="store_true",
+                    help="sim: the truth without its non-geometric errors (geometry and tracker noise only)")
     args = ap.parse_args(argv)
     model = "physical" if args.method == "phys" else "geometric"
     if args.data == "real":
         data = read_lasertracker(REAL, smr="all")
-        rows = [real_seed(s, args.n, args.method, model, data) for s in _seeds(args.seeds)]
+        rows = [real_seed(s, args.n, args.method, model, data, args.criterion) for s in _seeds(args.seeds)]
     else:
-        rows = [sim_seed(s, args.n, args.method, model) for s in _seeds(args.seeds)]
+        rows = [sim_seed(s, args.n, args.method, model, args.criterion, args.geometric_only)
+                for s in _seeds(args.seeds)]
     ratio = rows[0].get("ratio")
     arms = ("plan_three", "random_three", "plan_one", "random_one")
     keys = ("kin_sd", "cond", "r_a5_theta5", "r_d5_alpha5", "smr1", "pooled", "orientation")
-    print(f"data {args.data}, N = {args.n} poses per arm, fit {args.method}, plans for the {model} model, "
-          f"seeds {args.seeds}")
+    print(f"data {args.data}{' (geometric truth)' if args.geometric_only else ''}, N = {args.n} poses per arm, "
+          f"fit {args.method}, plans for the {model} model, criterion {args.criterion}, seeds {args.seeds}")
     print(f"{'arm':<14}" + "".join(f"{k:>13}" for k in keys) + "   (means over seeds)")
     for arm in arms:
-        print(f"{arm:<14}" + "".join(f"{np.nanmean([r[arm][k] for r in rows]):>13.4g}" for k in keys))
+        means = [np.mean([r[arm][k] for r in rows]) for k in keys]
+        print(f"{arm:<14}" + "".join(f"{m:>13.4g}" if np.isfinite(m) else f"{'-':>13}" for m in means))
     for key in ("kin_sd", "smr1"):
         print(f"{key}: plan - random, three targets: {_paired(rows, 'plan_three', 'random_three', key, ratio)}")
         print(f"{key}: plan - random, one target:    {_paired(rows, 'plan_one', 'random_one', key, ratio)}")
