@@ -19,6 +19,11 @@ height and (cable) the sensor's length range:
 
 Every step is batched over all candidates or poses (one ``einsum`` per step).
 
+A pose's rows are all its readings (:mod:`calib_core.planning.readings`): 3 per target of a
+multi-target position plan (one tool point per target, ``setup.tools``; each target stays above
+the floor), or a pose's position and orientation rows (the latter at the model's
+``orientation_weight``, 12 rows that are 6 readings).
+
 ``model`` says which fit the plan is for. ``physical`` (default): the geometry and setup
 unknowns and ``phys``'s gravity-compliance and joint-harmonic coefficients
 (:class:`PlanningRows`), with phys's Gaussian prior as P, so that the plan also separates the
