@@ -249,8 +249,8 @@ def planning_model(robot: RobotModel, setup: PlanSetup, joints: np.ndarray,
         data_q = joints
         data_y = nominal_readings(robot, setup.measurement, joints, given_tools(robot, given, targets),
                                   given.anchor, weight)
-    model = build_model(robot, setup.measurement, data_q, data_y, tool=given.tool_guess(), fit_tool=not given.fix_tool,
-                        anchor=given.anchor, fix_anchor=given.fix_anchor, fit_offset=given.fit_offset,
+    model = build_model(robot, setup.measurement, data_q, data_y, tool=given.tool_guess(),
+                        fit_tool=not given.fix_tool, anchor=given.anchor, fix_anchor=given.fix_anchor, fit_offset=given.fit_offset,
                         targets=targets, orientation_weight=weight)
     return model.with_mask(analyse(model, joints).mask)
 
