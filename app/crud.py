@@ -8,7 +8,7 @@ import numpy as np
 from sqlalchemy import delete, func, insert, select, update
 from sqlalchemy.orm import Session, joinedload
 
-from calib_core.io.dataset import Dataset
+from calib_core.io.dataset import ORIENTATION_SCALE, Dataset
 from calib_core.jsonable import jsonable
 from calib_core.use.model_file import CalibratedModel
 from calib_core.models.robots import RobotModel, list_robots, load_robot, parse_robot
@@ -53,14 +53,21 @@ def robot_model(robot: Robot) -> RobotModel:
 # --- sessions --------------------------------------------------------------------------------
 
 
+# a pose row's orientation weight as stored: the plain rotation matrix (the run sets its own weight)
+STORED_ORIENTATION_WEIGHT = 1.0 / ORIENTATION_SCALE
+
+
 def create_session(db: Session, *, name: str, robot: Robot, dataset: Dataset, filename: str | None,
                    setup: Setup, n_parameters: int | None = None) -> MeasurementSession:
-    """The session and all its samples in one transaction (committed here)."""
+    """The session (with its target names) and all its samples in one transaction (committed
+    here); pose rows are stored at ``STORED_ORIENTATION_WEIGHT``."""
     n_test = None if dataset.split is None else int(np.count_nonzero(dataset.split == "test"))
     ms = MeasurementSession(name=name, robot_id=robot.id, measurement=dataset.measurement,
                             n_samples=len(dataset), n_joints=dataset.n_joints,
                             has_split=dataset.split is not None, n_test=n_test, n_parameters=n_parameters,
-                            filename=filename, setup=setup_row(setup))
+                            filename=filename, setup=setup_row(setup),
+                            targets=None if dataset.targets is None else list(dataset.targets))
+    dataset = dataset.with_orientation_weight(STORED_ORIENTATION_WEIGHT)
     db.add(ms)
     db.flush()
     split = [None] * len(dataset) if dataset.split is None else dataset.split.tolist()
@@ -72,12 +79,14 @@ def create_session(db: Session, *, name: str, robot: Robot, dataset: Dataset, fi
 
 
 def dataset_of(db: Session, *, session: MeasurementSession) -> Dataset:
-    """The session's samples as a Dataset (rad, mm), in upload order."""
+    """The session's samples as a Dataset (rad, mm), in upload order, with its targets (a pose
+    session at ``STORED_ORIENTATION_WEIGHT``)."""
     rows = db.execute(select(Sample.joints, Sample.values, Sample.split)
                       .where(Sample.session_id == session.id).order_by(Sample.index)).all()
     split = None if not session.has_split else np.array([r.split for r in rows])
     return Dataset(np.array([r.joints for r in rows], dtype=float),
-                   np.array([r.values for r in rows], dtype=float), session.measurement, split)
+                   np.array([r.values for r in rows], dtype=float), session.measurement, split,
+                   targets=session.targets, orientation_weight=STORED_ORIENTATION_WEIGHT)
 
 
 def session_order(query):

@@ -12,30 +12,34 @@ from calib_core.methods import calibrator_class
 from .models import CalibrationJob, CalibrationResult
 
 _KINEMATIC = re.compile(r"^(a|d|theta|alpha|beta)(\d+)$")
+_TOOL = re.compile(r"^tool_([xyz])(?:\[(.+)\])?$")          # tool_x, tool_x[SMR1]
 
 
 def calibrated_model(job: CalibrationJob, result: CalibrationResult) -> dict:
-    """``robot``: a model file (mm, deg) with the estimates, readable by ``parse_robot``;
+    """``robot``: a model file (mm, deg) with the estimates, readable by ``parse_robot`` (its
+    ``tool`` the first target's point); ``tools``: every target's tool point (mm, flange frame);
     ``parameters``: every parameter with nominal, estimate, std and whether it was identified."""
     robot = job.session.robot
     spec = copy.deepcopy(robot.spec)
     spec["key"] = f"{robot.key}_job{job.id}"
     spec["name"] = f"{robot.name} calibrated by job {job.id} ({job.algorithm})"
-    tool = list(spec.get("tool", [0.0, 0.0, 0.0]))
+    tools: dict[str, list[float]] = {}
     for row in result.model_table:
         match = _KINEMATIC.match(row["name"])
+        tool = _TOOL.match(row["name"])
         if match and row["group"] == "kinematic":
             spec["joints"][int(match.group(2)) - 1][match.group(1)] = row["estimate"]
-        elif row["group"] == "tool":
-            tool["xyz".index(row["name"][-1])] = row["estimate"]
-    spec["tool"] = tool
+        elif tool and row["group"] == "tool":
+            point = tools.setdefault(tool.group(2) or "tool", list(spec.get("tool", [0.0, 0.0, 0.0])))
+            point["xyz".index(tool.group(1))] = row["estimate"]
+    spec["tool"] = next(iter(tools.values()), list(spec.get("tool", [0.0, 0.0, 0.0])))
     kind = calibrator_class(job.algorithm).kind
     note = ("The calibrated geometry only. " + (
         f"{job.algorithm} is {'an' if kind[:1] in 'aeiou' else 'a'} {kind} method: its non-geometric "
         "correction is NOT in this file; "
         if kind != "geometric" else "") + f"the whole model is GET /api/v1/jobs/{job.id}/model.")
     return {"job_id": job.id, "algorithm": job.algorithm, "session_id": job.session_id,
-            "robot": spec, "parameters": result.model_table, "note": note}
+            "robot": spec, "tools": tools, "parameters": result.model_table, "note": note}
 
 
 def _csv(header: list[str], rows) -> str:
@@ -53,12 +57,22 @@ def parameters_csv(table: list[dict]) -> str:
 
 
 def residuals_csv(points: list[dict]) -> str:
-    """index, split, error_before_mm, error_after_mm per data point; for 3-D data also dx_mm,
-    dy_mm, dz_mm (measured - predicted after calibration, tracker frame)."""
-    vectors = bool(points) and "dx" in points[0]
-    header = ["index", "split", "error_before_mm", "error_after_mm"] + (["dx_mm", "dy_mm", "dz_mm"] if vectors else [])
+    """index, split, error_before_mm, error_after_mm per data point (several targets: the RMS over
+    the pose's targets); for 3-D data also dx_mm, dy_mm, dz_mm (measured - predicted after
+    calibration, tracker frame, the first target's); for several targets
+    ``error_before_mm[NAME]``, ``error_after_mm[NAME]`` per target; with an orientation
+    ``orientation_before_deg``, ``orientation_after_deg``."""
+    first = points[0] if points else {}
+    vectors = "dx" in first
+    targets = list(first.get("targets") or ())
+    angles = "orientation_after" in first
+    header = (["index", "split", "error_before_mm", "error_after_mm"] + (["dx_mm", "dy_mm", "dz_mm"] if vectors else [])
+              + [f"error_{stage}_mm[{t}]" for t in targets for stage in ("before", "after")]
+              + (["orientation_before_deg", "orientation_after_deg"] if angles else []))
     return _csv(header, ([p["index"], p["split"], p["before"], p["after"]] +
-                         ([p["dx"], p["dy"], p["dz"]] if vectors else []) for p in points))
+                         ([p["dx"], p["dy"], p["dz"]] if vectors else []) +
+                         [p["targets"][t][stage] for t in targets for stage in ("before", "after")] +
+                         ([p["orientation_before"], p["orientation_after"]] if angles else []) for p in points))
 
 
 def model_download(job: CalibrationJob, document: dict) -> dict:

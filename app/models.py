@@ -63,6 +63,7 @@ class MeasurementSession(Base):
     n_parameters: Mapped[Optional[int]]               # candidates to identify with this setup
     filename: Mapped[Optional[str]] = mapped_column(String(FILENAME_MAX))
     setup: Mapped[dict[str, Any]] = mapped_column(default=dict, server_default="{}")   # spec_rows.setup_row; {}: defaults
+    targets: Mapped[Optional[list[Any]]]              # names of the targets side by side in values; null: one
     created_at: Mapped[datetime] = mapped_column(default=utcnow, index=True)
 
     robot: Mapped[Robot] = relationship(back_populates="sessions")
@@ -81,7 +82,9 @@ class MeasurementSession(Base):
 
 
 class Sample(Base):
-    """One pose: joint angles [rad] and the measurement [mm], internal units."""
+    """One pose: joint angles [rad] and the measurement [mm], internal units: ``L``, ``x, y, z``
+    per target (the session's ``targets`` order), or a pose's ``x, y, z`` and its rotation matrix
+    row-major (unitless, ``crud.STORED_ORIENTATION_WEIGHT``)."""
 
     __tablename__ = "sample"
     __table_args__ = (UniqueConstraint("session_id", "index"),)

@@ -45,7 +45,9 @@ class RobotsPublic(BaseModel):
 
 
 class SessionPublic(BaseModel):
-    """A measurement session; lengths mm."""
+    """A measurement session; lengths mm. ``targets``: the names of the targets whose ``x, y, z``
+    sit side by side in a sample's ``values`` (null: one target); ``tools``: tool point guesses
+    per target; ``orientation_weight``: a pose session's mm per degree, or 'auto'."""
 
     model_config = ConfigDict(from_attributes=True)
 
@@ -63,6 +65,9 @@ class SessionPublic(BaseModel):
     fix_anchor: bool
     fix_tool: bool
     fit_offset: bool
+    targets: list[str] | None = None
+    tools: dict[str, list[float]] | None = None
+    orientation_weight: float | Literal["auto"] = "auto"
     created_at: datetime
 
 
@@ -72,7 +77,8 @@ class SessionsPublic(BaseModel):
 
 
 class SamplePublic(BaseModel):
-    """One pose: joint angles in degrees, the measurement (``L`` or ``x, y, z``) in mm."""
+    """One pose: joint angles in degrees, the measurement in mm: ``L``, ``x, y, z`` per target
+    (the session's ``targets``), or a pose's ``x, y, z`` and its rotation matrix row-major."""
 
     index: int
     q: list[float]
@@ -167,6 +173,17 @@ class CompareRow(BaseModel):
     diff_to_leader: dict | None = None
 
 
+class Verdict(BaseModel):
+    """The ranking of the compared jobs on one target's test errors (or their orientation
+    errors): ``test_rmse`` per job id (mm, or deg for the orientation), the leader, 'best' or
+    'tied', and the jobs within noise of the leader (the leader first)."""
+
+    test_rmse: dict[int, float]
+    leader_job_id: int | None
+    verdict: str | None
+    tied_job_ids: list[int] = []
+
+
 class ComparePublic(BaseModel):
     """Table II: one row per job, with 95 % bootstrap intervals of the test RMSE.
 
@@ -177,6 +194,9 @@ class ComparePublic(BaseModel):
     ``paired``: the runs share their test points and were compared point by point.
     Nothing is ranked unless every row is on one session (``same_session``) and holds out
     the same test points: errors on different data are not comparable, and ``note`` says so.
+    The top-level verdict is on the pooled errors (several targets: the RMS over a pose's
+    targets); ``targets`` ranks the same jobs on each target's errors and ``orientation`` on
+    the flange orientation errors (deg), when the session has them.
     """
 
     rows: list[CompareRow]
@@ -188,6 +208,8 @@ class ComparePublic(BaseModel):
     same_session: bool = True
     session_ids: list[int] = []
     note: str | None = None
+    targets: dict[str, Verdict] | None = None
+    orientation: Verdict | None = None
 
 
 class Health(BaseModel):

@@ -16,9 +16,16 @@ from .models import CalibrationJob, MeasurementSession
 
 
 def setup_row(setup: Setup) -> dict:
-    """The session row's ``setup``: every field of ``setup`` by name (points as lists of floats)."""
-    return {f.name: [float(v) for v in value] if isinstance(value, tuple) else value
-            for f, value in ((f, getattr(setup, f.name)) for f in fields(setup))}
+    """The session row's ``setup``: every field of ``setup`` by name (points as lists of floats,
+    ``tools`` as ``{name: [x, y, z]}``)."""
+    return {f.name: _stored(getattr(setup, f.name)) for f in fields(setup)}
+
+
+def _stored(value):
+    """A Setup field's JSON value: a point as floats, named points ``((name, point), ...)`` as a dict."""
+    if isinstance(value, tuple) and value and isinstance(value[0], tuple):
+        return {name: [float(v) for v in point] for name, point in value}
+    return [float(v) for v in value] if isinstance(value, tuple) else value
 
 
 def session_setup(session: MeasurementSession) -> Setup:

@@ -5,6 +5,7 @@ import json
 import math
 from dataclasses import dataclass
 
+from calib_core.calibrate import check_targets_setup
 from calib_core.io.checks import (check_dataset, check_distinct_poses, check_measurement_values, check_units,
     readings_text, rows_needed)
 from calib_core.io.dataset import Dataset
@@ -59,19 +60,29 @@ def min_rows(n_parameters: int, dim: int = 1, test_fraction: float = DEFAULT_TES
     return n
 
 
+def check_tools(setup: Setup, dataset: Dataset) -> None:
+    """UploadError naming ``tool`` / ``tools`` when the tool points do not fit the data's targets."""
+    try:
+        check_targets_setup(setup, dataset)
+    except ValueError as exc:
+        raise UploadError(str(exc)) from None
+
+
 def read_upload(content: bytes, *, filename: str | None, robot: RobotModel, measurement: str | None,
                 angle_unit: str | None, length_unit: str | None, setup: Setup,
                 units_intended: bool = False) -> CheckedUpload:
     """The data set, checked against the robot and the setup before anything is stored.
 
     Checks: the file parses (row and column named), joint count and limits, cable lengths
-    positive, units plausible (unless ``units_intended``), enough distinct poses and enough
-    training rows (with the default split, or the file's) for the parameters to identify.
+    positive, units plausible (unless ``units_intended``), the tool points name the data's
+    targets, enough distinct poses and enough training rows (with the default split, or the
+    file's) for the parameters to identify.
 
     Raises
     ------
     UploadError
-        ``"file: row 5 (line 6), column 'q3': not a number: 'abc'"`` and the like.
+        ``"file: row 5 (line 6), column 'q3': not a number: 'abc'"``, ``"tools: no target named
+        'SMR9'; ..."`` and the like.
     """
     units = {k: v for k, v in (("angle_unit", angle_unit), ("length_unit", length_unit)) if v}
     try:
@@ -82,9 +93,11 @@ def read_upload(content: bytes, *, filename: str | None, robot: RobotModel, meas
             check_units(dataset, **dict(zip(("angle_unit", "length_unit"),
                                             _declared_units(content, angle_unit, length_unit))))
         check_dataset(dataset, joint_limits=robot.joint_limits)
-        start = build_model(robot, dataset.measurement, dataset.joints, dataset.measurements, tool=setup.tool,
-                            fit_tool=not setup.fix_tool, anchor=setup.anchor, fix_anchor=setup.fix_anchor,
-                            fit_offset=setup.fit_offset)
+        check_tools(setup, dataset)
+        start = build_model(robot, dataset.measurement, dataset.joints, dataset.measurements,
+                            tool=setup.tool_guess(), fit_tool=not setup.fix_tool, anchor=setup.anchor,
+                            fix_anchor=setup.fix_anchor, fit_offset=setup.fit_offset, targets=dataset.targets,
+                            orientation_weight=dataset.orientation_weight)
         n_parameters = int(start.mask.sum())
         n_train = training_rows(dataset)
         if n_train * dataset.dim < n_parameters:
@@ -96,6 +109,8 @@ def read_upload(content: bytes, *, filename: str | None, robot: RobotModel, meas
                                f"{readings_text(n_train, dataset.dim, 'training rows')}, but {n_parameters} "
                                f"parameters to identify{need}")
         check_distinct_poses(dataset, n_parameters)
+    except UploadError:
+        raise
     except RecursionError:
         raise UploadError("file: nested too deeply") from None
     except (DatasetError, ValueError, IndexError, ArithmeticError) as exc:

@@ -4,13 +4,17 @@ field of :class:`calib_core.runspec.Setup` needs no column and no migration.
 
 Upgrade copies each row's five values into ``setup``; downgrade copies them back (a key the
 row lacks takes the field's default) and reports, through :func:`would_lose`, the sessions
-whose setup holds fields the five columns cannot keep.
+whose setup holds fields the five columns cannot keep (a later field at its default loses nothing).
 
 Revision ID: 0006
 Revises: 0005
 """
+from dataclasses import fields
+
 import sqlalchemy as sa
 from alembic import op
+
+from calib_core.runspec import Setup
 
 revision = '0006'
 down_revision = '0005'
@@ -19,6 +23,7 @@ depends_on = None
 
 DEFAULTS = {"anchor": None, "fix_anchor": False, "tool": None, "fix_tool": False, "fit_offset": True}
 FLAGS = ("fix_anchor", "fix_tool", "fit_offset")
+LATER_DEFAULTS = {f.name: f.default for f in fields(Setup) if f.name not in DEFAULTS}   # lost only when set
 
 
 def _sessions(*names: str) -> sa.Table:
@@ -45,9 +50,11 @@ def upgrade() -> None:
 
 
 def would_lose(conn) -> list[str]:
-    """The sessions whose setup has a field besides the five columns :func:`downgrade` restores."""
+    """The sessions whose setup has a field besides the five columns :func:`downgrade` restores,
+    other than a later Setup field at its default."""
     setups = _sessions("setup")
-    n = sum(bool(set(setup) - set(DEFAULTS)) for (setup,) in conn.execute(sa.select(setups.c.setup)))
+    n = sum(any(key not in DEFAULTS and (key not in LATER_DEFAULTS or value != LATER_DEFAULTS[key])
+                for key, value in setup.items()) for (setup,) in conn.execute(sa.select(setups.c.setup)))
     return [f"{n} sessions' setup fields besides {', '.join(DEFAULTS)} (measurement_session.setup)"] if n else []
 
 

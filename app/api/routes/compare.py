@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
+import numpy as np
 from fastapi import APIRouter, HTTPException, Query
 from fastapi.responses import JSONResponse
 from sqlalchemy import select
@@ -12,7 +13,7 @@ from calib_core.analysis import stats
 
 from ... import plots
 from ...models import CalibrationJob
-from ...schemas import ComparePublic, CompareRow, SplitMetrics
+from ...schemas import ComparePublic, CompareRow, SplitMetrics, Verdict
 from ..deps import MAX_ID, SessionDep
 
 router = APIRouter(prefix="/compare", tags=["compare"])
@@ -44,13 +45,37 @@ def _metrics(result, split: str) -> SplitMetrics | None:
     return SplitMetrics(rmse=m["rmse"], std=m["mean_abs"], max=m["max"])
 
 
-def _test_points(result) -> tuple[tuple, list] | None:
-    """(test row indices, errors after calibration) of a stored result, or None."""
+def _test_points(result, error=lambda p: p["after"]) -> tuple[tuple, list] | None:
+    """(test row indices, ``error(point)`` of each) of a stored result (default: the error after
+    calibration), or None."""
     points = [p for p in (result.data.get("points") or []) if p.get("split") == "test"] if result else []
     if not points:
         return None
     points = sorted(points, key=lambda p: p["index"])
-    return tuple(p["index"] for p in points), [p["after"] for p in points]
+    return tuple(p["index"] for p in points), [error(p) for p in points]
+
+
+def _verdict(errors: dict[int, list]) -> Verdict:
+    """The paired ranking of the jobs' test errors ``{job id: (N,)}`` on the same test points."""
+    ranking = stats.rank_runs(errors, paired=True)
+    tied = [k for k, d in ranking["differences"].items() if d["tied"]]
+    leader = ranking["leader"]
+    return Verdict(test_rmse={k: float(np.sqrt(np.mean(np.square(e)))) for k, e in errors.items()},
+                   leader_job_id=leader, verdict=ranking["verdict"],
+                   tied_job_ids=[leader, *tied] if ranking["verdict"] == "tied" else [])
+
+
+def per_target(jobs: list[CalibrationJob]) -> tuple[dict[str, Verdict] | None, Verdict | None]:
+    """Verdicts per target and on the orientation errors of jobs that share their test points;
+    (None, None) for one target without orientation."""
+    done = [j for j in jobs if _test_points(j.result) is not None]
+    first = next((p for p in (done[0].result.data["points"] if done else ())), {})
+    names = list(first.get("targets") or ())
+    targets = {name: _verdict({j.id: _test_points(j.result, lambda p: p["targets"][name]["after"])[1]
+                               for j in done}) for name in names} or None
+    orientation = _verdict({j.id: _test_points(j.result, lambda p: p["orientation_after"])[1] for j in done}) \
+        if "orientation_after" in first else None
+    return targets, orientation
 
 
 def compare_table(jobs: list[CalibrationJob]) -> ComparePublic:
@@ -78,6 +103,7 @@ def compare_table(jobs: list[CalibrationJob]) -> ComparePublic:
     same_test_points = same_test_points and len(splits) <= 1 and len(fractions) <= 1
     note = None
     ranking = {"leader": None, "verdict": None, "differences": {}}
+    targets, orientation = None, None
     if not same:
         note = (f"these jobs are on {len(session_ids)} sessions ({', '.join(map(str, session_ids))}): "
                 "errors on different data are not comparable, so no best is marked")
@@ -85,6 +111,7 @@ def compare_table(jobs: list[CalibrationJob]) -> ComparePublic:
         note = "these jobs hold out different test points (seed or test fraction): no best is marked"
     else:
         ranking = stats.rank_runs({k: v[1] for k, v in tests.items()}, paired=True)
+        targets, orientation = per_target(jobs)
     by_id = {r.job_id: r for r in rows}
     if ranking["leader"] is not None:
         leader = by_id[ranking["leader"]]
@@ -99,7 +126,8 @@ def compare_table(jobs: list[CalibrationJob]) -> ComparePublic:
                          leader_job_id=ranking["leader"], verdict=ranking["verdict"],
                          tied_job_ids=[r.job_id for r in rows if r.tied],
                          paired=same and same_test_points and bool(tests),
-                         same_session=same, session_ids=session_ids, note=note)
+                         same_session=same, session_ids=session_ids, note=note, targets=targets,
+                         orientation=orientation)
 
 
 @router.get("", response_model=ComparePublic)

@@ -19,7 +19,7 @@ from calib_core.io.checks import readings_text
 from calib_core.models.measurement import MEASUREMENTS
 from calib_core.runspec import Checks, Identify, Method, RunSpec, SpecError, Split
 
-from ... import crud, export, lifecycle, plots
+from ... import crud, export, lifecycle, plots, target_plots
 from ...core.config import Settings
 from ...core.storage import check_free_space
 from ...core.db import session_factory
@@ -103,7 +103,7 @@ def run_specs(job_in: JobCreate, ms: MeasurementSession, keys: list[str]) -> lis
         n_train = None if ms.n_test is None else ms.n_samples - ms.n_test
     else:
         n_train = ms.n_samples - math.ceil(specs[0].split.fraction_for(False) * ms.n_samples)
-    dim = MEASUREMENTS.get(ms.measurement, 1)
+    dim = MEASUREMENTS.get(ms.measurement, 1) * len(ms.targets or [None])   # readings per row
     if n_train is not None and ms.n_parameters is not None and n_train * dim < ms.n_parameters:
         raise HTTPException(status_code=422, detail=(
             f"test_fraction: leaves {readings_text(n_train, dim, 'training rows')} of {ms.n_samples}, "
@@ -254,7 +254,7 @@ def job_residuals(db: SessionDep, job_id: IdPath) -> Response:
 @router.get("/{job_id}/plots/{kind}")
 def job_plot(db: SessionDep, job_id: IdPath, kind: str) -> JSONResponse:
     """A Plotly figure as JSON (``{"data": [...], "layout": {...}}``); kinds in the 404 message."""
-    kinds = {**plots.JOB_PLOTS, **plots.JOB_POSITION_PLOTS}
+    kinds = {**plots.JOB_PLOTS, **target_plots.TARGET_PLOTS, **plots.JOB_POSITION_PLOTS}
     if kind not in kinds:
         raise HTTPException(status_code=404, detail=f"kind: unknown plot {kind!r}; known: {', '.join(kinds)}")
     job, result = finished_result(db, job_id)
@@ -262,6 +262,6 @@ def job_plot(db: SessionDep, job_id: IdPath, kind: str) -> JSONResponse:
         if kind in plots.JOB_POSITION_PLOTS:
             return JSONResponse(plots.JOB_POSITION_PLOTS[kind](job, result,
                                                            crud.workspace_points(db, job.id, job.session_id)))
-        return JSONResponse(plots.JOB_PLOTS[kind](job, result))
+        return JSONResponse(kinds[kind](job, result))
     except plots.NoData as exc:
         raise HTTPException(status_code=404, detail=f"kind: {exc}") from None

@@ -52,15 +52,23 @@ def _read_limited(file: UploadFile, limit: int) -> bytes:
 @router.post("", response_model=SessionPublic, status_code=201)
 def create_session(
     db: SessionDep, settings: SettingsDep,
-    file: Annotated[UploadFile | None, File(description="CSV (q1..q6, L or x,y,z, optional split) or JSON")] = None,
+    file: Annotated[UploadFile | None, File(description="CSV (q1..q6, L or x,y,z, optional split; several targets: "
+                                                        "q1..q6, target, x, y, z; poses: q1..q6, x, y, z, "
+                                                        "qw, qx, qy, qz or rx, ry, rz) or JSON")] = None,
     robot: Annotated[str | None, Form(description="robot id or key, e.g. irb120 (irb120_mdh, modified DH, "
                                                    "for laser-tracker data of an IRB120)", max_length=200)] = None,
     name: Annotated[str | None, Form(max_length=NAME_MAX)] = None,
-    measurement: Annotated[Literal["cable", "position"] | None, Form(description="default: from the columns")] = None,
+    measurement: Annotated[Literal["cable", "position", "pose"] | None,
+                           Form(description="default: from the columns")] = None,
     angle_unit: Annotated[Literal["deg", "rad"] | None, Form(description="default deg (JSON: its own)")] = None,
     length_unit: Annotated[Literal["mm", "m"] | None, Form(description="default mm (JSON: its own)")] = None,
     anchor: Annotated[str | None, Form(description="cable exit point 'x,y,z' in mm, base frame", max_length=200)] = None,
     tool: Annotated[str | None, Form(description="tool point 'x,y,z' in mm, flange frame", max_length=200)] = None,
+    tools: Annotated[list[str] | None, Form(description="tool point per target 'NAME=x,y,z' in mm, flange frame "
+                                                        "(repeat the field; a target without one is guessed "
+                                                        "from the data)", max_length=64)] = None,
+    orientation_weight: Annotated[str | None, Form(description="pose data: mm per degree of orientation "
+                                                               "residual, or 'auto' (default)", max_length=64)] = None,
     fix_anchor: Annotated[bool, Form()] = False,
     fix_tool: Annotated[bool, Form()] = False,
     fit_offset: Annotated[bool, Form(description="fit the cable's zero offset")] = True,
@@ -89,7 +97,8 @@ def create_session(
     content = _read_limited(file, settings.upload_max_bytes)
     try:
         setup = parse_setup({"anchor": anchor, "tool": tool, "fix_anchor": fix_anchor, "fix_tool": fix_tool,
-                             "fit_offset": fit_offset})
+                             "fit_offset": fit_offset, "tools": [t for t in tools or () if t.strip()],
+                             "orientation_weight": orientation_weight or None})
         checked = read_upload(content, filename=file.filename, robot=crud.robot_model(robot_row),
                               measurement=measurement, angle_unit=angle_unit, length_unit=length_unit,
                               setup=setup, units_intended=units_intended)
