@@ -1,5 +1,6 @@
 // "/compare?job_ids=1,2,3": choose runs, Table II with the best per column, overlaid plots.
 import { api, fmt, fmtDate, h, badge, stateBox, algorithms, methodLabel, renderPlot, plotCard, numCell } from "./common.js";
+import { targetsVerdicts } from "./targets.js";
 
 const app = document.getElementById("app");
 const COLUMNS = [["train", "rmse", "RMSE"], ["train", "std", "Std (mean abs)"], ["train", "max", "Max"],
@@ -132,6 +133,7 @@ async function showComparison(ids, algos) {
   box.replaceChildren(
     h("section", { class: "card", "aria-labelledby": "t2-h" }, h("h2", { id: "t2-h" }, "Table II: accuracy after calibration"), table(data.rows, algos, data.note), verdictLine(data, algos),
       withResult.length < data.rows.length ? h("p", { class: "muted small" }, "Runs that have not succeeded have no numbers.") : null),
+    targetsVerdicts(data) || "",
     ...(withResult.length ? plots.map(([kind, title, tall]) => plotCard(`plot-${kind}`, title, { tall, minWidth: kind === "bars" && window.innerWidth >= 700 ? 640 : null })) : []));
   box.dataset.ready = "true";
   if (withResult.length) {

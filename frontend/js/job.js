@@ -3,6 +3,7 @@ import { api, fmt, fmtDate, h, badge, stateBox, algorithms, methodLabel, renderP
   FINAL, numCell, download } from "./common.js";
 import { validationCard } from "./validations.js";
 import { programFilterCard } from "./program_filter.js";
+import { targetPlots, targetsCard } from "./targets.js";
 import { diagnosticsCard, renderDiagnostics, renderTruth, truthCard } from "./diagnostics.js";
 
 const app = document.getElementById("app");
@@ -229,9 +230,11 @@ async function showResult(job, algos) {
     ["histogram", "Error histogram, before vs after (test points)"], ["parameters", "Identified parameter deviations ± 1 sd"],
     ["workspace", "Error after calibration over the workspace (calibrated tool points, base frame)", true]];
   if (isEnsemble) plots.splice(1, 0, ["rounds", "Ensemble accuracy per round (paper Fig. 2)"]);
+  plots.splice(1, 0, ...targetPlots(result));
   box.replaceChildren(
     warningsCard(result) || "",
     h("section", { class: "card", "aria-labelledby": "met-h" }, h("h2", { id: "met-h" }, "Accuracy"), metricsTable(result)),
+    targetsCard(result) || "",
     h("div", { class: "grid", style: "margin-bottom:1rem" },
       h("section", { class: "card", "aria-labelledby": "fit-h" }, h("h2", { id: "fit-h" }, "Fit"), infoList(result),
         h("h3", {}, "Downloads"),

@@ -61,7 +61,8 @@ function uploadForm(robots) {
         robots.some((r) => r.key === "irb120_mdh")
           ? "irb120_mdh (modified DH) for laser-tracker data of an IRB120" : null),
       field("Measurement", select("measurement", "measurement",
-        [["", "from the columns"], ["cable", "cable length (L)"], ["position", "3-D position (x, y, z)"]], "")),
+        [["", "from the columns"], ["cable", "cable length (L)"], ["position", "3-D position (x, y, z; several targets: a target column)"],
+          ["pose", "pose (x, y, z and qw, qx, qy, qz or rx, ry, rz)"]], "")),
       field("Angle unit", select("angle_unit", "angle_unit", [["", "deg (default)"], ["deg", "deg"], ["rad", "rad"]], "")),
       field("Length unit", select("length_unit", "length_unit", [["", "mm (default)"], ["mm", "mm"], ["m", "m"]], ""))),
     h("div", { class: "row" },
@@ -69,6 +70,10 @@ function uploadForm(robots) {
         placeholder: "e.g. 245,-456,6.65", inputmode: "decimal" }), "cable exit point in the robot base frame"),
       field("Tool guess x,y,z [mm]", h("input", { type: "text", id: "tool", name: "tool", class: "wide",
         placeholder: "e.g. 5,-5,100", inputmode: "decimal" }), "tool point in the flange frame"),
+      field("Tool points per target [mm]", h("input", { type: "text", id: "tools", name: "tools", class: "wide",
+        placeholder: "e.g. SMR1=0,0,124; SMR3=151,-4,125" }), "several targets: NAME=x,y,z separated by ';' (a target left out is guessed from the data)"),
+      field("Orientation weight [mm/deg]", h("input", { type: "text", id: "orientation_weight", name: "orientation_weight",
+        placeholder: "auto", inputmode: "decimal" }), "pose data: mm of position residual worth one degree; auto: from a first fit"),
       h("div", { class: "field" },
         h("label", { class: "check" }, h("input", { type: "checkbox", name: "fix_anchor", id: "fix_anchor" }), "fix the anchor"),
         h("label", { class: "check" }, h("input", { type: "checkbox", name: "fix_tool", id: "fix_tool" }), "fix the tool point"),
@@ -93,10 +98,11 @@ function uploadForm(robots) {
     }
     const data = new FormData();
     data.append("file", file, file.name);
-    for (const name of ["name", "robot", "measurement", "angle_unit", "length_unit", "anchor", "tool"]) {
+    for (const name of ["name", "robot", "measurement", "angle_unit", "length_unit", "anchor", "tool", "orientation_weight"]) {
       const v = form.elements[name].value.trim();
       if (v) data.append(name, v);
     }
+    for (const t of form.elements.tools.value.split(";").map((v) => v.trim()).filter(Boolean)) data.append("tools", t);
     for (const name of ["fix_anchor", "fix_tool", "fit_offset"]) data.append(name, form.elements[name].checked ? "true" : "false");
     button.disabled = true;
     status.textContent = "Uploading and checking…";

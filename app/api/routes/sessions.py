@@ -209,11 +209,13 @@ def _range(values: np.ndarray) -> dict:
 @router.get("/{session_id}/summary")
 def read_session_summary(db: SessionDep, session_id: IdPath) -> dict:
     """Points and split (``null`` counts: the split is drawn per job from its ``test_fraction``),
-    joint ranges [deg], measurement ranges [mm], nominal tool point ranges [mm], jobs by state."""
+    joint ranges [deg], measurement ranges [mm] (``x[NAME]`` per target; a pose's position),
+    nominal tool point ranges [mm], jobs by state."""
     ms = get_session_or_404(db, session_id)
     joints, values, split = _session_arrays(db, ms)
     degrees = np.degrees(joints)
-    labels = ["L"] if ms.measurement == "cable" else ["x", "y", "z"]
+    labels = ["L"] if ms.measurement == "cable" else \
+        [f"{c}[{t}]" for t in ms.targets for c in "xyz"] if ms.targets else ["x", "y", "z"]
     xyz = _nominal_tool_points(ms, joints) if len(joints) else np.zeros((0, 3))
     jobs = dict(db.execute(select(CalibrationJob.status, func.count()).where(CalibrationJob.session_id == ms.id)
                            .group_by(CalibrationJob.status)).all())
