@@ -100,13 +100,14 @@ def read_upload(content: bytes, *, filename: str | None, robot: RobotModel, meas
                             orientation_weight=dataset.orientation_weight)
         n_parameters = int(start.mask.sum())
         n_train = training_rows(dataset)
-        if n_train * dataset.dim < n_parameters:
+        per_row = dataset.readings_per_row
+        if n_train * per_row < n_parameters:
             how = ("its split column marks" if dataset.split is not None
                    else f"a test fraction of {DEFAULT_TEST_FRACTION} leaves")
             need = "" if dataset.split is not None else \
-                f"; upload at least {min_rows(n_parameters, dataset.dim)} rows"
+                f"; upload at least {min_rows(n_parameters, per_row)} rows"
             raise DatasetError(f"too few readings: {len(dataset)} rows, of which {how} "
-                               f"{readings_text(n_train, dataset.dim, 'training rows')}, but {n_parameters} "
+                               f"{readings_text(n_train, per_row, 'training rows')}, but {n_parameters} "
                                f"parameters to identify{need}")
         check_distinct_poses(dataset, n_parameters)
     except UploadError:

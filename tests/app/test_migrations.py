@@ -12,7 +12,7 @@ from app.core import migrate
 from app.core.db import make_engine
 from app.core.migrate import DowngradeRefused
 from app.models import Base, MeasurementSession
-from app.spec_rows import session_setup
+from app.spec_rows import session_setup, setup_row
 from calib_core.runspec import Setup
 
 from .conftest import REPO
@@ -153,6 +153,7 @@ def test_a_round_trip_with_data_keeps_the_sessions_and_jobs_working(tmp_path, pa
     finally:
         svc.stop()
 
+    assert _cli_db(data, "downgrade").returncode == 0          # 0007 -> 0006: no session names its targets
     assert _cli_db(data, "downgrade").returncode == 0          # 0006 -> 0005: the setup back in its columns
     assert _cli_db(data, "downgrade").returncode == 0          # 0005 -> 0004: no plan job to lose
     refused = _cli_db(data, "downgrade")
@@ -227,11 +228,15 @@ def check_setup_round_trip(url):
 
     migrate.upgrade("0006", url=url)
     assert _session_setups(url) == written
-    engine = make_engine(url)
-    with Session(engine) as db:
-        assert session_setup(db.get(MeasurementSession, 1)) == Setup(anchor=(1.5, -2.0, 3.25), fix_anchor=True)
-        db.add(MeasurementSession(id=4, name="new", robot_id=1, measurement="cable", n_samples=0, n_joints=6))
-        db.commit()
+    assert session_setup(MeasurementSession(setup=_session_setups(url)[1])) == \
+        Setup(anchor=(1.5, -2.0, 3.25), fix_anchor=True)
+    engine = make_engine(url)      # the tables of 0006 (today's models have later columns)
+    tables = MetaData()
+    tables.reflect(engine)
+    with engine.begin() as conn:
+        conn.execute(tables.tables["measurement_session"].insert(), [{
+            "id": 4, "name": "new", "robot_id": 1, "measurement": "cable", "n_samples": 0, "n_joints": 6,
+            "has_split": False, "created_at": NOW}])
     engine.dispose()
     assert migrate.data_lost("0005", url=url) == []
     migrate.downgrade("0005", url=url)
@@ -257,3 +262,78 @@ def check_setup_round_trip(url):
 
 def test_0006_keeps_every_sessions_setup_both_ways(tmp_path):
     check_setup_round_trip(f"sqlite:///{tmp_path / 'setup.db'}")
+
+
+def _session_targets(url) -> dict[int, list | None] | None:
+    """Each session's target names at the current revision; None when the column is absent."""
+    engine = create_engine(url)
+    try:
+        if "targets" not in {c["name"] for c in inspect(engine).get_columns("measurement_session")}:
+            return None
+        tables = MetaData()
+        tables.reflect(engine)
+        with engine.connect() as conn:
+            rows = conn.execute(tables.tables["measurement_session"].select()).mappings().all()
+    finally:
+        engine.dispose()
+    return {r["id"]: r["targets"] for r in rows}
+
+
+def check_targets_round_trip(url):
+    """0007 adds ``targets`` (null for the sessions written at 0006); a session naming its targets
+    makes the downgrade refuse, saying so; with --force the column goes and an upgrade brings it
+    back empty."""
+    migrate.upgrade("0006", url=url)
+    engine = make_engine(url)
+    tables = _tables_with_a_robot(engine)
+    with engine.begin() as conn:
+        conn.execute(tables.tables["measurement_session"].insert(), [{
+            "id": 1, "name": "old", "robot_id": 1, "measurement": "position", "n_samples": 0, "n_joints": 6,
+            "has_split": False, "created_at": NOW, "setup": {}}])
+    engine.dispose()
+    assert _session_targets(url) is None
+    migrate.upgrade("0007", url=url)
+    assert _session_targets(url) == {1: None}
+    assert migrate.data_lost("0006", url=url) == []
+    engine = make_engine(url)
+    with Session(engine) as db:
+        db.add(MeasurementSession(id=2, name="three", robot_id=1, measurement="position", n_samples=0, n_joints=6,
+                                  targets=["SMR1", "SMR2", "SMR3"]))
+        db.commit()
+    engine.dispose()
+    assert _session_targets(url) == {1: None, 2: ["SMR1", "SMR2", "SMR3"]}
+    try:
+        migrate.downgrade("0006", url=url)
+        refused = None
+    except DowngradeRefused as exc:
+        refused = str(exc)
+    assert refused is not None and "1 sessions' target names (measurement_session.targets)" in refused
+    assert _session_targets(url) == {1: None, 2: ["SMR1", "SMR2", "SMR3"]}          # nothing changed
+    migrate.downgrade("0006", url=url, force=True)
+    assert _session_targets(url) is None
+    migrate.upgrade("head", url=url)
+    assert _session_targets(url) == {1: None, 2: None}
+
+
+def test_0007_adds_the_sessions_targets_and_its_downgrade_says_what_goes(tmp_path):
+    check_targets_round_trip(f"sqlite:///{tmp_path / 'targets.db'}")
+
+
+def test_0006_downgrade_loses_nothing_for_a_later_setup_field_at_its_default(tmp_path):
+    """A session written at head stores every Setup field (tools, orientation_weight); at their
+    defaults the 0006 downgrade keeps all there is, set they are reported."""
+    url = f"sqlite:///{tmp_path / 'later.db'}"
+    migrate.upgrade("head", url=url)
+    engine = make_engine(url)
+    _tables_with_a_robot(engine)
+    with Session(engine) as db:
+        db.add_all([MeasurementSession(id=i, name=f"s{i}", robot_id=1, measurement="position", n_samples=0,
+                                       n_joints=6, setup=setup_row(setup))
+                    for i, setup in enumerate([Setup(tool=(0.0, 0.0, 118.0)),
+                                               Setup(tools=(("SMR1", (0.0, 0.0, 124.0)),)),
+                                               Setup(orientation_weight=2.0)], 1)])
+        db.commit()
+    engine.dispose()
+    lost = migrate.data_lost("0005", url=url)
+    assert lost == ["2 sessions' setup fields besides anchor, fix_anchor, tool, fix_tool, fit_offset "
+                    "(measurement_session.setup) (downgrade of 0006)"], lost

@@ -9,7 +9,7 @@ from sqlalchemy import create_engine, inspect
 from app.core import migrate
 from app.models import Base
 from tests.app.conftest import REPO
-from tests.app.test_migrations import TABLES, _tables, check_setup_round_trip
+from tests.app.test_migrations import TABLES, _tables, check_setup_round_trip, check_targets_round_trip
 
 
 def test_upgrade_downgrade_upgrade_postgres(servers):
@@ -64,3 +64,7 @@ def test_concurrent_upgrades_serialised(servers):
 
 def test_0006_keeps_every_sessions_setup_both_ways_postgres(servers):
     check_setup_round_trip(servers.new_database())
+
+
+def test_0007_adds_the_sessions_targets_and_its_downgrade_says_what_goes_postgres(servers):
+    check_targets_round_trip(servers.new_database())

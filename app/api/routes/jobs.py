@@ -16,7 +16,7 @@ from calib_core.methods import algorithm_keys
 from calib_core.methods.base import check_options
 from calib_core.methods.constraints import OptionError
 from calib_core.io.checks import readings_text
-from calib_core.models.measurement import MEASUREMENTS
+from calib_core.io.dataset import READINGS_PER_TARGET
 from calib_core.runspec import Checks, Identify, Method, RunSpec, SpecError, Split
 
 from ... import crud, export, lifecycle, plots, target_plots
@@ -103,7 +103,7 @@ def run_specs(job_in: JobCreate, ms: MeasurementSession, keys: list[str]) -> lis
         n_train = None if ms.n_test is None else ms.n_samples - ms.n_test
     else:
         n_train = ms.n_samples - math.ceil(specs[0].split.fraction_for(False) * ms.n_samples)
-    dim = MEASUREMENTS.get(ms.measurement, 1) * len(ms.targets or [None])   # readings per row
+    dim = READINGS_PER_TARGET.get(ms.measurement, 1) * len(ms.targets or [None])   # readings per row
     if n_train is not None and ms.n_parameters is not None and n_train * dim < ms.n_parameters:
         raise HTTPException(status_code=422, detail=(
             f"test_fraction: leaves {readings_text(n_train, dim, 'training rows')} of {ms.n_samples}, "

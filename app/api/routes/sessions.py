@@ -1,14 +1,16 @@
 """Measurement sessions: upload (validated before anything is stored), list, samples, delete."""
 from __future__ import annotations
 
+import io
 import math
 from typing import Annotated, Literal
 
 import numpy as np
 from fastapi import APIRouter, File, Form, HTTPException, Query, UploadFile
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from sqlalchemy import func, select
 
+from calib_core.io.writer import write_csv
 from calib_core.models.kinematics import Chain, forward
 
 from ... import crud, plots
@@ -168,6 +170,18 @@ def read_samples(db: SessionDep, session_id: IdPath, skip: Annotated[int, Query(
     data = [SamplePublic(index=s.index, q=[math.degrees(v) for v in s.joints], values=s.values, split=s.split)
             for s in rows]
     return SamplesPublic(data=data, count=count)
+
+
+@router.get("/{session_id}/data.csv", response_class=Response)
+def download_session(db: SessionDep, session_id: IdPath) -> Response:
+    """The session's data as the CSV the upload reads back (deg, mm): one row per pose, the long
+    layout (``q1..q6, target, x, y, z``) for several targets, ``x, y, z, qw, qx, qy, qz`` for poses;
+    ``split`` when the file had one."""
+    ms = get_session_or_404(db, session_id)
+    out = io.StringIO()
+    write_csv(crud.dataset_of(db, session=ms), out)
+    return Response(out.getvalue(), media_type="text/csv",
+                    headers={"Content-Disposition": f'attachment; filename="session{session_id}.csv"'})
 
 
 @router.delete("/{session_id}")
