@@ -71,20 +71,29 @@ def point_columns(result: CalibrationResult) -> dict:
             "after": np.fromiter((p["after"] for p in points), np.float32, len(points))}
 
 
-def point_errors(job: CalibrationJob, result: CalibrationResult) -> dict:
-    """Per-point errors before vs after (WebGL); test points drawn as open diamonds."""
-    cols = point_columns(result)
-    fig = go.Figure()
+def stage_traces(fig: go.Figure, job: CalibrationJob, cols: dict, values: dict, unit: str = "mm",
+                 name: str = "", **where) -> None:
+    """Markers of ``values[stage]`` (N,) per point (``cols`` of :func:`point_columns`), before in
+    grey and after in the method's colour, one trace per split (test as open diamonds, WebGL);
+    ``where`` places them in a subplot (the legend from the first row only)."""
     for stage in ("before", "after"):
         color = BEFORE_COLOR if stage == "before" else method_color(job.algorithm)
         for split, symbol in (("train", "circle"), ("test", "diamond-open")):
             mask = cols["split"] == split
             if mask.any():
                 fig.add_trace(go.Scattergl(
-                    x=cols["index"][mask], y=cols[stage][mask], mode="markers",
-                    name=f"{stage} ({split})", marker={"symbol": symbol, "color": color, "size": 6,
-                                                        "line": {"width": 1, "color": color}},
-                    hovertemplate="point %{x}<br>" + f"{stage}, {split}: " + "%{y:.4f} mm<extra></extra>"))
+                    x=cols["index"][mask], y=values[stage][mask], mode="markers", name=f"{stage} ({split})",
+                    legendgroup=f"{stage}-{split}", showlegend=where.get("row", 1) == 1,
+                    marker={"symbol": symbol, "color": color, "size": 6, "line": {"width": 1, "color": color}},
+                    hovertemplate=f"{name}point %{{x}}<br>{stage}, {split}: %{{y:.4f}} {unit}<extra></extra>"),
+                    **where)
+
+
+def point_errors(job: CalibrationJob, result: CalibrationResult) -> dict:
+    """Per-point errors before vs after (WebGL); test points drawn as open diamonds."""
+    cols = point_columns(result)
+    fig = go.Figure()
+    stage_traces(fig, job, cols, cols)
     _style(fig, title=_title(job, "error per point (before vs after; ◇ test)"),
            xaxis_title="point index", yaxis_title="error [mm]")
     return figure_json(fig)

@@ -11,7 +11,7 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
 from .models import CalibrationJob, CalibrationResult
-from .plots import BEFORE_COLOR, NoData, _style, _title, figure_json, method_color, point_columns
+from .plots import NoData, _style, _title, figure_json, point_columns, stage_traces
 
 PANEL_HEIGHT = 210          # px per target panel
 
@@ -20,22 +20,6 @@ def target_names(result: CalibrationResult) -> list[str]:
     """The targets of a stored result with per-target errors (several targets), else []."""
     points = result.data.get("points") or []
     return list(points[0].get("targets") or ()) if points else []
-
-
-def _stage_traces(fig: go.Figure, job: CalibrationJob, cols: dict, values: dict, unit: str, name: str = "",
-                  **where) -> None:
-    """Before (grey) and after (the method's colour) per split; test points as open diamonds."""
-    for stage in ("before", "after"):
-        color = BEFORE_COLOR if stage == "before" else method_color(job.algorithm)
-        for split, symbol in (("train", "circle"), ("test", "diamond-open")):
-            mask = cols["split"] == split
-            if mask.any():
-                fig.add_trace(go.Scattergl(
-                    x=cols["index"][mask], y=values[stage][mask], mode="markers", name=f"{stage} ({split})",
-                    legendgroup=f"{stage}-{split}", showlegend=not where or where.get("row") == 1,
-                    marker={"symbol": symbol, "color": color, "size": 5, "line": {"width": 1, "color": color}},
-                    hovertemplate=f"{name}point %{{x}}<br>{stage}, {split}: %{{y:.4f}} {unit}<extra></extra>"),
-                    **where)
 
 
 def target_errors(job: CalibrationJob, result: CalibrationResult) -> dict:
@@ -50,7 +34,7 @@ def target_errors(job: CalibrationJob, result: CalibrationResult) -> dict:
     for row, name in enumerate(names, start=1):
         values = {stage: np.fromiter((p["targets"][name][stage] for p in points), np.float32, len(points))
                   for stage in ("before", "after")}
-        _stage_traces(fig, job, cols, values, "mm", name=f"{name}, ", row=row, col=1)
+        stage_traces(fig, job, cols, values, "mm", name=f"{name}, ", row=row, col=1)
         fig.update_yaxes(title_text="error [mm]", rangemode="tozero", row=row, col=1)
     fig.update_xaxes(title_text="point index", row=len(names), col=1)
     _style(fig, title=_title(job, "error per point of each target (before vs after; ◇ test)"),
@@ -67,7 +51,7 @@ def orientation_errors(job: CalibrationJob, result: CalibrationResult) -> dict:
     values = {stage: np.fromiter((p[f"orientation_{stage}"] for p in points), np.float32, len(points))
               for stage in ("before", "after")}
     fig = go.Figure()
-    _stage_traces(fig, job, cols, values, "deg")
+    stage_traces(fig, job, cols, values, "deg")
     _style(fig, title=_title(job, "flange orientation error per point (before vs after; ◇ test)"),
            xaxis_title="point index", yaxis_title="orientation error [deg]", yaxis_rangemode="tozero")
     return figure_json(fig)

@@ -211,6 +211,15 @@ def _session_setups(url) -> dict[int, dict]:
     return {r["id"]: r["setup"] if "setup" in r else {k: r[k] for k in SETUPS[0]} for r in rows}
 
 
+def _refusal(url, revision) -> str | None:
+    """Why a downgrade to ``revision`` was refused, or None when it ran."""
+    try:
+        migrate.downgrade(revision, url=url)
+    except DowngradeRefused as exc:
+        return str(exc)
+    return None
+
+
 def check_setup_round_trip(url):
     """0006 copies every session's five setup columns into ``setup`` and back (sessions written at
     0005), a row written at head with an empty setup comes back with the defaults, and a setup
@@ -249,11 +258,7 @@ def check_setup_round_trip(url):
         conn.execute(MeasurementSession.__table__.update().where(MeasurementSession.id == 2)
                      .values(setup={**SETUPS[1], "a_later_field": 1.0}))
     engine.dispose()
-    try:
-        migrate.downgrade("0005", url=url)
-        refused = None
-    except DowngradeRefused as exc:
-        refused = str(exc)
+    refused = _refusal(url, "0005")
     assert refused is not None and "1 sessions' setup fields besides" in refused
     assert _session_setups(url)[2] == {**SETUPS[1], "a_later_field": 1.0}    # nothing changed
     migrate.downgrade("0005", url=url, force=True)
@@ -302,11 +307,7 @@ def check_targets_round_trip(url):
         db.commit()
     engine.dispose()
     assert _session_targets(url) == {1: None, 2: ["SMR1", "SMR2", "SMR3"]}
-    try:
-        migrate.downgrade("0006", url=url)
-        refused = None
-    except DowngradeRefused as exc:
-        refused = str(exc)
+    refused = _refusal(url, "0006")
     assert refused is not None and "1 sessions' target names (measurement_session.targets)" in refused
     assert _session_targets(url) == {1: None, 2: ["SMR1", "SMR2", "SMR3"]}          # nothing changed
     migrate.downgrade("0006", url=url, force=True)
