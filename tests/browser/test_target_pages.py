@@ -69,8 +69,9 @@ def test_the_job_page_draws_each_target_and_the_orientation(page, web, uploaded)
     rendered = _figures(page, job_id)
     assert rendered["plot-targets"] == "true" and rendered["plot-orientation"] == "true"
     assert set(rendered.values()) == {"true"}, rendered
-    # three target panels, each with its WebGL points on screen
-    assert page.page.locator("#plot-targets .gl-container canvas").count() >= 1
+    # WebGL points on screen (wait_plots counted their ink); three target panels
+    for plot in ("targets", "orientation"):
+        assert page.page.locator(f"#plot-{plot} .gl-container canvas").count() >= 1, plot
     assert page.page.locator("#plot-targets g.annotation").count() == 3
     result = web.client.get(f"/jobs/{job_id}/result", params={"points": False}).json()
     cells = page.page.eval_on_selector_all(
@@ -86,6 +87,7 @@ def test_the_job_page_draws_each_target_and_the_orientation(page, web, uploaded)
 def test_the_pose_job_page_draws_the_orientation_only(page, web, uploaded):
     rendered = _figures(page, uploaded["pose_job"])
     assert rendered["plot-orientation"] == "true" and "plot-targets" not in rendered
+    assert page.page.locator("#plot-orientation .gl-container canvas").count() >= 1
     assert set(rendered.values()) == {"true"}, rendered
     result = web.client.get(f"/jobs/{uploaded['pose_job']}/result", params={"points": False}).json()
     rmse = page.page.get_attribute("#targets-table tr[data-target='orientation'][data-stage='after'] "
