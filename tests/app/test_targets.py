@@ -13,6 +13,7 @@ import io
 import numpy as np
 import pytest
 
+from armcal_client import ArmCal
 from calib_core.io.read import read_dataset
 from calib_core.methods import algorithm_keys
 
@@ -202,3 +203,15 @@ def test_exports_of_a_several_target_job_hold_every_tool_point(svc, long_jobs, p
             r = svc.client.get(f"/jobs/{job}/export", params={"format": fmt})
             assert r.status_code == 200, (job, fmt, r.text)
         assert "<robot" in svc.client.get(f"/jobs/{job}/export", params={"format": "urdf"}).text
+
+
+def test_the_client_uploads_tool_points_per_target_and_reads_the_verdicts(svc, files, long_jobs):
+    with ArmCal(svc.url) as client:
+        session = client.upload(files["small"], robot="irb120_mdh", tools={"SMR2": (75.0, 87.0, 217.0),
+                                                                           "SMR3": (151.0, -4.0, 125.0)})
+        assert session.raw["tools"] == {"SMR2": [75.0, 87.0, 217.0], "SMR3": [151.0, -4.0, 125.0]}
+        poses = client.upload(files["pose"], orientation_weight=0.5)
+        assert poses.raw["orientation_weight"] == 0.5
+        compared = client.compare(long_jobs)
+        assert compared.targets == compared.raw["targets"] and set(compared.targets) == {"SMR1", "SMR2", "SMR3"}
+        assert compared.orientation["leader_job_id"] in long_jobs
