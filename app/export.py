@@ -7,6 +7,10 @@ import io
 import json
 import re
 
+import numpy as np
+
+from calib_core.io.dataset import ORIENTATION_SCALE, Dataset
+from calib_core.io.writer import write_csv
 from calib_core.methods import calibrator_class
 
 from .models import CalibrationJob, CalibrationResult
@@ -84,9 +88,38 @@ MODEL_FORMATS = {"urdf": ("application/xml", "urdf"), "dh-csv": ("text/csv", "cs
                  "model": ("application/json", "json")}
 
 
+TEMPLATE_JOINTS = [[0, 0, 0, 0, 30, 0], [20, -10, 15, 30, -45, 60], [-35, 25, -20, -60, 50, -90]]   # deg
+
+
+def targets_template() -> str:
+    """A long CSV template (``q1..q6, target, x, y, z, split``): three poses, two targets (mm, deg)."""
+    points = [[2874.1, 150.2, 180.4, 2950.3, 120.8, 215.0], [2701.6, 321.9, 402.8, 2779.4, 300.2, 441.7],
+              [2590.3, -210.5, 95.1, 2668.0, -240.1, 131.9]]
+    return _written(Dataset(np.radians(TEMPLATE_JOINTS), points, "position", ["train", "train", "test"],
+                            targets=("SMR1", "SMR2")))
+
+
+def pose_template() -> str:
+    """A pose CSV template (``q1..q6, x, y, z, qw, qx, qy, qz, split``): three poses (mm, deg)."""
+    rotations = [np.eye(3), [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
+                 [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]]
+    rows = np.hstack([[[2874.1, 150.2, 180.4], [2701.6, 321.9, 402.8], [2590.3, -210.5, 95.1]],
+                      np.reshape(rotations, (3, 9)) * ORIENTATION_SCALE])
+    return _written(Dataset(np.radians(TEMPLATE_JOINTS), rows, "pose", ["train", "train", "test"]))
+
+
+def _written(dataset: Dataset) -> str:
+    out = io.StringIO()
+    write_csv(dataset, out)
+    return out.getvalue()
+
+
 def session_template(measurement: str, fmt: str) -> str:
-    """An upload template: the columns of a session file and three example rows (mm, deg)."""
-    q = [[0, 0, 0, 0, 30, 0], [20, -10, 15, 30, -45, 60], [-35, 25, -20, -60, 50, -90]]
+    """An upload template: the columns of a session file and three example rows (mm, deg);
+    ``targets`` (several targets, long CSV) and ``pose`` are CSV only."""
+    if measurement in ("targets", "pose"):
+        return targets_template() if measurement == "targets" else pose_template()
+    q = TEMPLATE_JOINTS
     values = [[512.3], [498.7], [640.2]] if measurement == "cable" else \
         [[2874.1, 150.2, 180.4], [2701.6, 321.9, 402.8], [2590.3, -210.5, 95.1]]
     split = ["train", "train", "test"]

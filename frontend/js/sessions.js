@@ -24,9 +24,10 @@ function uploadForm(robots) {
     fileInput, fileName, fileError,
     h("div", { class: "hint small muted", id: "file-hint" },
       "CSV header q1..q6 (deg), then L (cable, mm) or x,y,z (position, mm), optional split (train/test); " +
-      "cells separated by commas, semicolons, tabs or spaces."),
+      "several targets: q1..q6, target, x, y, z (one row per pose and target); poses: q1..q6, x, y, z, qw, qx, qy, qz " +
+      "(or rx, ry, rz in deg); cells separated by commas, semicolons, tabs or spaces."),
     h("div", { class: "small", id: "templates" }, "Templates: ",
-      [["cable", "csv"], ["cable", "json"], ["position", "csv"], ["position", "json"]].flatMap(([m, f], i) => [i ? " · " : "",
+      [["cable", "csv"], ["cable", "json"], ["position", "csv"], ["position", "json"], ["targets", "csv"], ["pose", "csv"]].flatMap(([m, f], i) => [i ? " · " : "",
         h("a", { href: `/api/v1/templates/session.${f}?measurement=${m}`, download: "", dataset: { template: `${m}-${f}` } },
           `${m} ${f.toUpperCase()}`)])));
   const setFile = (file) => {

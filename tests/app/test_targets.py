@@ -215,3 +215,15 @@ def test_the_client_uploads_tool_points_per_target_and_reads_the_verdicts(svc, f
         compared = client.compare(long_jobs)
         assert compared.targets == compared.raw["targets"] and set(compared.targets) == {"SMR1", "SMR2", "SMR3"}
         assert compared.orientation["leader_job_id"] in long_jobs
+
+
+def test_the_templates_of_several_targets_and_poses_upload_as_they_are(svc):
+    targets = svc.client.get("/templates/session.csv", params={"measurement": "targets"})
+    assert targets.text.splitlines()[0] == "q1,q2,q3,q4,q5,q6,target,x,y,z,split"
+    data = read_dataset(targets.content, filename="t.csv")
+    assert data.targets == ("SMR1", "SMR2") and len(data) == 3 and list(data.split) == ["train", "train", "test"]
+    pose = svc.client.get("/templates/session.csv", params={"measurement": "pose"})
+    data = read_dataset(pose.content, filename="p.csv")
+    assert data.measurement == "pose" and np.allclose(data.rotations()[1], [[0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    refused = svc.client.get("/templates/session.json", params={"measurement": "pose"})
+    assert refused.status_code == 422 and refused.json()["detail"].startswith("fmt: the pose template is a CSV")

@@ -191,7 +191,7 @@ def test_templates_and_progress_bars(page, web, loop):
     page.goto("/")
     page.page.wait_for_selector("#templates a", state="attached")
     links = page.page.eval_on_selector_all("#templates a[download]", "els => els.map(e => e.getAttribute('href'))")
-    assert len(links) == 4
+    assert len(links) == 6           # cable and position (CSV, JSON), several targets and pose (CSV)
     for href in links:
         r = web.client.get(href.removeprefix("/api/v1"))
         assert r.status_code == 200 and ('q1' in r.text or '"samples"' in r.text)

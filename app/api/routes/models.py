@@ -307,8 +307,11 @@ def validation_plot(db: SessionDep, job_id: IdPath, validation_id: IdPath, kind:
 
 @router.get("/templates/session.{fmt}")
 def session_template(fmt: Literal["csv", "json"],
-                     measurement: Literal["cable", "position"] = "cable") -> Response:
-    """An upload template with the columns and three example rows (mm, deg)."""
+                     measurement: Literal["cable", "position", "targets", "pose"] = "cable") -> Response:
+    """An upload template with the columns and three example rows (mm, deg); ``targets`` (a long
+    CSV: one row per pose and target) and ``pose`` (position and quaternion) as CSV only."""
+    if fmt == "json" and measurement in ("targets", "pose"):
+        raise HTTPException(status_code=422, detail=f"fmt: the {measurement} template is a CSV; ask for session.csv")
     media = "text/csv" if fmt == "csv" else "application/json"
     return Response(export.session_template(measurement, fmt), media_type=media,
                     headers={"Content-Disposition": f'attachment; filename="armcal-{measurement}-template.{fmt}"'})
