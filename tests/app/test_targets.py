@@ -227,3 +227,11 @@ def test_the_templates_of_several_targets_and_poses_upload_as_they_are(svc):
     assert data.measurement == "pose" and np.allclose(data.rotations()[1], [[0, -1, 0], [1, 0, 0], [0, 0, 1]])
     refused = svc.client.get("/templates/session.json", params={"measurement": "pose"})
     assert refused.status_code == 422 and refused.json()["detail"].startswith("fmt: the pose template is a CSV")
+
+
+def test_validation_on_several_targets_or_poses_is_refused_not_misscored(svc, long_jobs, pose_job, long_session,
+                                                                         pose_session):
+    for job_id, session in ((long_jobs[0], long_session), (pose_job, pose_session)):
+        r = svc.client.post(f"/jobs/{job_id}/validate", json={"session_id": session["id"]})
+        assert r.status_code == 422 and "validation scores one target's positions" in r.json()["detail"], r.text
+    assert svc.client.get(f"/jobs/{pose_job}/validations").json()["count"] == 0
