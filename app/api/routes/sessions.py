@@ -1,14 +1,16 @@
 """Measurement sessions: upload (validated before anything is stored), list, samples, delete."""
 from __future__ import annotations
 
+import io
 import math
 from typing import Annotated, Literal
 
 import numpy as np
 from fastapi import APIRouter, File, Form, HTTPException, Query, UploadFile
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from sqlalchemy import func, select
 
+from calib_core.io.writer import write_csv
 from calib_core.models.kinematics import Chain, forward
 
 from ... import crud, plots
@@ -52,15 +54,23 @@ def _read_limited(file: UploadFile, limit: int) -> bytes:
 @router.post("", response_model=SessionPublic, status_code=201)
 def create_session(
     db: SessionDep, settings: SettingsDep,
-    file: Annotated[UploadFile | None, File(description="CSV (q1..q6, L or x,y,z, optional split) or JSON")] = None,
+    file: Annotated[UploadFile | None, File(description="CSV (q1..q6, L or x,y,z, optional split; several targets: "
+                                                        "q1..q6, target, x, y, z; poses: q1..q6, x, y, z, "
+                                                        "qw, qx, qy, qz or rx, ry, rz) or JSON")] = None,
     robot: Annotated[str | None, Form(description="robot id or key, e.g. irb120 (irb120_mdh, modified DH, "
                                                    "for laser-tracker data of an IRB120)", max_length=200)] = None,
     name: Annotated[str | None, Form(max_length=NAME_MAX)] = None,
-    measurement: Annotated[Literal["cable", "position"] | None, Form(description="default: from the columns")] = None,
+    measurement: Annotated[Literal["cable", "position", "pose"] | None,
+                           Form(description="default: from the columns")] = None,
     angle_unit: Annotated[Literal["deg", "rad"] | None, Form(description="default deg (JSON: its own)")] = None,
     length_unit: Annotated[Literal["mm", "m"] | None, Form(description="default mm (JSON: its own)")] = None,
     anchor: Annotated[str | None, Form(description="cable exit point 'x,y,z' in mm, base frame", max_length=200)] = None,
     tool: Annotated[str | None, Form(description="tool point 'x,y,z' in mm, flange frame", max_length=200)] = None,
+    tools: Annotated[list[str] | None, Form(description="tool point per target 'NAME=x,y,z' in mm, flange frame "
+                                                        "(repeat the field; a target without one is guessed "
+                                                        "from the data)", max_length=64)] = None,
+    orientation_weight: Annotated[str | None, Form(description="pose data: mm per degree of orientation "
+                                                               "residual, or 'auto' (default)", max_length=64)] = None,
     fix_anchor: Annotated[bool, Form()] = False,
     fix_tool: Annotated[bool, Form()] = False,
     fit_offset: Annotated[bool, Form(description="fit the cable's zero offset")] = True,
@@ -89,7 +99,8 @@ def create_session(
     content = _read_limited(file, settings.upload_max_bytes)
     try:
         setup = parse_setup({"anchor": anchor, "tool": tool, "fix_anchor": fix_anchor, "fix_tool": fix_tool,
-                             "fit_offset": fit_offset})
+                             "fit_offset": fit_offset, "tools": [t for t in tools or () if t.strip()],
+                             "orientation_weight": orientation_weight or None})
         checked = read_upload(content, filename=file.filename, robot=crud.robot_model(robot_row),
                               measurement=measurement, angle_unit=angle_unit, length_unit=length_unit,
                               setup=setup, units_intended=units_intended)
@@ -161,6 +172,18 @@ def read_samples(db: SessionDep, session_id: IdPath, skip: Annotated[int, Query(
     return SamplesPublic(data=data, count=count)
 
 
+@router.get("/{session_id}/data.csv", response_class=Response)
+def download_session(db: SessionDep, session_id: IdPath) -> Response:
+    """The session's data as the CSV the upload reads back (deg, mm): one row per pose, the long
+    layout (``q1..q6, target, x, y, z``) for several targets, ``x, y, z, qw, qx, qy, qz`` for poses;
+    ``split`` when the file had one."""
+    ms = get_session_or_404(db, session_id)
+    out = io.StringIO()
+    write_csv(crud.dataset_of(db, session=ms), out)
+    return Response(out.getvalue(), media_type="text/csv",
+                    headers={"Content-Disposition": f'attachment; filename="session{session_id}.csv"'})
+
+
 @router.delete("/{session_id}")
 def delete_session(db: SessionDep, session_id: IdPath) -> dict:
     """Delete the session with its samples, jobs and results (one transaction). Refused (409)
@@ -200,11 +223,13 @@ def _range(values: np.ndarray) -> dict:
 @router.get("/{session_id}/summary")
 def read_session_summary(db: SessionDep, session_id: IdPath) -> dict:
     """Points and split (``null`` counts: the split is drawn per job from its ``test_fraction``),
-    joint ranges [deg], measurement ranges [mm], nominal tool point ranges [mm], jobs by state."""
+    joint ranges [deg], measurement ranges [mm] (``x[NAME]`` per target; a pose's position),
+    nominal tool point ranges [mm], jobs by state."""
     ms = get_session_or_404(db, session_id)
     joints, values, split = _session_arrays(db, ms)
     degrees = np.degrees(joints)
-    labels = ["L"] if ms.measurement == "cable" else ["x", "y", "z"]
+    labels = ["L"] if ms.measurement == "cable" else \
+        [f"{c}[{t}]" for t in ms.targets for c in "xyz"] if ms.targets else ["x", "y", "z"]
     xyz = _nominal_tool_points(ms, joints) if len(joints) else np.zeros((0, 3))
     jobs = dict(db.execute(select(CalibrationJob.status, func.count()).where(CalibrationJob.session_id == ms.id)
                            .group_by(CalibrationJob.status)).all())
