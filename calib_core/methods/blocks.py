@@ -18,8 +18,8 @@ from importlib import import_module
 
 import numpy as np
 
-from calib_core.io.dataset import DEFAULT_ORIENTATION_WEIGHT, check_targets
-from calib_core.models.measurement import MEASUREMENTS, CalibrationModel, build_model
+from calib_core.io.dataset import DEFAULT_ORIENTATION_WEIGHT, MEASUREMENT_WIDTH, check_targets
+from calib_core.models.measurement import CalibrationModel, build_model
 from calib_core.models.robots import RobotModelError, parse_robot
 from calib_core.methods.registry import REGISTRY
 
@@ -124,10 +124,10 @@ def layout(robot_dict, measurement, params: dict, where: str = "") -> Calibratio
                                        where or "model file"))
     except RobotModelError as exc:
         raise ModelFileError(f"{at}robot: {exc}") from None
-    if measurement not in MEASUREMENTS:
+    if measurement not in MEASUREMENT_WIDTH:
         raise ModelFileError(f"{at}measurement: expected 'cable', 'position' or 'pose', got {measurement!r}")
     targets, weight = _targets(params, measurement, at), _orientation_weight(params, at)
-    width = MEASUREMENTS[measurement] * (1 if targets is None else len(targets))
+    width = MEASUREMENT_WIDTH[measurement] * (1 if targets is None else len(targets))
     start = build_model(robot, measurement, np.zeros((1, robot.n_joints)), np.zeros((1, width)),
                         targets=targets, orientation_weight=weight)
     names = list(read_field(params, "names", f"{at}parameters"))

@@ -49,7 +49,7 @@ class LevenbergMarquardt(Calibrator):
 
         res = levenberg_marquardt(fun_jac, model.x0, max_iter=self.max_iter, damping=self.damping,
                                   xtol=self.xtol, ftol=self.ftol, callback=step)
-        dof = np.count_nonzero(weight) * model.row_dof - model.n
+        dof = np.count_nonzero(weight) * model.readings_per_row - model.n
         std = np.sqrt(np.clip(np.diag(covariance(res.jac, res.fun, dof)), 0, None))
         self._geometric_result(model.with_x(res.x), std, n_iter=res.nit, history=res.history,
                                success=res.success, message=res.message, nfev=res.nfev,

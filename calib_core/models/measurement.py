@@ -21,12 +21,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from calib_core.io.dataset import DEFAULT_ORIENTATION_WEIGHT, ORIENTATION_SCALE
+from calib_core.io.dataset import (DEFAULT_ORIENTATION_WEIGHT, MEASUREMENT_WIDTH, ORIENTATION_SCALE,
+                                   READINGS_PER_TARGET)
 from calib_core.models import parameters as prm
 from calib_core.models.kinematics import Chain, forward_tools, forward_tools_jacobian
 from calib_core.models.robots import RobotModel
 
-MEASUREMENTS = {"cable": 1, "position": 3, "pose": 12}
 TOOL_NAMES = ("tool_x", "tool_y", "tool_z")
 SETUP_NAMES = {
     "cable": {"anchor": ("anchor_x", "anchor_y", "anchor_z"),
@@ -40,7 +40,7 @@ SETUP_NAMES = {
 
 
 def check_measurement(kind: str) -> str:
-    if kind not in MEASUREMENTS:
+    if kind not in MEASUREMENT_WIDTH:
         raise ValueError(f"measurement: expected 'cable', 'position' or 'pose', got {kind!r}")
     return kind
 
@@ -147,17 +147,17 @@ class CalibrationModel:
 
     @property
     def dim(self) -> int:
-        return MEASUREMENTS[self.measurement] * self.n_targets
+        return MEASUREMENT_WIDTH[self.measurement] * self.n_targets
 
     @property
     def n_targets(self) -> int:
         return 1 if self.targets is None else len(self.targets)
 
     @property
-    def row_dof(self) -> int:
-        """Independent values per row (for residual variances): ``dim``, but 6 for a pose, whose
-        nine rotation entries hold three angles."""
-        return 6 if self.measurement == "pose" else self.dim
+    def readings_per_row(self) -> int:
+        """Independent readings per row (for residual variances): ``dim``, but 6 for a pose, whose
+        nine rotation entries hold three angles (the data set's ``readings_per_row``)."""
+        return READINGS_PER_TARGET[self.measurement] * self.n_targets
 
     @property
     def target_names(self) -> tuple:

@@ -50,7 +50,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from calib_core.jsonable import jsonable
-from calib_core.io.dataset import Dataset
+from calib_core.io.dataset import MEASUREMENT_WIDTH, Dataset
 from calib_core.analysis.identifiability import analyse
 from calib_core.calibrate import check_targets_setup
 from calib_core.models.measurement import CalibrationModel, build_model
@@ -66,7 +66,7 @@ from calib_core.planning.readings import (given_tools, nominal_readings, orienta
 
 DEFAULT_CABLE_RANGE = (150.0, 1000.0)
 MODELS = ("geometric", "physical")
-MEASUREMENTS = ("cable", "position", "pose")
+MEASUREMENTS = tuple(MEASUREMENT_WIDTH)          # what a plan can be for
 # phys's defaults: coefficients ~ N(0, 0.1 deg^2), harmonics once and twice per turn; the prior
 # weighs as readings of this residual sd (mm), about phys's geometric-stage residual on cable data
 PHYSICAL_PRIOR_SD_DEG = 0.1

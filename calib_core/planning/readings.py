@@ -10,12 +10,10 @@ from __future__ import annotations
 import numpy as np
 
 from calib_core.calibrate import estimate_orientation_weight
-from calib_core.io.dataset import DEFAULT_ORIENTATION_WEIGHT, ORIENTATION_SCALE, Dataset
+from calib_core.io.dataset import DEFAULT_ORIENTATION_WEIGHT, ORIENTATION_SCALE, READINGS_PER_TARGET, Dataset
 from calib_core.models.kinematics import Chain, forward_tools
 from calib_core.models.robots import RobotModel
 from calib_core.runspec import Setup
-
-READINGS_PER_TARGET = {"cable": 1, "position": 3, "pose": 6}
 
 
 def readings_per_pose(measurement: str, n_targets: int = 1) -> int:
