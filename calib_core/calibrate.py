@@ -328,7 +328,8 @@ def evaluate(prepared: Prepared, calibrator: Calibrator, robot_key: str) -> Cali
         staged = {split: list(calibrator.staged_predict(data.joints))
                   for split, data in (("train", prepared.train), ("test", prepared.test))}
         rounds = [{"round": t + 1, "method": key,
-                   **{split: metrics.summarize(metrics.point_errors(data.measurements, staged[split][t]))
+                   **{split: metrics.summarize(np.ravel(metrics.target_errors(
+                       data.measurements, staged[split][t], measurement=data.measurement, n_targets=data.n_targets)))
                       for split, data in (("train", prepared.train), ("test", prepared.test))}}
                   for t, key in enumerate(calibrator.round_methods_)]
     return CalibrationRun(prepared, calibrator, robot_key, errors, rounds,

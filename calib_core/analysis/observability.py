@@ -150,7 +150,7 @@ def diagnose(model: CalibrationModel, joints: np.ndarray, values: np.ndarray | N
 
 def _diagnose(model, joints, values, limit, condition_limit) -> dict:
     G = _triangular(scaled_regressor(model, joints, values))
-    n_rows = len(joints) * model.dim
+    n_rows = len(joints) * model.readings_per_row
     names = model.names
     groups = [g for g, m in zip(model.params.groups, model.mask) if m]
     ix = indices(G)

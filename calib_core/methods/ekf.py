@@ -45,11 +45,12 @@ def rescaled_covariance(model, x, P, joints, y, w, n_passes: int, noise_sd: floa
 
     ``P`` (in units of ``model.scale``) assumes ``noise_sd`` and counts every sample
     ``n_passes`` times; this returns ``P * n_passes * s2 / noise_sd**2`` in mm / rad,
-    with ``s2 = sum w |r|^2 / (M * dim - n)`` the residual variance at ``x``, so that
+    with ``s2 = sum w |r|^2 / (M * readings_per_row - n)`` the residual variance at ``x`` (a pose
+    row's nine rotation entries hold three readings), so that
     ``std`` approximates the standard error of a weighted least-squares fit.
     """
     r2 = (w * ((model.predict(x, joints) - y) ** 2).sum(axis=1)).sum()
-    s2 = r2 / max(len(joints) * model.dim - model.n, 1)
+    s2 = r2 / max(len(joints) * model.readings_per_row - model.n, 1)
     cov = 0.5 * (P + P.T) * (n_passes * s2 / noise_sd ** 2) * np.outer(model.scale, model.scale)
     return cov, np.sqrt(np.clip(np.diag(cov), 0.0, None))
 

@@ -154,8 +154,8 @@ def forward_tools(chain: Chain, kin: np.ndarray, joints: np.ndarray, tools: np.n
     cols, origin, _, _ = _run(chain, kin, joints, record=False)
     R = np.stack(np.broadcast_arrays(*cols), axis=-1)
     tools = np.asarray(tools, dtype=float)
-    origin = np.broadcast_to(origin, R.shape[:-1])
-    return R, origin[..., None, :] + np.einsum("...nij,...kj->...nki", R, tools)
+    points = [_tool_point(cols, origin, tools[..., k, :]) for k in range(tools.shape[-2])]   # forward's arithmetic
+    return R, np.stack(np.broadcast_arrays(*points), axis=-2)
 
 
 def forward_tools_jacobian(chain: Chain, kin: np.ndarray, joints: np.ndarray, tools: np.ndarray):

@@ -363,18 +363,29 @@ def guess_setup(chain: Chain, kin: np.ndarray, joints: np.ndarray, points: np.nd
     """Tracker frame and the tool points not ``given`` from measured points on nominal kinematics.
 
     points (N, K, 3) mm tracker frame; tools (K, 3) start values; given (K,) bool keeps those.
-    Alternates a Kabsch fit of the frame and a least-squares fit of each free tool point
-    (``GUESS_ROUNDS`` rounds) -> R0 (3, 3), t0 (3,), tools (K, 3).
+    Alternates a Kabsch fit of the frame's rotation with a joint linear least-squares fit of its
+    translation and the free tool points (which are strongly coupled: a tool point along the
+    flange axis and the tracker's distance), ``GUESS_ROUNDS`` rounds -> R0 (3, 3), t0 (3,),
+    tools (K, 3).
     """
     tools = np.array(tools, dtype=float)
     R_f, origin = forward_tools(chain, kin, joints, np.zeros((1, 3)))
     origin = origin[:, 0]
-    for _ in range(GUESS_ROUNDS if not given.all() else 1):
+    n, K = points.shape[:2]
+    free = np.flatnonzero(~given)
+    for _ in range(GUESS_ROUNDS if free.size else 1):
         predicted = origin[:, None, :] + np.einsum("nij,kj->nki", R_f, tools)
         R0, t0 = kabsch(predicted.reshape(-1, 3), points.reshape(-1, 3))
-        in_base = (points - t0) @ R0                      # R0^T (y - t0)
-        free = np.einsum("nji,nkj->nki", R_f, in_base - origin[:, None, :]).mean(axis=0)
-        tools[~given] = free[~given]
+        if not free.size:
+            break
+        # R0^T y_nk - o_n = R_n t_k + u (u = R0^T t0), linear in the free t_k and u
+        rhs = points @ R0 - origin[:, None, :] - np.einsum("nij,kj->nki", R_f, np.where(given[:, None], tools, 0))
+        A = np.zeros((n, K, 3, 3 * free.size + 3))
+        for column, k in enumerate(free):
+            A[:, k, :, 3 * column:3 * column + 3] = R_f
+        A[..., -3:] = np.eye(3)
+        solution, *_ = np.linalg.lstsq(A.reshape(-1, A.shape[-1]), rhs.reshape(-1), rcond=None)
+        tools[free] = solution[:-3].reshape(-1, 3)
     predicted = origin[:, None, :] + np.einsum("nij,kj->nki", R_f, tools)
     R0, t0 = kabsch(predicted.reshape(-1, 3), points.reshape(-1, 3))
     return R0, t0, tools
