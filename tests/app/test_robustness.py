@@ -213,7 +213,8 @@ def test_job_stores_its_run_spec(svc, session):
                                             "options": {"ekf__n_passes": 1, "pf__n_particles": 100,
                                                         "pf__n_passes": 1}}).json()
     assert job["spec"] == {"setup": {"anchor": session["anchor"], "fix_anchor": False, "tool": session["tool"],
-                                     "fix_tool": False, "fit_offset": True},
+                                     "fix_tool": False, "fit_offset": True, "tools": None,
+                                     "orientation_weight": "auto"},
                            "split": {"seed": 5, "test_fraction": None},
                            "method": {"key": "epf", "options": {"ekf__n_passes": 1, "pf__n_particles": 100,
                                                                 "pf__n_passes": 1}},

@@ -99,7 +99,7 @@ def test_missing_form_field_names_it(service, paper_csv):
              ({"data": {"robot": "irb120"}, "files": {"other": ("x", b"1")}},
               "file: missing form field; upload the measurement file (CSV or JSON) as 'file'"),
              ({"files": file, "data": {"robot": "irb120", "measurement": "laser"}},
-              "measurement: got 'laser'; allowed: 'cable' or 'position'"),
+              "measurement: got 'laser'; allowed: 'cable', 'position' or 'pose'"),
              ({"files": file, "data": {"robot": "irb120", "fix_tool": "maybe"}},
               "fix_tool: got 'maybe'; allowed: true or false")]
     for request, detail in cases:
