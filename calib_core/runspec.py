@@ -102,6 +102,17 @@ class Setup:
         return dict(self.tools) if self.tools is not None else self.tool
 
 
+def _positive(value, high: float) -> float | None:
+    """``value`` as a float in (0, high], or None (also for a bool or text that is no number)."""
+    if isinstance(value, bool):
+        return None
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        return None
+    return number if math.isfinite(number) and 0 < number <= high else None
+
+
 MAX_TARGET_NAME = 200
 MAX_ORIENTATION_WEIGHT = 1e4
 
@@ -141,13 +152,8 @@ def parse_orientation_weight(name: str, value, default="auto") -> float | str:
     """``'auto'`` (also None) or a weight in mm per degree, > 0 and at most 10,000."""
     if value is None or value == "auto":
         return "auto"
-    number = None
-    if not isinstance(value, bool):
-        try:
-            number = float(value)
-        except (TypeError, ValueError):
-            number = None
-    if number is None or not (math.isfinite(number) and 0 < number <= MAX_ORIENTATION_WEIGHT):
+    number = _positive(value, MAX_ORIENTATION_WEIGHT)
+    if number is None:
         raise SpecError(f"{name}: expected 'auto' or mm per degree (> 0, at most {MAX_ORIENTATION_WEIGHT:g}), "
                         f"got {_short(value)}")
     return number
@@ -226,13 +232,8 @@ def parse_noise(name: str, value) -> float | str:
         return "auto"
     if value in ("auto", "off"):
         return value
-    number = None
-    if not isinstance(value, bool):
-        try:
-            number = float(value)
-        except (TypeError, ValueError):
-            number = None
-    if number is None or not (math.isfinite(number) and 0 < number <= MAX_NOISE_MM):
+    number = _positive(value, MAX_NOISE_MM)
+    if number is None:
         raise SpecError(f"{name}: expected a reading noise in mm (> 0, at most {MAX_NOISE_MM:g}), "
                         f"'auto' or 'off', got {_short(value)}")
     return number

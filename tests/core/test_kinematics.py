@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from calib_core.models.kinematics import Chain, forward, forward_frames, forward_jacobian
-from calib_core.models.measurement import build_model
+from calib_core.io.dataset import ORIENTATION_SCALE
+from calib_core.models.measurement import build_model, tracker_rotation
 from calib_core.models.robots import list_robots, load_robot
 
 RNG = np.random.default_rng(0)
@@ -135,6 +136,28 @@ def test_jacobian_equals_central_differences(key, measurement):
     np.testing.assert_allclose(pred, model.predict_full(values, q), atol=1e-9)
     Jn = _central_differences(model, values, q)
     assert np.abs(J - Jn).max() <= 1e-6 * np.abs(J).max()
+
+
+def _pose_rows(q, weight):
+    """Random pose rows (N, 12): positions mm and rotations scaled as a pose data set's."""
+    R = tracker_rotation(RNG.normal(size=(len(q), 3)))
+    return np.concatenate([RNG.normal(0, 300, (len(q), 3)) + [1500, 0, 0],
+                           ORIENTATION_SCALE * weight * R.reshape(len(q), 9)], axis=1)
+
+
+@pytest.mark.parametrize("kind", ["targets", "pose"])
+def test_jacobian_of_several_targets_and_of_poses_equals_central_differences(kind):
+    robot = load_robot("irb120")
+    q = RNG.uniform(robot.joint_limits[:, 0], robot.joint_limits[:, 1], (25, 6)) * 0.6
+    if kind == "targets":
+        model = build_model(robot, "position", q, RNG.normal(0, 300, (25, 9)) + 1500, targets=("a", "b", "c"))
+    else:
+        model = build_model(robot, "pose", q, _pose_rows(q, 2.5), orientation_weight=2.5)
+    values = model.values + RNG.normal(size=len(model.values)) * model.params.scale
+    pred, J = model.jacobian_full(values, q)
+    np.testing.assert_allclose(pred, model.predict_full(values, q), atol=1e-9)
+    np.testing.assert_allclose(model.predict_full(np.stack([values, values]), q)[1], pred, atol=1e-9)
+    assert np.abs(J - _central_differences(model, values, q)).max() <= 1e-6 * np.abs(J).max()
 
 
 def test_theta_column_is_the_joint_angle_derivative():

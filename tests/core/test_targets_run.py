@@ -25,34 +25,10 @@ def _joints(n):
     return RNG.uniform(ROBOT.joint_limits[:, 0], ROBOT.joint_limits[:, 1], (n, 6)) * 0.6
 
 
-def _central_differences(model, values, q):
-    J = np.zeros(model.predict_full(values, q).shape + (len(values),))
-    for k in range(len(values)):
-        h = 1e-4 if model.params.units[k] == "mm" else 1e-6
-        e = np.zeros_like(values)
-        e[k] = h
-        J[..., k] = (model.predict_full(values + e, q) - model.predict_full(values - e, q)) / (2 * h)
-    return J
-
-
 def _pose_rows(q, weight=1.0):
     R = tracker_rotation(RNG.normal(size=(len(q), 3)))
     return np.concatenate([RNG.normal(0, 300, (len(q), 3)) + [1500, 0, 0],
                            ORIENTATION_SCALE * weight * R.reshape(len(q), 9)], axis=1)
-
-
-@pytest.mark.parametrize("kind", ["targets", "pose"])
-def test_jacobian_of_several_targets_and_of_poses_equals_central_differences(kind):
-    q = _joints(25)
-    if kind == "targets":
-        model = build_model(ROBOT, "position", q, RNG.normal(0, 300, (25, 9)) + 1500, targets=("a", "b", "c"))
-    else:
-        model = build_model(ROBOT, "pose", q, _pose_rows(q, 2.5), orientation_weight=2.5)
-    values = model.values + RNG.normal(size=len(model.values)) * model.params.scale
-    pred, J = model.jacobian_full(values, q)
-    np.testing.assert_allclose(pred, model.predict_full(values, q), atol=1e-9)
-    np.testing.assert_allclose(model.predict_full(np.stack([values, values]), q)[1], pred, atol=1e-9)
-    assert np.abs(J - _central_differences(model, values, q)).max() <= 1e-6 * np.abs(J).max()
 
 
 def _truth_points(q, tools, R0, t0):
