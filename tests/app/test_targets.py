@@ -229,9 +229,15 @@ def test_the_templates_of_several_targets_and_poses_upload_as_they_are(svc):
     assert refused.status_code == 422 and refused.json()["detail"].startswith("fmt: the pose template is a CSV")
 
 
-def test_validation_on_several_targets_or_poses_is_refused_not_misscored(svc, long_jobs, pose_job, long_session,
-                                                                         pose_session):
-    for job_id, session in ((long_jobs[0], long_session), (pose_job, pose_session)):
+def test_validation_on_several_targets_or_poses_scores_each_target_and_the_orientation(svc, long_jobs, pose_job,
+                                                                                      long_session, pose_session):
+    for job_id, session, names in ((long_jobs[0], long_session, {"SMR1", "SMR2", "SMR3"}),
+                                   (pose_job, pose_session, {"tool"})):
         r = svc.client.post(f"/jobs/{job_id}/validate", json={"session_id": session["id"]})
-        assert r.status_code == 422 and "validation scores one target's positions" in r.json()["detail"], r.text
-    assert svc.client.get(f"/jobs/{pose_job}/validations").json()["count"] == 0
+        assert r.status_code == 201, r.text
+        report = r.json()["data"]
+        assert set(report["targets"]) == names and report["orientation"] is not None
+        after, nominal = report["metrics"]["all"]["rmse"], report["baseline"]["metrics"]["all"]["rmse"]
+        assert r.json()["rmse"] == after < nominal
+        assert report["orientation"]["metrics"]["all"]["rmse"] < report["orientation"]["nominal_metrics"]["all"]["rmse"]
+    assert svc.client.get(f"/jobs/{pose_job}/validations").json()["count"] == 1

@@ -248,10 +248,6 @@ def job_validate(db: SessionDep, job_id: IdPath, body: ValidateIn) -> Validation
     if ms.robot.key != job.session.robot.key:
         raise HTTPException(status_code=422, detail=f"session_id: session {ms.id} is robot {ms.robot.key!r}, "
                                                     f"the model is {job.session.robot.key!r}")
-    if ms.measurement == "pose" or ms.targets:
-        kind = "pose data" if ms.measurement == "pose" else f"{len(ms.targets)} targets"
-        raise HTTPException(status_code=422, detail=f"session_id: session {ms.id} has {kind}; validation scores "
-                                                    "one target's positions or cable lengths only (for now)")
     data = crud.dataset_of(db, session=ms)
     try:
         report = validate(model, data, keep_frame=body.keep_frame, sensor_moved=body.sensor_moved,
