@@ -118,6 +118,8 @@ class Compare:
     tied_job_ids: list[int]
     note: str | None
     raw: dict = field(repr=False)
+    targets: dict | None = None        # several targets: per target {"leader_job_id", "verdict", ...}
+    orientation: dict | None = None    # with an orientation error: the same for it
 
 
 @dataclass(frozen=True)
@@ -231,11 +233,14 @@ class ArmCal:
                measurement: str | None = None, tool: Sequence[float] | None = None,
                anchor: Sequence[float] | None = None, fix_anchor: bool = False, fix_tool: bool = False,
                fit_offset: bool = True, angle_unit: str | None = None, length_unit: str | None = None,
-               filename: str | None = None) -> Session:
+               filename: str | None = None, tools: dict[str, Sequence[float]] | None = None,
+               orientation_weight: float | str | None = None) -> Session:
         """Upload a session file (CSV or JSON, as for ``armcal calibrate``); a path or the bytes.
 
         ``tool`` (flange frame) and ``anchor`` (base frame) are mm guesses, fitted unless fixed;
-        units default to deg and mm (a JSON file's own).
+        ``tools`` a guess per target name (several targets); ``orientation_weight`` mm per degree
+        of a pose session's orientation residual, or ``"auto"``; units default to deg and mm (a
+        JSON file's own).
         """
         if isinstance(data, (str, Path)):
             path = Path(data)
@@ -251,6 +256,10 @@ class ArmCal:
             fields["tool"] = ",".join(str(float(v)) for v in tool)
         if anchor is not None:
             fields["anchor"] = ",".join(str(float(v)) for v in anchor)
+        if tools:
+            fields["tools"] = [f"{target}=" + ",".join(str(float(v)) for v in point) for target, point in tools.items()]
+        if orientation_weight is not None:
+            fields["orientation_weight"] = str(orientation_weight)
         r = self._call("POST", "/sessions", files={"file": (filename, content)}, data=fields)
         return Session.from_json(r.json())
 
@@ -324,7 +333,7 @@ class ArmCal:
         rows = [CompareRow(r["job_id"], r["algorithm"], r["status"], (r.get("test") or {}).get("rmse"),
                            (r.get("train") or {}).get("rmse"), r["best"], bool(r.get("tied"))) for r in d["rows"]]
         return Compare(rows, d.get("best_job_id"), d.get("leader_job_id"), d.get("verdict"),
-                       list(d.get("tied_job_ids") or []), d.get("note"), d)
+                       list(d.get("tied_job_ids") or []), d.get("note"), d, d.get("targets"), d.get("orientation"))
 
     def download_model(self, job: Job | int, path: str | Path | None = None) -> dict:
         """The job's calibrated model file (also written to ``path`` when given)."""
