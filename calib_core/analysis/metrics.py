@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from calib_core.models.measurement import kabsch, nearest_rotation
+
 
 def point_errors(measured: np.ndarray, predicted: np.ndarray) -> np.ndarray:
     """measured, predicted (N, dim) -> errors (N,), mm."""
@@ -61,24 +63,12 @@ def orientation_errors(measured: np.ndarray, predicted: np.ndarray, scale: float
     columns 3.. hold ``scale`` times a rotation matrix; a prediction that is not a rotation (a
     network's) counts as its nearest rotation."""
     A = np.asarray(measured, float)[:, 3:].reshape(-1, 3, 3) / scale
-    B = np.asarray(predicted, float)[:, 3:].reshape(-1, 3, 3) / scale
-    U, _, Vt = np.linalg.svd(B)
-    D = np.ones(B.shape[:-1])
-    D[..., 2] = np.sign(np.linalg.det(U @ Vt))
-    B = (U * D[..., None, :]) @ Vt
+    B = nearest_rotation(np.asarray(predicted, float)[:, 3:].reshape(-1, 3, 3) / scale)
     return rotation_angles(np.swapaxes(B, -1, -2) @ A)
 
 
 def frame_errors(measured: np.ndarray, predicted: np.ndarray) -> np.ndarray:
     """Flange orientation error (N,) deg from three or more targets per pose: the angle of the
     rotation that best (Kabsch) maps the predicted targets (N, K, 3) onto the measured ones."""
-    A = np.asarray(measured, float)
-    B = np.asarray(predicted, float)
-    A = A - A.mean(axis=1, keepdims=True)
-    B = B - B.mean(axis=1, keepdims=True)
-    H = np.swapaxes(B, 1, 2) @ A
-    U, _, Vt = np.linalg.svd(H)
-    D = np.ones((len(A), 3))
-    D[:, 2] = np.sign(np.linalg.det(np.swapaxes(Vt, 1, 2) @ np.swapaxes(U, 1, 2)))
-    R = np.swapaxes(Vt, 1, 2) @ (D[:, :, None] * np.swapaxes(U, 1, 2))
+    R, _ = kabsch(np.asarray(predicted, float), np.asarray(measured, float))
     return rotation_angles(R)
