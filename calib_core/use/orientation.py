@@ -10,19 +10,16 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from calib_core.io.errors import DatasetError
+from calib_core.io.orientation import ANGLE_COLUMNS as ANGLES
+from calib_core.io.orientation import QUATERNION_COLUMNS as QUATERNION
+from calib_core.io.orientation import QUATERNION_TOLERANCE, rotation_quaternions
 from calib_core.io.table import NumberTable
 from calib_core.models.frames import abc_to_matrix, matrix_to_abc
-
-QUATERNION = ("qw", "qx", "qy", "qz")
-ANGLES = ("rx", "ry", "rz")
-UNIT_TOLERANCE = 1e-3        # a quaternion whose norm is farther from 1 than this is refused
 
 
 def orientation_values(R: np.ndarray) -> np.ndarray:
     """``qw, qx, qy, qz, rx, ry, rz`` (N, 7) of rotations (N, 3, 3); angles deg, qw >= 0."""
-    x, y, z, w = Rotation.from_matrix(R).as_quat().T
-    q = np.column_stack([w, x, y, z]) * np.where(w < 0, -1.0, 1.0)[:, None]
-    return np.column_stack([q, matrix_to_abc(R)])
+    return np.column_stack([rotation_quaternions(R), matrix_to_abc(R)])
 
 
 def has_orientation(table: NumberTable) -> bool:
@@ -32,7 +29,7 @@ def has_orientation(table: NumberTable) -> bool:
 
 def read_orientations(table: NumberTable) -> np.ndarray:
     """Rotations (N, 3, 3) from ``qw, qx, qy, qz`` (normalised; refused when the norm is not within
-    :data:`UNIT_TOLERANCE` of 1) or ``rx, ry, rz`` (deg); errors name the line and the column."""
+    :data:`~calib_core.io.orientation.QUATERNION_TOLERANCE` of 1) or ``rx, ry, rz`` (deg); errors name the line and the column."""
     if table.has(QUATERNION) and table.has(ANGLES):
         raise DatasetError("header: give the orientation once, as qw, qx, qy, qz or as rx, ry, rz",
                            line=table.header_line)
@@ -43,7 +40,7 @@ def read_orientations(table: NumberTable) -> np.ndarray:
                            f"got {', '.join(table.header)}", line=table.header_line)
     q = table.values(QUATERNION)
     norm = np.linalg.norm(q, axis=1)
-    bad = np.flatnonzero(~(np.abs(norm - 1.0) <= UNIT_TOLERANCE))
+    bad = np.flatnonzero(~(np.abs(norm - 1.0) <= QUATERNION_TOLERANCE))
     if len(bad):
         raise DatasetError(f"qw, qx, qy, qz: not a unit quaternion (norm {norm[bad[0]]:.6g})",
                            row=int(bad[0]) + 1, line=int(table.lines[bad[0]]))
