@@ -138,11 +138,8 @@ def forward_jacobian(chain: Chain, kin: np.ndarray, joints: np.ndarray, tool: np
     R_flange : ndarray, shape (N, 3, 3)
         Flange orientation; d p / d tool = R_flange.
     """
-    cols, origin, axes, origins = _run(chain, kin, joints, record=True)
-    p = _tool_point(cols, origin, tool)
-    J = np.zeros((len(joints), 3, chain.n_params))
-    J[:, :, [step[0] for step in chain.steps]] = _step_derivatives(chain, p, axes, origins).transpose(1, 2, 0)
-    return p, J, np.stack(cols, axis=-1)
+    p, J, R, _ = forward_tools_jacobian(chain, kin, joints, np.asarray(tool, dtype=float)[None])
+    return p[:, 0], J[:, 0], R
 
 
 def forward_tools(chain: Chain, kin: np.ndarray, joints: np.ndarray, tools: np.ndarray):
