@@ -5,7 +5,9 @@ method: the joint fit of all reflectors and the one-reflector fit of each, score
 reflector's test rows; the paired differences joint - single per reflector over the seeds with
 the Nadeau-Bengio corrected t interval (random splits of one data set); the correlated pairs
 (|r| >= 0.9) of each one-reflector fit and their correlation in the joint fit, the condition
-numbers (unit columns) of both, and the flange orientation error before and after the joint fit.
+numbers (unit columns) of both and of the parameters both share (kinematics and tracker frame, the
+tool points projected out: the comparable pair, as the joint fit has two more tool points), and
+the flange orientation error before and after the joint fit.
 With ``--transfer``: another tool point, as a lab uses a calibration: fit on some reflectors,
 fit the held-out reflector's tool offset on ``--poses`` training poses (everything else held,
 :func:`calib_core.use.transfer.fit_tool`) and score it on the test rows; the fit on the other two
@@ -24,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from calib_core.analysis import stats
-from calib_core.analysis.observability import diagnose
+from calib_core.analysis.observability import diagnose, scaled_regressor, target_comparison
 from calib_core.calibrate import prepare, run_calibration
 from calib_core.io.lasertracker import read_lasertracker
 from calib_core.models.robots import load_robot
@@ -133,15 +135,23 @@ def identifiability(data, robot, seed: int) -> list[str]:
     """Correlations and condition numbers of the same candidates (only exact dependencies dropped),
     at the start of the fit, one reflector vs all."""
     spec = RunSpec.parse({"split": {"seed": seed}, "identify": {"drop_near_degenerate": "off"}})
-    rows = {}
+    rows, lines_sd = {}, []
     for names in [(n,) for n in data.target_names] + [data.target_names]:
         p = prepare(of_targets(data, names), robot, spec)
         d = diagnose(p.model, p.train.joints)
         R = np.asarray(d["correlation"], dtype=float)
         index = {name: i for i, name in enumerate(d["names"])}
         rows["+".join(names)] = (p.identifiability.condition_number, index, R)
+        sd = unit_noise_sd(p.model, p.train.joints)
+        lines_sd.append(f"  {'+'.join(names)}: r(a5, theta5) {R[index['a5'], index['theta5']]:+.3f}, "
+                        f"sd at 1 mm reading noise a5 {sd['a5']:.4f} mm, theta5 {np.degrees(sd['theta5']):.5f} deg")
     lines = [f"\nidentifiability (seed {seed}, drop_near_degenerate off: the same candidates; unit columns, "
              "at the start):"]
+    joint = prepare(of_targets(data, data.target_names), robot, spec)
+    for c in target_comparison(joint.model, joint.train.joints):
+        common = c["condition_number_common"]
+        lines.append(f"  {c['alone']} alone: condition of the kinematic and tracker parameters (tool points "
+                     f"projected out) {common['alone']:.1f} -> all together {common['joint']:.1f}")
     joint_cond, joint_index, joint_R = rows["+".join(data.target_names)]
     for name in data.target_names:
         cond, index, R = rows[name]
@@ -153,7 +163,16 @@ def identifiability(data, robot, seed: int) -> list[str]:
                     continue
                 rj = joint_R[joint_index[a], joint_index[b]]
                 lines.append(f"    kinematic pair ({a}, {b}) r {R[i, j]:+.3f} alone -> {rj:+.3f} together")
-    return lines
+    return lines + ["  the wrist pair in each fit:"] + lines_sd
+
+
+def unit_noise_sd(model, joints) -> dict:
+    """Least-squares standard deviation per identified parameter (its own unit: mm or rad) at 1 mm
+    of white reading noise: the square root of diag((J^T J)^-1)."""
+    G = scaled_regressor(model, joints)
+    scale = model.params.scale[model.mask]
+    sd = np.sqrt(np.diag(np.linalg.pinv(G.T @ G))) * scale
+    return dict(zip(model.names, sd))
 
 
 def report(method: str, results: list[dict], names: tuple) -> list[str]:

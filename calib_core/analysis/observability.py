@@ -90,6 +90,17 @@ def variance_inflation(G: np.ndarray) -> np.ndarray:
     return np.diag(np.linalg.pinv(Gs.T @ Gs)).copy()
 
 
+def common_condition(G: np.ndarray, common: np.ndarray) -> float:
+    """Condition number (unit columns) of the columns ``common`` (bool, n) of a regressor G (m, n)
+    once the other columns are projected out: how well the data determine those parameters with
+    the others free (the unit-diagonal Schur complement of G^T G, square-rooted)."""
+    A, B = G[:, common], G[:, ~common]
+    if B.shape[1]:
+        Q = np.linalg.qr(B)[0]
+        A = A - Q @ (Q.T @ A)
+    return indices(A)["condition_number_unit_columns"]
+
+
 def _joint(name: str) -> int | None:
     match = re.fullmatch(r"(?:a|d|theta|alpha|beta)(\d+)", name)
     return int(match.group(1)) if match else None
@@ -210,9 +221,12 @@ def target_comparison(model: CalibrationModel, joints: np.ndarray, values: np.nd
     Returns
     -------
     list of dict
-        ``{"alone", "condition_number_unit_columns": {"alone", "joint"}, "pairs", "summary"}``:
-        ``alone`` the target's name (a pose: ``"position only"``), the two condition numbers
-        (unit columns), ``pairs`` the pairs correlated beyond ``limit`` in the fit alone
+        ``{"alone", "condition_number_unit_columns": {"alone", "joint"}, "condition_number_common":
+        {"alone", "joint"}, "pairs", "summary"}``: ``alone`` the target's name (a pose:
+        ``"position only"``), the two condition numbers (unit columns) of each fit's own
+        parameters, the two of the parameters both fits share beyond the tool points and the tool
+        frame (kinematics and tracker frame, :func:`common_condition`; the comparable pair, as the
+        joint fit has more tool parameters), ``pairs`` the pairs correlated beyond ``limit`` in the fit alone
         (``{"a", "b", "r_alone", "r"}``, r in this fit, names as in this fit, strongest first)
         and ``summary`` a sentence.
     """
@@ -222,12 +236,15 @@ def target_comparison(model: CalibrationModel, joints: np.ndarray, values: np.nd
     G = _triangular(scaled_regressor(full, joints))
     R, joint_cond = correlation(G), indices(G)["condition_number_unit_columns"]
     index = {n: i for i, n in enumerate(full.names)}
+    shared = _shared(full)
+    joint_common = common_condition(G, shared)
     pose = full.measurement == "pose"
     out = []
     for target in ((None,) if pose else full.target_names):
         alone = full.position_model(target)
         G_alone = _triangular(scaled_regressor(alone, joints))
         R_alone, cond = correlation(G_alone), indices(G_alone)["condition_number_unit_columns"]
+        common = {"alone": common_condition(G_alone, _shared(alone)), "joint": joint_common}
         names = [_in_full(full, target, n) for n in alone.names]
         iu, ju = np.triu_indices(len(names), k=1)
         strong = np.flatnonzero(np.abs(R_alone[iu, ju]) > limit)
@@ -238,9 +255,15 @@ def target_comparison(model: CalibrationModel, joints: np.ndarray, values: np.nd
         what = "the orientation" if pose else f"all {full.n_targets} targets"
         separated = [p for p in pairs if abs(p["r"]) <= limit]
         shown = "; ".join(f"{p['a']}/{p['b']} r {p['r_alone']:+.3f} -> {p['r']:+.3f}" for p in pairs[:5])
-        summary = (f"{label}: condition number (unit columns) {cond:,.0f}, with {what} {joint_cond:,.0f}; "
+        summary = (f"{label}: condition number (unit columns) {cond:,.0f}, with {what} {joint_cond:,.0f} "
+                   f"(of the kinematic and tracker parameters: {common['alone']:,.0f} -> {common['joint']:,.0f}); "
                    + (f"{len(pairs)} pair(s) correlated beyond |r| {limit:g} alone, {len(separated)} separated "
                       f"with {what} ({shown})" if pairs else f"no pair correlated beyond |r| {limit:g} alone"))
         out.append({"alone": label, "condition_number_unit_columns": {"alone": cond, "joint": joint_cond},
-                    "pairs": pairs, "summary": summary})
+                    "condition_number_common": common, "pairs": pairs, "summary": summary})
     return out
+
+
+def _shared(model: CalibrationModel) -> np.ndarray:
+    """Of the identified parameters (bool, n): the ones that are not a tool point or the tool frame."""
+    return np.array([g not in ("tool", "tool_rotation") for g, m in zip(model.params.groups, model.mask) if m])

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from calib_core.analysis import metrics
-from calib_core.analysis.observability import diagnose
+from calib_core.analysis.observability import common_condition, diagnose, indices
 from calib_core.analysis.plausibility import judge
 from calib_core.calibrate import prepare, run_calibration, start_sources
 from calib_core.io.dataset import ORIENTATION_SCALE, Dataset
@@ -210,6 +210,36 @@ def test_diagnostics_say_which_pairs_the_other_targets_separate():
         assert not ({pair["a"], pair["b"]} & {"tool_x[B]", "tool_y[B]", "tool_z[B]"})
     assert "a5/theta5 r +1.000 -> +0.9" in a["summary"] and "with all 3 targets" in a["summary"]
     assert r.to_dict()["diagnostics"]["targets"][0]["alone"] == "A"
+
+
+def test_the_common_condition_number_is_that_of_the_schur_complement():
+    """common_condition against the textbook route: S = A'A - A'B (B'B)^-1 B'A of the shared
+    columns A with the others B free, scaled to a unit diagonal; cond(G) = sqrt(cond(S))."""
+    rng = np.random.default_rng(3)
+    G = rng.normal(size=(60, 7)) * np.array([1.0, 5.0, 0.2, 1.0, 3.0, 1.0, 0.5])
+    G[:, 5] = G[:, 0] + 0.05 * G[:, 5]            # a shared column nearly explained by another
+    common = np.array([True, True, True, False, False, True, False])
+    A, B = G[:, common], G[:, ~common]
+    S = A.T @ A - A.T @ B @ np.linalg.solve(B.T @ B, B.T @ A)
+    d = 1.0 / np.sqrt(np.diag(S))
+    assert common_condition(G, common) == pytest.approx(np.sqrt(np.linalg.cond(d[:, None] * S * d)), rel=1e-8)
+    assert common_condition(G, np.ones(7, bool)) == pytest.approx(
+        indices(G)["condition_number_unit_columns"], rel=1e-12)
+
+
+def test_the_other_targets_lower_the_condition_of_the_shared_parameters():
+    """The kinematic and tracker parameters (each fit's tool points projected out) of A (on the
+    flange axis) alone are ill-conditioned, with B and C tenfold better; the joint figure is the
+    same for every target. (Adding data cannot lower the information in any direction, but it can
+    raise a condition number: here C alone is 12.4, all three 12.7; the real data in
+    benchmarks/bench_targets.py.)"""
+    r = run("targets", "lm")
+    p = r.prepared
+    d = diagnose(p.model, p.train.joints, r.calibrator.result_.values)
+    common = {c["alone"]: c["condition_number_common"] for c in d["targets"]}
+    assert len({c["joint"] for c in common.values()}) == 1
+    assert common["A"]["alone"] > 10 * common["A"]["joint"]
+    assert "of the kinematic and tracker parameters" in d["targets"][0]["summary"]
 
 
 def test_diagnostics_of_a_pose_fit_compare_it_with_the_position_alone():
