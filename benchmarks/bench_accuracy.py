@@ -198,7 +198,25 @@ def targets(report: dict, which: str) -> str:
         excess = members["excess_over_best_member_percent"]
         lines.append(f"em {excess:+.2f} % against its best member {members['best_member']}: "
                      f"{'reached' if excess <= 2.0 else 'NOT reached'} (at most +2 %)")
+        own = next(r["test_rmse"] for r in report["rows"] if r["method"] == "em")
+        lines.append(chosen_elsewhere(np.asarray(own), members["member_test_rmse"]))
     return "\n".join(lines)
+
+
+def chosen_elsewhere(own: np.ndarray, by_member: dict) -> str:
+    """em (test RMSE per unit, (J,)) against the member chosen on the other half of the units, per
+    half: the best member picked after the fact on the same units is biased low (the best of M
+    noisy means); this pick is not."""
+    halves = np.array_split(np.arange(len(own)), 2)
+    names = list(by_member)
+    T = np.array([by_member[n] for n in names]).T          # (J, M)
+    parts, picked = [], np.zeros(len(own))
+    for h, other in ((halves[0], halves[1]), (halves[1], halves[0])):
+        best = int(np.argmin(T[other].mean(axis=0)))
+        picked[h] = T[h, best]
+        parts.append(f"{names[best]} on units {h[0] + 1}-{h[-1] + 1}")
+    return (f"em {100 * (own.mean() / picked.mean() - 1):+.2f} % against the member chosen on the other half "
+            f"of the units ({'; '.join(parts)}): {picked.mean():.4f} mm")
 
 
 def main() -> None:

@@ -72,7 +72,7 @@ def one_seed(data, robot, method: str, seed: int, identify: str) -> dict:
     spec = RunSpec.parse({"split": {"seed": seed}, "method": {"key": method},
                           "identify": {"drop_near_degenerate": identify}})
     joint = run_calibration(data, robot, spec)
-    out = {"joint": {}, "single": {}, "pairs": {}, "orientation": joint.orientation_metrics(),
+    out = {"joint": {}, "single": {}, "joint_train": {}, "single_train": {}, "pairs": {}, "orientation": joint.orientation_metrics(),
            "condition": {"joint": condition(joint)}, "n_test": len(joint.prepared.test),
            "n_train": len(joint.prepared.train)}
     joint_r = correlations(joint)
@@ -81,6 +81,8 @@ def one_seed(data, robot, method: str, seed: int, identify: str) -> dict:
         assert np.array_equal(single.prepared.test_index, joint.prepared.test_index)
         out["joint"][name] = rmse(joint.target_errors["after"]["test"][:, k])
         out["single"][name] = rmse(single.errors["after"]["test"])
+        out["joint_train"][name] = rmse(joint.target_errors["after"]["train"][:, k])
+        out["single_train"][name] = rmse(single.errors["after"]["train"])
         out["condition"][name] = condition(single)
         out["pairs"][name] = [(a, b, r, joint_r.get((in_joint(a, name), in_joint(b, name)),
                                                    joint_r.get((in_joint(b, name), in_joint(a, name)))))
@@ -188,6 +190,10 @@ def report(method: str, results: list[dict], names: tuple) -> list[str]:
         lines.append(f"{name:<10}{np.mean(single):>9.4f}{np.mean(joint):>9.4f}{d['mean']:>+14.4f}"
                      f"{interval:>22}{d['wins']:>4}/{d['n']:<2}"
                      f"{d['p_value']:>7.3g}")
+    lines.append("training rows (what the one-reflector fit minimises; the joint fit minimises the sum over "
+                 "the reflectors), joint - single, mean over seeds: "
+                 + ", ".join(f"{name} {np.mean([r['joint_train'][name] - r['single_train'][name] for r in results]):+.4f}"
+                             for name in names))
     lines.append("\ncondition number (unit columns) at the start / at the estimate, mean over seeds:")
     for key in ("joint",) + tuple(names):
         start = np.mean([r["condition"][key][0] for r in results])

@@ -165,6 +165,7 @@ def benchmark(sessions: Callable[[int], tuple[Dataset, RobotModel, RunSpec]] | N
             best_key = min(by_key, key=lambda k: np.mean(by_key[k]))
             ensemble_members[method] = {
                 "members": {k: stats.spread(v) for k, v in by_key.items()},
+                "member_test_rmse": {k: [float(x) for x in v] for k, v in by_key.items()},
                 "best_member": best_key,
                 "excess_over_best_member_percent": float(100 * (own.mean() / np.mean(by_key[best_key]) - 1)),
             }
