@@ -434,52 +434,6 @@ JOB_PLOTS = {"errors": point_errors, "histogram": histogram, "ecdf": ecdf, "para
 COMPARE_PLOTS = {"bars": compare_bars, "errors": compare_errors, "ecdf": compare_ecdf, "rounds": compare_rounds}
 
 
-# --- sessions --------------------------------------------------------------------------------
-
-def session_positions(title: str, xyz: np.ndarray, split: list | None, measured: np.ndarray | None,
-                      measurement: str) -> dict:
-    """3-D scatter of the nominal tool positions (base frame, mm); coloured by the cable length
-    (cable sessions) or by the split."""
-    fig = go.Figure()
-    hover = "x %{x:.1f} mm<br>y %{y:.1f} mm<br>z %{z:.1f} mm<br>point %{customdata}"
-    idx = np.arange(len(xyz))
-    if measurement == "cable" and measured is not None:
-        fig.add_trace(go.Scatter3d(x=xyz[:, 0], y=xyz[:, 1], z=xyz[:, 2], mode="markers", customdata=idx,
-                                   name="tool point", marker={"size": 3, "color": measured[:, 0],
-                                                              "colorscale": "Viridis",
-                                                              "colorbar": {"title": {"text": "L [mm]"}}},
-                                   hovertemplate=hover + "<br>L %{marker.color:.2f} mm<extra></extra>"))
-    else:
-        groups = [("all", np.ones(len(xyz), bool))] if split is None else \
-            [(s, np.array([v == s for v in split])) for s in ("train", "test")]
-        for name, sel in groups:
-            if sel.any():
-                fig.add_trace(go.Scatter3d(x=xyz[sel, 0], y=xyz[sel, 1], z=xyz[sel, 2], mode="markers",
-                                           customdata=idx[sel], name=name,
-                                           marker={"size": 3, "color": "#4e79a7" if name != "test" else "#e15759"},
-                                           hovertemplate=hover + "<extra>" + name + "</extra>"))
-    _style(fig, title=title, scene={"xaxis_title": "x [mm]", "yaxis_title": "y [mm]", "zaxis_title": "z [mm]",
-                                    "aspectmode": "data"})
-    fig.update_layout(margin={"l": 10, "r": 10, "t": 40, "b": 10}, scene_camera={"eye": {"x": 1.5, "y": 1.5, "z": 1.1}})
-    return figure_json(fig)
-
-
-def session_measurements(title: str, measured: np.ndarray, split: list | None, measurement: str) -> dict:
-    """The measurement per point (cable length, or x/y/z), WebGL, test points as open diamonds."""
-    fig = go.Figure()
-    idx = np.arange(len(measured))
-    labels = ["L"] if measurement == "cable" else ["x", "y", "z"]
-    palette = ["#4e79a7", "#f28e2b", "#59a14f"]
-    for c, label in enumerate(labels):
-        symbols = None if split is None else ["diamond-open" if s == "test" else "circle" for s in split]
-        fig.add_trace(go.Scattergl(x=idx, y=measured[:, c], mode="markers", name=f"{label} [mm]",
-                                   marker={"size": 5, "color": palette[c], "symbol": symbols},
-                                   hovertemplate="point %{x}: %{y:.3f} mm<extra>" + label + "</extra>"))
-    ytitle = "cable length L [mm]" if measurement == "cable" else "measured position [mm]"
-    _style(fig, title=title, xaxis_title="point index", yaxis_title=ytitle)
-    return figure_json(fig)
-
-
 # --- errors over the workspace, validations ---------------------------------------------------
 
 def workspace_figure(title: str, xyz: np.ndarray, errors: np.ndarray, split: list | None,

@@ -236,16 +236,20 @@ async function main() {
   }
   const s = summary.session;
   document.title = `${s.name} · ArmCal`;
-  const cableOrPos = s.measurement === "cable" ? "cable length per point" : "measured position per point";
+  const cableOrPos = s.measurement === "cable" ? "cable length per point"
+    : s.measurement === "pose" ? "measured pose per point: position [mm] and orientation rx, ry, rz [deg]"
+      : s.targets ? `measured position of each target (${s.targets.join(", ")}) per point` : "measured position per point";
+  const toolNote = s.targets ? "Base frame, nominal model with each target's tool point (given, or guessed from the data). Drag to rotate."
+    : "Base frame, nominal model with the tool guess. Drag to rotate.";
   app.replaceChildren(
     h("p", { class: "crumbs" }, h("a", { href: "/" }, "Sessions"), " / session ", s.id),
     h("h1", {}, s.name),
     h("div", { class: "grid" }, summaryCard(summary),
       h("section", { class: "card", "aria-labelledby": "pos-h" }, h("h2", { id: "pos-h" }, "Nominal tool positions"),
-        h("p", { class: "small muted", style: "margin:0" }, s.measurement === "cable" ? "Base frame, nominal model with the tool guess; colour: measured cable length L [mm]. Drag to rotate." : "Base frame, nominal model with the tool guess. Drag to rotate."),
+        h("p", { class: "small muted", style: "margin:0" }, s.measurement === "cable" ? "Base frame, nominal model with the tool guess; colour: measured cable length L [mm]. Drag to rotate." : toolNote),
         plotBox("plot-positions", "3-D scatter of the nominal tool positions", { tall: true }))),
     h("section", { class: "card", "aria-labelledby": "meas-h" }, h("h2", { id: "meas-h" }, cableOrPos[0].toUpperCase() + cableOrPos.slice(1)),
-      plotBox("plot-measurements", cableOrPos)),
+      plotBox("plot-measurements", cableOrPos, { tall: !!s.targets || s.measurement === "pose" })),
     calibrateForm(s, algos, () => refreshJobs(algos)),
     h("section", { class: "card", "aria-labelledby": "runs-h" },
       h("div", { class: "toolbar" }, h("h2", { id: "runs-h", style: "margin:0" }, "Runs"),

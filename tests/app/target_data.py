@@ -2,8 +2,8 @@
 
 ``long_csv``: the real IRB120 laser-tracker poses (../shared/data/irb120-lasertracker, SMR1-3)
 as the long CSV ``q1..q6, target, x, y, z, split``; ``pose_csv``: 6-DoF pose rows ``q1..q6, x,
-y, z, qw, qx, qy, qz`` simulated from the nominal IRB120 with a known kinematic error, tool frame
-and tracker frame.
+y, z, qw, qx, qy, qz`` (or ``rx, ry, rz`` in degrees) simulated from the nominal IRB120 with a
+known kinematic error, tool frame and tracker frame.
 """
 from __future__ import annotations
 
@@ -63,13 +63,22 @@ def simulated_poses(n: int = 120, seed: int = 0, noise_mm: float = 0.02, noise_d
     return np.degrees(joints), positions, rotations
 
 
-def pose_csv(path: Path, n: int = 120, seed: int = 0) -> Path:
-    """Simulated pose rows ``q1..q6, x, y, z, qw, qx, qy, qz`` (deg, mm)."""
+def pose_csv(path: Path, n: int = 120, seed: int = 0, orientation: str = "quaternion") -> Path:
+    """Simulated pose rows ``q1..q6, x, y, z`` and ``qw, qx, qy, qz`` (``orientation='quaternion'``)
+    or ``rx, ry, rz`` (``'angles'``: deg, XYZ fixed axes, ``R = Rz Ry Rx``); deg, mm."""
     joints, positions, rotations = simulated_poses(n, seed)
-    quaternions = Rotation.from_matrix(rotations).as_quat()[:, [3, 0, 1, 2]]      # w first
+    if orientation == "quaternion":
+        columns, values = ["qw", "qx", "qy", "qz"], Rotation.from_matrix(rotations).as_quat()[:, [3, 0, 1, 2]]
+    else:
+        columns, values = ["rx", "ry", "rz"], pose_angles(rotations)
     with path.open("w", newline="") as file:
         writer = csv.writer(file)
-        writer.writerow([f"q{j}" for j in range(1, 7)] + ["x", "y", "z", "qw", "qx", "qy", "qz"])
-        for row in np.hstack([joints, positions, quaternions]):
+        writer.writerow([f"q{j}" for j in range(1, 7)] + ["x", "y", "z"] + columns)
+        for row in np.hstack([joints, positions, values]):
             writer.writerow([repr(float(v)) for v in row])
     return path
+
+
+def pose_angles(rotations: np.ndarray) -> np.ndarray:
+    """``rx, ry, rz`` (N, 3) deg of rotations (N, 3, 3) about the fixed axes x, y, z (scipy's)."""
+    return Rotation.from_matrix(rotations).as_euler("xyz", degrees=True)

@@ -11,9 +11,10 @@ from fastapi.responses import JSONResponse, Response
 from sqlalchemy import func, select
 
 from calib_core.io.writer import write_csv
-from calib_core.models.kinematics import Chain, forward
+from calib_core.models.kinematics import Chain, forward_tools
+from calib_core.models.measurement import build_model
 
-from ... import crud, plots
+from ... import crud, session_plots
 from ...models import FILENAME_MAX, NAME_MAX, CalibrationJob, CalibrationResult, MeasurementSession, Robot, Sample
 from ...schemas import SamplePublic, SamplesPublic, SessionPublic, SessionsPublic
 from ...spec_rows import session_setup, setup_row
@@ -208,12 +209,17 @@ def _session_arrays(db, ms: MeasurementSession):
     return joints, values, split
 
 
-def _nominal_tool_points(ms: MeasurementSession, joints: np.ndarray) -> np.ndarray:
-    """Tool points (N, 3) mm in the base frame of the nominal model with the session's tool guess."""
+def _nominal_points(ms: MeasurementSession, joints: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Target points (N, K, 3) mm in the base frame of the nominal model with the session's tool
+    guess: one target's (else the robot file's tool point), or every target's, those without a
+    guess guessed from the data as a run's start model does (``build_model``)."""
     robot = crud.robot_model(ms.robot)
-    guess = session_setup(ms).tool
-    tool = np.asarray(guess if guess is not None else robot.tool, dtype=float)
-    return forward(Chain.from_robot(robot), robot.parameter_vector, joints, tool)
+    setup = session_setup(ms)
+    if ms.targets is None:
+        tools = np.asarray(setup.tool if setup.tool is not None else robot.tool, dtype=float)[None]
+    else:
+        tools = build_model(robot, ms.measurement, joints, values, tool=setup.tool_guess(), targets=ms.targets).tools
+    return forward_tools(Chain.from_robot(robot), robot.parameter_vector, joints, tools)[1]
 
 
 def _range(values: np.ndarray) -> dict:
@@ -224,13 +230,13 @@ def _range(values: np.ndarray) -> dict:
 def read_session_summary(db: SessionDep, session_id: IdPath) -> dict:
     """Points and split (``null`` counts: the split is drawn per job from its ``test_fraction``),
     joint ranges [deg], measurement ranges [mm] (``x[NAME]`` per target; a pose's position),
-    nominal tool point ranges [mm], jobs by state."""
+    nominal tool point ranges [mm] (``x[NAME]`` per target), jobs by state."""
     ms = get_session_or_404(db, session_id)
     joints, values, split = _session_arrays(db, ms)
     degrees = np.degrees(joints)
-    labels = ["L"] if ms.measurement == "cable" else \
-        [f"{c}[{t}]" for t in ms.targets for c in "xyz"] if ms.targets else ["x", "y", "z"]
-    xyz = _nominal_tool_points(ms, joints) if len(joints) else np.zeros((0, 3))
+    point_labels = [f"{c}[{t}]" for t in ms.targets for c in "xyz"] if ms.targets else ["x", "y", "z"]
+    labels = ["L"] if ms.measurement == "cable" else point_labels
+    xyz = _nominal_points(ms, joints, values).reshape(len(joints), -1) if len(joints) else np.zeros((0, 3))
     jobs = dict(db.execute(select(CalibrationJob.status, func.count()).where(CalibrationJob.session_id == ms.id)
                            .group_by(CalibrationJob.status)).all())
     return {
@@ -240,7 +246,7 @@ def read_session_summary(db: SessionDep, session_id: IdPath) -> dict:
                   "test": None if split is None else split.count("test"), "from_file": split is not None},
         "joints_deg": [{"name": f"q{j + 1}", "unit": "deg", **_range(degrees[:, j])} for j in range(ms.n_joints)],
         "measurements_mm": [{"name": name, "unit": "mm", **_range(values[:, c])} for c, name in enumerate(labels)],
-        "tool_points_mm": [{"name": name, "unit": "mm", **_range(xyz[:, c])} for c, name in enumerate("xyz")],
+        "tool_points_mm": [{"name": name, "unit": "mm", **_range(xyz[:, c])} for c, name in enumerate(point_labels)],
         "jobs": jobs,
     }
 
@@ -250,18 +256,22 @@ SESSION_PLOTS = ("positions", "measurements")
 
 @router.get("/{session_id}/plots/{kind}")
 def session_plot(db: SessionDep, session_id: IdPath, kind: str) -> JSONResponse:
-    """A Plotly figure: ``positions`` (3-D scatter of the nominal tool points, coloured by the cable
-    length or the split) or ``measurements`` (cable length or x/y/z per point)."""
+    """A Plotly figure: ``positions`` (3-D scatter of the nominal points of every target, coloured
+    by the cable length, the split or the target) or ``measurements`` (cable length, x/y/z of every
+    target, or a pose's position and orientation rx/ry/rz in degrees, per point)."""
     if kind not in SESSION_PLOTS:
         raise HTTPException(status_code=404, detail=f"kind: unknown plot {kind!r}; known: {', '.join(SESSION_PLOTS)}")
     ms = get_session_or_404(db, session_id)
-    joints, values, split = _session_arrays(db, ms)
+    dataset = crud.dataset_of(db, session=ms)
+    split = None if dataset.split is None else list(dataset.split)
     if kind == "positions":
-        xyz = _nominal_tool_points(ms, joints)
-        what = "cable length" if ms.measurement == "cable" else ("split" if split else "points")
-        fig = plots.session_positions(f"nominal tool positions (base frame), coloured by {what}", xyz, split,
-                                      values, ms.measurement)
+        points = _nominal_points(ms, dataset.joints, dataset.measurements)
+        what = "cable length" if ms.measurement == "cable" else ("target" if ms.targets else
+                                                                 "split" if split else "points")
+        fig = session_plots.session_positions(f"nominal tool positions (base frame), coloured by {what}", points,
+                                              split, dataset.measurements, ms.measurement, ms.targets)
     else:
-        title = "cable length per point" if ms.measurement == "cable" else "measured position per point"
-        fig = plots.session_measurements(title, values, split, ms.measurement)
+        title = {"cable": "cable length per point", "pose": "measured pose per point"}.get(
+            ms.measurement, "measured position per point")
+        fig = session_plots.session_measurements(title, dataset)
     return JSONResponse(fig)
