@@ -10,6 +10,14 @@ function poseCsv(joints) {
   return [header, ...joints.map((row) => row.map((v) => v.toFixed(6)).join(","))].join("\n") + "\n";
 }
 
+/** What each planned pose reads (its information counts all of them). */
+function readingsText(plan) {
+  const per = `${plan.readings_per_pose} reading${plan.readings_per_pose > 1 ? "s" : ""} per pose`;
+  if (plan.measurement === "pose") return `Pose data: ${per} (position and orientation, the orientation at ${fmt(plan.orientation_weight, 3)} mm per degree).`;
+  if (plan.targets && plan.targets.length > 1) return `${plan.targets.length} targets (${plan.targets.join(", ")}): ${per}.`;
+  return `${plan.measurement === "cable" ? "Cable" : "Position"} data: ${per}.`;
+}
+
 function field(id, label, input, hint) {
   return h("div", { class: "field" }, h("label", { for: id }, label), input, hint ? h("span", { class: "hint", id: `${id}-hint` }, hint) : null);
 }
@@ -29,7 +37,8 @@ export function planCard(session) {
   const form = h("form", { id: "plan-form", novalidate: true },
     h("div", { class: "grid" },
       field("plan-n", "number of new poses", n),
-      field("plan-floor", "floor height [mm]", floor, "the tool point stays above this base-frame height"),
+      field("plan-floor", "floor height [mm]", floor, session.targets ? "every target's point stays above this base-frame height"
+        : "the tool point stays above this base-frame height"),
       field("plan-criterion", "criterion", criterion, "D maximises log det of the information, A minimises the mean variance"),
       field("plan-model", "plan for the fit", model, "physical: also phys's gravity compliance and joint harmonics"),
       cable ? field("plan-cable-lo", "shortest cable [mm]", lo) : null,
@@ -46,6 +55,7 @@ export function planCard(session) {
       const csv = URL.createObjectURL(new Blob([poseCsv(plan.joints_deg)], { type: "text/csv" }));
       out.replaceChildren(
         h("p", { class: "small" }, `${plan.joints_deg.length} poses added to the ${plan.n_existing} measured ones, for ${plan.names.length} identified parameters; the random column adds as many random poses within the same limits.`),
+        h("p", { class: "small", id: "plan-readings" }, readingsText(plan)),
         h("table", { id: "plan-indices" },
           h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "index (session + new poses)"), h("th", { class: "num", scope: "col" }, "plan"), h("th", { class: "num", scope: "col" }, "random"))),
           h("tbody", {}, ROWS.map(([k, label]) => h("tr", { dataset: { index: k } }, h("th", { scope: "row" }, label),
