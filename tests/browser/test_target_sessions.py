@@ -45,14 +45,16 @@ def test_the_session_page_draws_every_target(page, sessions):
 
 def test_the_pose_session_page_draws_the_position_and_the_orientation(page, sessions):
     traces = _drawn_measurements(page, sessions["pose"])
-    assert traces == [[name, "scattergl"] for name in ("x [mm]", "y [mm]", "z [mm]", "rx [deg]", "ry [deg]", "rz [deg]")]
+    names = ("x [mm]", "y [mm]", "z [mm]", "rx [deg]", "ry [deg]", "rz [deg]")
+    assert traces == [[name, "scattergl"] for name in names]
     assert page.page.locator("#plot-measurements g.annotation").count() == 2        # position, orientation
     page.screenshot("session-pose-1280")
 
 
 @pytest.mark.parametrize("kind, readings", [
     ("smr", "3 targets (SMR1, SMR2, SMR3): 9 readings per pose."),
-    ("pose", "Pose data: 6 readings per pose (position and orientation, the orientation at {weight:.3f} mm per degree)."),
+    ("pose", "Pose data: 6 readings per pose (position and orientation, the orientation at {weight:.3f} mm per "
+             "degree)."),
 ])
 def test_the_session_page_plans_every_target_and_a_pose(page, web, sessions, kind, readings):
     """The page's plan (n x 3000 candidates: a plan job on the worker) is the API's, and says what
