@@ -70,20 +70,23 @@ def session_positions(title: str, points: np.ndarray, split, measured: np.ndarra
     return figure_json(fig)
 
 
-def measurement_panels(dataset: Dataset) -> list[tuple[str, list[tuple[str, np.ndarray, str]]]]:
-    """What the measurement figure draws: ``(panel title, [(trace name, values (N,), unit), ...])``
-    per panel. Cable: L; one target: x, y, z; several: x, y, z of each target (``SMR1 x`` ...); a
-    pose: the position and the orientation ``rx, ry, rz`` in degrees."""
+def measurement_panels(dataset: Dataset) -> list[tuple[str, str, list[tuple[str, np.ndarray, str]]]]:
+    """What the measurement figure draws: ``(panel title, y axis title, [(trace name, values (N,),
+    unit), ...])`` per panel. Cable: L; one target: x, y, z; several: x, y, z of each target
+    (``SMR1 x`` ...); a pose: the position and the orientation ``rx, ry, rz`` in degrees."""
     if dataset.measurement == "cable":
-        return [("cable length L [mm]", [("L [mm]", dataset.measurements[:, 0], "mm")])]
+        return [("", "cable length L [mm]", [("L [mm]", dataset.measurements[:, 0], "mm")])]
     points = dataset.points()
     if dataset.measurement == "pose":
         angles = matrix_to_abc(dataset.rotations())
-        return [("position [mm]", [(f"{c} [mm]", points[:, 0, a], "mm") for a, c in enumerate("xyz")]),
-                ("orientation [deg]", [(f"{c} [deg]", angles[:, a], "deg") for a, c in enumerate(ANGLE_COLUMNS)])]
+        return [("position x, y, z", "position [mm]",
+                 [(f"{c} [mm]", points[:, 0, a], "mm") for a, c in enumerate("xyz")]),
+                ("orientation rx, ry, rz (XYZ fixed axes)", "orientation [deg]",
+                 [(f"{c} [deg]", angles[:, a], "deg") for a, c in enumerate(ANGLE_COLUMNS)])]
     if dataset.targets is None:
-        return [("measured position [mm]", [(f"{c} [mm]", points[:, 0, a], "mm") for a, c in enumerate("xyz")])]
-    return [(f"{target} [mm]", [(f"{target} {c}", points[:, k, a], "mm") for a, c in enumerate("xyz")])
+        return [("", "measured position [mm]", [(f"{c} [mm]", points[:, 0, a], "mm") for a, c in enumerate("xyz")])]
+    return [(f"{target}: x, y, z", "position [mm]",
+             [(f"{target} {c}", points[:, k, a], "mm") for a, c in enumerate("xyz")])
             for k, target in enumerate(dataset.targets)]
 
 
@@ -94,10 +97,10 @@ def session_measurements(title: str, dataset: Dataset) -> dict:
     single = len(panels) == 1
     fig = go.Figure() if single else make_subplots(rows=len(panels), cols=1, shared_xaxes=True,
                                                    vertical_spacing=0.3 / len(panels),
-                                                   subplot_titles=[t for t, _ in panels])
+                                                   subplot_titles=[t for t, _, _ in panels])
     idx = np.arange(len(dataset))
     symbols = None if dataset.split is None else ["diamond-open" if s == "test" else "circle" for s in dataset.split]
-    for row, (panel, traces) in enumerate(panels, start=1):
+    for row, (_, axis_title, traces) in enumerate(panels, start=1):
         where = {} if single else {"row": row, "col": 1}
         for c, (name, values, unit) in enumerate(traces):
             label = name.partition(" [")[0]
@@ -106,9 +109,9 @@ def session_measurements(title: str, dataset: Dataset) -> dict:
                                        hovertemplate=f"point %{{x}}: %{{y:.3f}} {unit}<extra>{label}</extra>"),
                           **where)
         if not single:
-            fig.update_yaxes(title_text=panel, row=row, col=1)
+            fig.update_yaxes(title_text=axis_title, row=row, col=1)
     if single:
-        _style(fig, title=title, xaxis_title="point index", yaxis_title=panels[0][0])
+        _style(fig, title=title, xaxis_title="point index", yaxis_title=panels[0][1])
     else:
         fig.update_xaxes(title_text="point index", row=len(panels), col=1)
         _style(fig, title=title, height=120 + PANEL_HEIGHT * len(panels))

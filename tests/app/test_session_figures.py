@@ -46,7 +46,7 @@ def test_the_measurement_figure_draws_x_y_z_of_every_target(svc, sessions):
     assert [t["name"] for t in fig["data"]] == [f"{t} {c}" for t in TARGETS for c in "xyz"]
     assert {t["type"] for t in fig["data"]} == {"scattergl"}
     assert [t["yaxis"] for t in fig["data"]] == [axis for axis in ("y", "y2", "y3") for _ in range(3)]
-    assert [a["text"] for a in fig["layout"]["annotations"]] == [f"{t} [mm]" for t in TARGETS]
+    assert [a["text"] for a in fig["layout"]["annotations"]] == [f"{t}: x, y, z" for t in TARGETS]
     points = data.points()                                                  # (N, 3, 3) mm
     for i, trace in enumerate(fig["data"]):
         assert np.allclose(_decoded(trace["y"]), points[:, i // 3, i % 3], rtol=0, atol=1e-9), trace["name"]
