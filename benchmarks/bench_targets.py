@@ -27,6 +27,7 @@ import numpy as np
 
 from calib_core.analysis import stats
 from calib_core.analysis.observability import diagnose, scaled_regressor, target_comparison
+from calib_core.methods.least_squares import covariance
 from calib_core.calibrate import prepare, run_calibration
 from calib_core.io.lasertracker import read_lasertracker
 from calib_core.models.robots import load_robot
@@ -170,10 +171,9 @@ def identifiability(data, robot, seed: int) -> list[str]:
 
 def unit_noise_sd(model, joints) -> dict:
     """Least-squares standard deviation per identified parameter (its own unit: mm or rad) at 1 mm
-    of white reading noise: the square root of diag((J^T J)^-1)."""
+    of white reading noise: the square root of diag((J^T J)^-1) (least_squares.covariance at s^2 = 1)."""
     G = scaled_regressor(model, joints)
-    scale = model.params.scale[model.mask]
-    sd = np.sqrt(np.diag(np.linalg.pinv(G.T @ G))) * scale
+    sd = np.sqrt(np.diag(covariance(G, np.ones(1), 1))) * model.params.scale[model.mask]
     return dict(zip(model.names, sd))
 
 
