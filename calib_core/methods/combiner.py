@@ -5,8 +5,11 @@
   fold is a part of the workspace the other folds did not cover and the out-of-fold predictions
   include extrapolation);
 * :func:`convex_weights` fits ``a >= 0, sum a = 1`` to out-of-fold predictions;
+* :func:`member_prior` is what the stack shrinks towards: equal shares for groups of members whose
+  out-of-fold predictions nearly coincide (``ALIKE``), split equally inside a group, so that
+  near-copies of one model (lm, ekf, ekf+svm) are not counted as independent opinions;
 * :func:`stack_losses` cross-validates the combiner itself over the points (no member refitted):
-  per point, the squared error of the convex combination shrunk towards equal weights by each
+  per point, the squared error of the convex combination shrunk towards the prior by each
   share of ``SHRINKAGES``;
 * :func:`choose` is the discrete super learner: every member alone and the stack are candidates;
   the stack keeps its shrinkage by the one-standard-error rule, and a member replaces the stack
@@ -22,8 +25,11 @@ from scipy.optimize import nnls
 from calib_core.methods.inner_validation import cv_folds
 from calib_core.methods.rbf import kmeans
 
-# Shares of the fitted weights the stack may keep (the rest is equal weights).
+# Shares of the fitted weights the stack may keep (the rest is the prior of member_prior).
 SHRINKAGES = (0.0, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
+# Members closer than this (RMS difference of their out-of-fold predictions over the RMS error of
+# their mean) form one group of the prior.
+ALIKE = 0.3
 
 
 def joint_blocks(joints: np.ndarray, weight: np.ndarray, k: int, rng: np.random.Generator) -> list[np.ndarray]:
@@ -65,15 +71,43 @@ def point_losses(predictions: np.ndarray, target: np.ndarray, weight: np.ndarray
     return weight * np.sum((target - predictions) ** 2, axis=-1)
 
 
+def member_groups(predictions: np.ndarray, target: np.ndarray, weight: np.ndarray,
+                  alike: float = ALIKE) -> np.ndarray:
+    """Group label (M,) of each member: single linkage of the members whose predictions (M, N, dim)
+    differ by less than ``alike`` times the RMS error of their mean (weights (N,))."""
+    m = len(predictions)
+    scale = np.sqrt(np.sum(weight * np.sum((target - predictions.mean(axis=0)) ** 2, axis=-1)))
+    diff = np.sqrt(np.einsum("n,abn->ab", weight, np.sum((predictions[:, None] - predictions[None]) ** 2, axis=-1)))
+    near = diff <= alike * max(float(scale), 1e-300)
+    label = np.full(m, -1)
+    for start in range(m):
+        if label[start] >= 0:
+            continue
+        label[start], todo = start, [start]
+        while todo:
+            j = todo.pop()
+            for k in np.flatnonzero(near[j] & (label < 0)):
+                label[k] = start
+                todo.append(k)
+    return np.unique(label, return_inverse=True)[1]
+
+
+def member_prior(groups: np.ndarray) -> np.ndarray:
+    """Prior weights (M,) from group labels (M,): each group an equal share, split equally in it."""
+    size = np.bincount(groups)
+    return 1.0 / (len(size) * size[groups])
+
+
 def stack_losses(predictions: np.ndarray, target: np.ndarray, weight: np.ndarray,
-                 rng: np.random.Generator, folds: int = 10) -> np.ndarray:
+                 rng: np.random.Generator, folds: int = 10, prior: np.ndarray | None = None) -> np.ndarray:
     """Cross-validated per-point losses (L, N) of the shrunk stack, one row per ``SHRINKAGES``.
 
     The points (all of non-zero weight) are cut into ``folds`` folds by ``rng``; convex weights
-    fitted on the other folds, shrunk ``lam * a + (1 - lam) / M``, predict each held-out point.
+    fitted on the other folds, shrunk ``lam * a + (1 - lam) * prior`` (equal weights unless given),
+    predict each held-out point.
     """
     m, n = predictions.shape[:2]
-    equal = np.full(m, 1.0 / m)
+    equal = np.full(m, 1.0 / m) if prior is None else prior
     lams = np.array(SHRINKAGES)
     loss = np.zeros((len(lams), n))
     for fold in np.array_split(rng.permutation(n), min(folds, n)):
@@ -94,10 +128,11 @@ def one_standard_error(loss: np.ndarray) -> int:
 
 
 def choose(predictions: np.ndarray, target: np.ndarray, weight: np.ndarray, rng: np.random.Generator,
-           margin: float = 1.0) -> dict:
+           margin: float = 1.0, alike_groups: bool = True) -> dict:
     """The discrete super learner over out-of-fold predictions (M, N, dim) of M members.
 
-    Candidates: the stack (convex weights shrunk by the one-standard-error share) and each
+    Candidates: the stack (convex weights shrunk towards :func:`member_prior` by the
+    one-standard-error share; with ``alike_groups=False`` towards equal weights per member) and each
     member alone. The member with the lowest mean loss replaces the stack when its paired
     difference to the stack's cross-validated loss is below ``-margin`` standard errors.
 
@@ -105,17 +140,20 @@ def choose(predictions: np.ndarray, target: np.ndarray, weight: np.ndarray, rng:
     -------
     dict
         ``{"weights" (M,), "choice" ('stack' or a member index), "shrinkage", "stack_loss",
-        "member_loss" (M,), "difference": {"mean", "se"}}`` (mean losses, mm^2).
+        "member_loss" (M,), "difference": {"mean", "se"}, "groups" (M,)}`` (mean losses, mm^2;
+        groups as :func:`member_groups`).
     """
     active = np.flatnonzero(weight > 0)
     P, y, w = predictions[:, active], target[active], weight[active]
     m = len(P)
     fitted = convex_weights(P, y, w)
     members = point_losses(P, y, w)
+    groups = member_groups(P, y, w) if alike_groups else np.arange(m)
     if m == 1 or len(active) < 4:
         return {"weights": fitted, "choice": "stack", "shrinkage": 1.0, "stack_loss": float(members[0].mean()),
-                "member_loss": members.mean(axis=1), "difference": {"mean": 0.0, "se": 0.0}}
-    losses = stack_losses(P, y, w, rng)
+                "member_loss": members.mean(axis=1), "difference": {"mean": 0.0, "se": 0.0}, "groups": groups}
+    prior = member_prior(groups)
+    losses = stack_losses(P, y, w, rng, prior=prior)
     k = one_standard_error(losses)
     lam = float(SHRINKAGES[k])
     stack = losses[k]
@@ -123,7 +161,7 @@ def choose(predictions: np.ndarray, target: np.ndarray, weight: np.ndarray, rng:
     d = members[best] - stack
     se = float(d.std(ddof=1) / np.sqrt(len(d)))
     out = {"shrinkage": lam, "stack_loss": float(stack.mean()), "member_loss": members.mean(axis=1),
-           "difference": {"mean": float(d.mean()), "se": se}}
+           "difference": {"mean": float(d.mean()), "se": se}, "groups": groups}
     if d.mean() < -margin * se:
         return {**out, "weights": np.eye(m)[best], "choice": best}
-    return {**out, "weights": lam * fitted + (1.0 - lam) / m, "choice": "stack"}
+    return {**out, "weights": lam * fitted + (1.0 - lam) * prior, "choice": "stack"}

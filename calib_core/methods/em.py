@@ -84,6 +84,7 @@ LOSSES = {
 }
 COMBINES = ("stack", "select", "adaboost")
 CV_KINDS = ("random", "blocked")
+STACK_PRIORS = ("groups", "equal")
 DEFAULT_MEMBERS = ("lm", "ekf", "phys", "phys3", "phys3+rbf", "phys3+bp", "ekf+svm", "svm", "phys@mdh", "phys3@mdh")
 class _ShiftedJoints:
     """A joint-error network (bp) on top of ``phys``: bp sees the joints phys corrected."""
@@ -134,6 +135,10 @@ class BoostingEnsemble(NamedMembers):
     select_margin : float
         Paired standard errors by which a member's out-of-fold error must beat the stack's to
         replace it (default 1; 0 takes the lower, a large value always keeps the stack).
+    stack_prior : {'groups', 'equal'}
+        What the stack shrinks towards: equal shares for groups of alike members (default,
+        :func:`~calib_core.methods.combiner.member_groups`) or equal weights per member (the rule
+        before 2026-12-18).
     methods : tuple of str
         Base method per round of 'adaboost' (default the paper's eight).
     loss : {'linear', 'square', 'exponential'}
@@ -167,6 +172,7 @@ class BoostingEnsemble(NamedMembers):
         "cv": [Choice(CV_KINDS)],
         "cv_folds": [Interval(int, 2, 50)],
         "select_margin": [Interval(float, 0, 100)],
+        "stack_prior": [Choice(STACK_PRIORS)],
         "validation_fraction": [Interval(float, 0, 1, closed="left")],
         "methods": [METHODS],
         "loss": [Choice(("linear", "square", "exponential"))],
@@ -176,7 +182,8 @@ class BoostingEnsemble(NamedMembers):
     }
 
     def __init__(self, combine: str = "stack", members=DEFAULT_MEMBERS, estimators=None,
-                 cv: str = "random", cv_folds: int = 5, select_margin: float = 1.0, methods=BASE_METHODS,
+                 cv: str = "random", cv_folds: int = 5, select_margin: float = 1.0, stack_prior: str = "groups",
+                 methods=BASE_METHODS,
                  loss: str = "linear", learning_rate: float = 1.0, base=None,
                  member_compensator: str | None = "bp", validation_fraction: float = 0.2, random_state=0):
         self.combine = combine
@@ -185,6 +192,7 @@ class BoostingEnsemble(NamedMembers):
         self.cv = cv
         self.cv_folds = cv_folds
         self.select_margin = select_margin
+        self.stack_prior = stack_prior
         self.methods = methods
         self.loss = loss
         self.learning_rate = learning_rate
@@ -291,7 +299,8 @@ class BoostingEnsemble(NamedMembers):
             if self.combine == "select":
                 best = int(np.argmin(self.oof_rmse_[:t]))
                 return {"weights": np.eye(t)[best], "choice": best, "shrinkage": 1.0}
-            return choose(oof[:t], y, weight, np.random.default_rng(combiner_seed), float(self.select_margin))
+            return choose(oof[:t], y, weight, np.random.default_rng(combiner_seed), float(self.select_margin),
+                          alike_groups=self.stack_prior == "groups")
 
         outcome = combine(len(names))
         self.weights_, self.shrinkage_ = outcome["weights"], outcome["shrinkage"]
@@ -321,7 +330,10 @@ class BoostingEnsemble(NamedMembers):
                   "success": bool(self.fitted_[n].result_.success)}
                  for n, a, e, s in zip(names, self.weights_, self.oof_rmse_, seconds)]
         failed = [r["member"] for r in table if r["weight"] > 0 and not r["success"]]
-        chosen = (f"the stack (fitted weights kept at {self.shrinkage_:.2f}, rest equal)"
+        labels = outcome.get("groups", range(len(names)))
+        groups = [[n for n, g in zip(names, labels) if g == k] for k in sorted(set(labels))]
+        chosen = (f"the stack (fitted weights kept at {self.shrinkage_:.2f}, rest shared by "
+                  + " | ".join(", ".join(g) for g in groups) + ")"
                   if self.choice_ == "stack" else f"{self.choice_} alone")
         message = (f"{self.combine} of {len(names)} members over {n_folds} {self.cv} folds: "
                    + (chosen if self.combine == "stack" else f"{self.choice_} selected") + "; "
@@ -332,7 +344,7 @@ class BoostingEnsemble(NamedMembers):
             residuals=np.empty((0, model.dim)), n_iter=n_folds + 1, history=table, success=not failed,
             message=message,
             extra={"combine": self.combine, "cv": self.cv, "cv_folds": n_folds, "members": table,
-                   "choice": self.choice_, "shrinkage": self.shrinkage_,
+                   "choice": self.choice_, "shrinkage": self.shrinkage_, "groups": groups,
                    "oof_rmse": float(np.sqrt(weighted_mse(y - stacked, weight))),
                    "left_out_members": left_out, "parameters_from": lead_name})
         if "difference" in outcome:

@@ -136,6 +136,11 @@ function metricsTable(result) {
     h("tbody", {}, rows))), note, regionNote);
 }
 
+function groupsText(groups) {
+  if (!Array.isArray(groups) || !groups.length) return "";
+  return ` ${groups.length} groups of alike members (out-of-fold predictions within 0.3 of the error), one share each: ${groups.map((g) => g.join(", ")).join(" | ")}.`;
+}
+
 function membersTable(result) {
   const members = result.extra?.members;
   if (!Array.isArray(members) || !members.length) return null;
@@ -145,9 +150,9 @@ function membersTable(result) {
       (result.extra.choice && result.extra.choice !== "stack"
         ? `: ${result.extra.choice} alone, clearly better out of fold than the stack`
         : typeof result.extra.shrinkage === "number"
-          ? `, ${fmt(100 * result.extra.shrinkage, 0)} % of the fitted weights kept and the rest spread equally (share chosen by cross-validating the combiner)`
+          ? `, ${fmt(100 * result.extra.shrinkage, 0)} % of the fitted weights kept and the rest shared equally by the groups of alike members (share chosen by cross-validating the combiner)`
           : "") +
-      `; out-of-fold RMSE of the combination ${fmt(result.extra.oof_rmse, 4)} mm.`),
+      `; out-of-fold RMSE of the combination ${fmt(result.extra.oof_rmse, 4)} mm.` + groupsText(result.extra.groups)),
     h("div", { class: "table-wrap" }, h("table", { id: "members-table" },
       h("thead", {}, h("tr", {}, ["member", "weight", "out-of-fold RMSE [mm]", "fit [s]"]
         .map((t, i) => h("th", { scope: "col", class: i ? "num" : null }, t)))),

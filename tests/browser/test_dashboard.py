@@ -225,8 +225,13 @@ def test_ensemble_job_page_shows_rounds(page, web, all_jobs):
     weights = next(t for t in fig["data"] if t["type"] == "bar")
     assert weights["y"] == [m["weight"] for m in result["extra"]["members"]]
     assert page.page.locator("#members-table tbody tr").count() == len(result["extra"]["members"])
-    kept = f"{round(100 * result['extra']['shrinkage'])} % of the fitted weights kept"
-    assert kept in page.page.inner_text("#members-note")
+    note = page.page.inner_text("#members-note")
+    if result["extra"]["choice"] == "stack":
+        assert f"{round(100 * result['extra']['shrinkage'])} % of the fitted weights kept" in note
+    else:
+        assert f"{result['extra']['choice']} alone" in note
+    groups = " | ".join(", ".join(g) for g in result["extra"]["groups"])
+    assert f"{len(result['extra']['groups'])} groups of alike members" in note and note.endswith(f"one share each: {groups}.")
     low = float(page.page.get_attribute("#test-interval", "data-low"))
     assert low == result["test_rmse_interval"]["low"]
     outside = page.page.get_attribute("#region-note", "data-outside")

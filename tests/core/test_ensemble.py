@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from calib_core.methods import make_calibrator
-from calib_core.methods.combiner import (SHRINKAGES, choose, convex_weights, joint_blocks,
-    one_standard_error, stack_losses)
+from calib_core.methods.combiner import (ALIKE, SHRINKAGES, choose, convex_weights, joint_blocks,
+    member_groups, member_prior, one_standard_error, stack_losses)
 from calib_core.methods.inner_validation import cv_folds
 from calib_core.methods.em import weighted_median
 from calib_core.calibrate import evaluate, prepare
@@ -41,15 +41,62 @@ def test_convex_weights_recover_a_known_mix():
                                atol=1e-6)
 
 
+def _prior_by_hand(predictions, target):
+    """member_prior(member_groups(...)) recomputed with loops: members within ALIKE x the mean's RMS
+    error of each other (transitively) share one equal share."""
+    m = len(predictions)
+    scale = np.sqrt(sum(np.sum((target[i] - predictions[:, i].mean(axis=0)) ** 2) for i in range(len(target))))
+    near = [[np.sqrt(np.sum((predictions[a] - predictions[b]) ** 2)) <= ALIKE * scale for b in range(m)]
+            for a in range(m)]
+    group = list(range(m))
+    for _ in range(m):
+        for a in range(m):
+            for b in range(m):
+                if near[a][b]:
+                    group[a] = group[b] = min(group[a], group[b])
+    n_groups = len(set(group))
+    return np.array([1.0 / (n_groups * group.count(group[a])) for a in range(m)])
+
+
+def test_alike_members_share_one_share_of_the_prior():
+    rng = np.random.default_rng(3)
+    target = rng.normal(0, 1, (60, 3))
+    base = target + rng.normal(0, 0.5, target.shape)
+    preds = np.stack([base, base + rng.normal(0, 0.02, base.shape), target + rng.normal(0, 0.5, target.shape),
+                      base + rng.normal(0, 0.03, base.shape)])
+    groups = member_groups(preds, target, np.ones(60))
+    assert list(groups) == [0, 0, 1, 0]
+    np.testing.assert_allclose(member_prior(groups), [1 / 6, 1 / 6, 1 / 2, 1 / 6])
+    np.testing.assert_allclose(member_prior(groups), _prior_by_hand(preds, target))
+    # a chain of near neighbours is one group; distinct members keep equal shares
+    chain = np.stack([base + k * 0.2 * ALIKE * (target - base) for k in range(4)])
+    assert len(set(member_groups(chain, target, np.ones(60)))) == 1
+    distinct = np.stack([target + rng.normal(0, 0.5, target.shape) for _ in range(3)])
+    np.testing.assert_allclose(member_prior(member_groups(distinct, target, np.ones(60))), 1 / 3)
+
+
+def test_a_copy_of_a_member_changes_nothing():
+    """The stack's prediction is the same with a member entered twice: the copy joins its group."""
+    rng = np.random.default_rng(5)
+    target = rng.normal(0, 1, (50, 2))
+    preds = np.stack([target + rng.normal(0, s, target.shape) for s in (0.3, 0.35, 0.6)])
+    once = choose(preds, target, np.ones(50), np.random.default_rng(2))
+    twice = choose(np.concatenate([preds, preds[:1]]), target, np.ones(50), np.random.default_rng(2))
+    assert once["choice"] == "stack" and twice["choice"] == "stack"
+    np.testing.assert_allclose(np.tensordot(twice["weights"], np.concatenate([preds, preds[:1]]), 1),
+                               np.tensordot(once["weights"], preds, 1), atol=1e-9)
+
+
 def _one_se_lambda(predictions, target, folds):
     """The combiner's choice recomputed point by point (loops, no shared code but convex_weights)."""
     m, n = len(predictions), len(target)
+    prior = _prior_by_hand(predictions, target)
     losses = []
     for lam in SHRINKAGES:
         per_point = np.zeros(n)
         for fold in folds:
             fit = np.setdiff1d(np.arange(n), fold)
-            a = lam * convex_weights(predictions[:, fit], target[fit], np.ones(len(fit))) + (1 - lam) / m
+            a = lam * convex_weights(predictions[:, fit], target[fit], np.ones(len(fit))) + (1 - lam) * prior
             for i in fold:
                 per_point[i] = np.sum((target[i] - sum(a[j] * predictions[j, i] for j in range(m))) ** 2)
         losses.append(per_point)
@@ -59,6 +106,22 @@ def _one_se_lambda(predictions, target, folds):
         d = losses[j] - losses[best]
         if d.mean() <= d.std(ddof=1) / np.sqrt(n):
             return SHRINKAGES[j]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_the_stack_keeps_the_one_standard_error_share_and_shrinks_towards_the_prior(seed):
+    rng = np.random.default_rng(seed)
+    n = 70
+    target = rng.normal(0, 1, (n, 2))
+    first = target + rng.normal(0, 0.4, target.shape)
+    preds = np.stack([first, first + rng.normal(0, 0.02, first.shape), target + rng.normal(0, 0.45, target.shape),
+                      0.8 * target + rng.normal(0, 0.5, target.shape)])
+    out = choose(preds, target, np.ones(n), np.random.default_rng(seed), margin=100.0)
+    folds = np.array_split(np.random.default_rng(seed).permutation(n), 10)
+    lam = _one_se_lambda(preds, target, folds)
+    assert out["choice"] == "stack" and out["shrinkage"] == lam
+    np.testing.assert_allclose(out["weights"], lam * convex_weights(preds, target, np.ones(n))
+                               + (1 - lam) * _prior_by_hand(preds, target), atol=1e-12)
 
 
 def test_a_clearly_better_member_replaces_the_stack_and_alike_members_are_averaged():
