@@ -7,7 +7,9 @@ the Nadeau-Bengio corrected t interval (random splits of one data set); the corr
 (|r| >= 0.9) of each one-reflector fit and their correlation in the joint fit, the condition
 numbers (unit columns) of both and of the parameters both share (kinematics and tracker frame, the
 tool points projected out: the comparable pair, as the joint fit has two more tool points), and
-the flange orientation error before and after the joint fit.
+the flange orientation error before and after the joint fit; the wrist pairs' correlation in
+lm's fits with independent reading noise, with a pose's readings sharing their error (the
+pose-clustered sandwich of the diagnostics) and over bootstrap resamples of the training poses.
 With ``--transfer``: another tool point, as a lab uses a calibration: fit on some reflectors,
 fit the held-out reflector's tool offset on ``--poses`` training poses (everything else held,
 :func:`calib_core.use.transfer.fit_tool`) and score it on the test rows; the fit on the other two
@@ -51,11 +53,48 @@ def rmse(errors: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(errors))))
 
 
-def correlations(run) -> dict:
-    """``{(a, b): r}`` of the run's identified parameters at its estimate (training poses)."""
+def correlations(run, kind: str = "correlation") -> dict:
+    """``{(a, b): r}`` of the run's identified parameters at its estimate (training poses); ``kind``
+    ``"correlation"`` (independent reading noise) or ``"correlation_pose_clustered"`` (a pose's
+    readings share their error; the run's residuals)."""
     d = run.diagnostics()
-    names, R = d["names"], np.asarray(d["correlation"], dtype=float)
+    names, R = d["names"], np.asarray(d[kind], dtype=float)
     return {(names[i], names[j]): float(R[i, j]) for i in range(len(names)) for j in range(i + 1, len(names))}
+
+
+def pair_value(table: dict, a: str, b: str):
+    """r of the pair (a, b) in a :func:`correlations` table, either order; None if not both identified."""
+    return table.get((a, b), table.get((b, a)))
+
+
+WRIST_PAIRS = (("a5", "theta5"), ("d5", "alpha5"))
+
+
+def wrist_pairs(data, robot, seed: int, resamples: int) -> list[str]:
+    """The wrist pairs' correlation in lm's fits (drop_near_degenerate off) at the estimate, three
+    ways: independent reading noise, a pose's readings sharing their error (the pose-clustered
+    sandwich with the fit's residuals), and the spread of the estimates over ``resamples``
+    bootstrap resamples of the training poses (each refitted; the measured counterpart)."""
+    spec = RunSpec.parse({"split": {"seed": seed}, "identify": {"drop_near_degenerate": "off"}})
+    lines = [f"\nwrist pairs in lm's fits (seed {seed}, drop_near_degenerate off, at the estimate): r with "
+             f"independent reading noise / with a pose's readings sharing their error (pose-clustered) / "
+             f"over {resamples} bootstrap resamples of the training poses"]
+    for names in [(n,) for n in data.target_names] + [data.target_names]:
+        run = run_calibration(of_targets(data, names), robot, spec)
+        iid, clustered = correlations(run), correlations(run, "correlation_pose_clustered")
+        p, cal = run.prepared, run.calibrator
+        index = [p.model.params.names.index(n) for pair in WRIST_PAIRS for n in pair]
+        rng = np.random.default_rng(seed)
+        estimates = []
+        for _ in range(resamples):
+            counts = np.bincount(rng.integers(0, len(p.train), len(p.train)), minlength=len(p.train))
+            refit = type(cal)(**cal.get_params()).fit(p.train, p.model, sample_weight=counts.astype(float))
+            estimates.append(refit.result_.values[index])
+        boot = np.corrcoef(np.array(estimates).T)
+        parts = [f"({a}, {b}) {pair_value(iid, a, b):+.3f} / {pair_value(clustered, a, b):+.3f} / "
+                 f"{boot[2 * k, 2 * k + 1]:+.3f}" for k, (a, b) in enumerate(WRIST_PAIRS)]
+        lines.append(f"  {'+'.join(names):<15}" + ";  ".join(parts))
+    return lines
 
 
 def in_joint(parameter: str, target: str) -> str:
@@ -76,7 +115,8 @@ def one_seed(data, robot, method: str, seed: int, identify: str) -> dict:
     out = {"joint": {}, "single": {}, "joint_train": {}, "single_train": {}, "pairs": {}, "orientation": joint.orientation_metrics(),
            "condition": {"joint": condition(joint)}, "n_test": len(joint.prepared.test),
            "n_train": len(joint.prepared.train)}
-    joint_r = correlations(joint)
+    joint_r, joint_rc = correlations(joint), correlations(joint, "correlation_pose_clustered")
+    out["wrist_clustered"] = {f"{a},{b}": pair_value(joint_rc, a, b) for a, b in WRIST_PAIRS}
     for k, name in enumerate(data.target_names):
         single = run_calibration(data.target(name), robot, spec)
         assert np.array_equal(single.prepared.test_index, joint.prepared.test_index)
@@ -85,8 +125,8 @@ def one_seed(data, robot, method: str, seed: int, identify: str) -> dict:
         out["joint_train"][name] = rmse(joint.target_errors["after"]["train"][:, k])
         out["single_train"][name] = rmse(single.errors["after"]["train"])
         out["condition"][name] = condition(single)
-        out["pairs"][name] = [(a, b, r, joint_r.get((in_joint(a, name), in_joint(b, name)),
-                                                   joint_r.get((in_joint(b, name), in_joint(a, name)))))
+        out["pairs"][name] = [(a, b, r, pair_value(joint_r, in_joint(a, name), in_joint(b, name)),
+                               pair_value(joint_rc, in_joint(a, name), in_joint(b, name)))
                               for (a, b), r in correlations(single).items() if abs(r) >= PAIR_LIMIT]
     return out
 
@@ -200,16 +240,25 @@ def report(method: str, results: list[dict], names: tuple) -> list[str]:
         estimate = np.mean([r["condition"][key][1] for r in results])
         lines.append(f"  {key:<8}{start:>10.1f}{estimate:>10.1f}")
     lines.append(f"\npairs with |r| >= {PAIR_LIMIT} in a one-reflector fit (seed {results[0]['seed']}) and "
-                 "their r in the joint fit (None: not both identified there):")
+                 "their r in the joint fit, independent reading noise / pose-clustered (None: not both "
+                 "identified there):")
     for name in names:
-        for a, b, r, rj in results[0]["pairs"][name]:
-            joint_text = "None" if rj is None else f"{rj:+.3f}"
+        for a, b, r, rj, rc in results[0]["pairs"][name]:
+            joint_text = "None" if rj is None else f"{rj:+.3f} / {rc:+.3f}"
             lines.append(f"  {name}: ({a}, {b}) {r:+.3f} -> joint {joint_text}")
         if not results[0]["pairs"][name]:
             lines.append(f"  {name}: none")
-    worst = max((abs(rj) for r in results for name in names for *_, rj in r["pairs"][name] if rj is not None),
-                default=None)
-    lines.append(f"largest joint |r| of those pairs over all seeds: {worst if worst is None else round(worst, 3)}")
+    for label, k in (("independent reading noise", 3), ("pose-clustered", 4)):
+        found = [(abs(p[k]), p[0], p[1]) for r in results for name in names for p in r["pairs"][name]
+                 if p[k] is not None]
+        kinematic = [f for f in found if not f[1].startswith(("tool", "tracker"))]
+        lines.append(f"largest joint |r| of those pairs over all seeds ({label}): "
+                     f"{round(max(found)[0], 3) if found else None} (all), "
+                     f"{round(max(kinematic)[0], 3) if kinematic else None} (kinematic pairs)")
+    lines.append("joint fit's wrist pairs, pose-clustered r over the seeds: " + ", ".join(
+        f"({key}) {min(r['wrist_clustered'][key] for r in results):+.3f} .. "
+        f"{max(r['wrist_clustered'][key] for r in results):+.3f}" for key in results[0]["wrist_clustered"]
+        if all(r["wrist_clustered"][key] is not None for r in results)))
     o = [r["orientation"] for r in results]
     lines.append("flange orientation error (deg, Kabsch of the reflector triad), mean over seeds: "
                  f"before {np.mean([x['before']['test']['rmse'] for x in o]):.4f} RMSE / "
@@ -227,6 +276,7 @@ def main(argv=None) -> int:
     parser.add_argument("--data", default=str(DATA))
     parser.add_argument("--transfer", action="store_true", help="another tool point instead (see above)")
     parser.add_argument("--poses", type=int, default=10, help="--transfer: poses that fix the new offset")
+    parser.add_argument("--resamples", type=int, default=200, help="bootstrap resamples of the wrist pairs")
     args = parser.parse_args(argv)
     data = read_lasertracker(args.data, smr="all")
     robot = load_robot("irb120")
@@ -241,6 +291,7 @@ def main(argv=None) -> int:
             print("\n".join(transfer_report(method, results, data.target_names, 197 / 785, args.poses)))
         return 0
     print("\n".join(identifiability(data, robot, args.seeds[0])))
+    print("\n".join(wrist_pairs(data, robot, args.seeds[0], args.resamples)))
     for method in args.methods.split(","):
         results = []
         for seed in args.seeds:

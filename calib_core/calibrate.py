@@ -110,12 +110,15 @@ class CalibrationRun:
         return rows
 
     def diagnostics(self) -> dict:
-        """:func:`observability.diagnose` at the estimate on the training poses."""
+        """:func:`observability.diagnose` at the estimate on the training poses, with the method's
+        training residuals (for the pose-clustered correlation)."""
         p = self.prepared
         values = self.calibrator.result_.values
         if not np.all(np.isfinite(values)):
             values = p.model.values
-        return diagnose(p.model, p.train.joints, values)
+        residuals = p.train.measurements - self.calibrator.predict(p.train.joints)
+        return diagnose(p.model, p.train.joints, values,
+                        residuals=residuals if np.all(np.isfinite(residuals)) else None)
 
     def to_dict(self, points: bool = False) -> dict:
         """The ``armcal calibrate --json`` object (a stable contract for lab scripts).

@@ -23,6 +23,12 @@ do, so every output names which one it shows ("before the fit" / "at the
 estimate"). ``condition_number`` here is that of the typical-error scaling. The
 correlation matrix of the estimates and the variance inflation factors do not
 depend on any column scaling.
+
+``correlation`` is that of independent reading noise of one size, a property of the poses alone.
+Given the fit's residuals, :func:`pose_clustered_correlation` gives the correlation the estimates
+have when a pose's readings share their error (the several targets or a pose's position and
+orientation, moved together by one flange error): the sandwich ``A (sum_i g_i g_i^T) A`` with
+``A = (G^T G)^-1`` and ``g_i`` the score of pose i (Huber-White, clustered by pose).
 """
 from __future__ import annotations
 
@@ -75,6 +81,23 @@ def correlation(G: np.ndarray) -> np.ndarray:
     """Correlation matrix (n, n) of least-squares estimates with regressor G: from (G^T G)^-1."""
     norms = np.linalg.norm(G, axis=0)
     cov = np.linalg.pinv((G / norms).T @ (G / norms))
+    sd = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
+    return np.clip(cov / np.outer(sd, sd), -1.0, 1.0)
+
+
+def pose_clustered_correlation(G: np.ndarray, residuals: np.ndarray) -> np.ndarray:
+    """Correlation matrix (n, n) of least-squares estimates whose errors are shared within a pose.
+
+    G (N, dim, n): the regressor per pose (rows: a pose's readings), residuals (N, dim) mm: the
+    fit's residuals at the estimate. Sandwich ``A B A``, ``A = (G^T G)^-1``, ``B = sum_i g_i g_i^T``,
+    ``g_i = G_i^T r_i`` (no column scaling matters).
+    """
+    n = G.shape[-1]
+    norms = np.linalg.norm(G.reshape(-1, n), axis=0)
+    Gs = G / np.where(norms > 0, norms, 1.0)
+    A = np.linalg.pinv(Gs.reshape(-1, n).T @ Gs.reshape(-1, n))
+    scores = np.einsum("idn,id->in", Gs, residuals)
+    cov = A @ (scores.T @ scores) @ A
     sd = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
     return np.clip(cov / np.outer(sd, sd), -1.0, 1.0)
 
@@ -132,7 +155,8 @@ def advice(name_a: str, group_a: str, name_b: str, group_b: str, measurement: st
 
 
 def diagnose(model: CalibrationModel, joints: np.ndarray, values: np.ndarray | None = None,
-             limit: float = CORRELATION_LIMIT, condition_limit: float = CONDITION_LIMIT) -> dict:
+             limit: float = CORRELATION_LIMIT, condition_limit: float = CONDITION_LIMIT,
+             residuals: np.ndarray | None = None) -> dict:
     """Correlations, variance inflation, indices and warnings for the identified parameters.
 
     Parameters
@@ -143,6 +167,9 @@ def diagnose(model: CalibrationModel, joints: np.ndarray, values: np.ndarray | N
         The poses the fit used.
     values : ndarray, shape (n_full,), optional
         Where to linearise (the estimate); default the model's values.
+    residuals : ndarray, shape (N, dim), mm, optional
+        The fit's residuals on ``joints``: adds ``correlation_pose_clustered``
+        (:func:`pose_clustered_correlation`) and each correlated pair's ``r_pose_clustered``.
 
     Returns
     -------
@@ -156,11 +183,12 @@ def diagnose(model: CalibrationModel, joints: np.ndarray, values: np.ndarray | N
     :mod:`calib_core.blas_threads`).
     """
     with single_blas_thread():
-        return _diagnose(model, joints, values, limit, condition_limit)
+        return _diagnose(model, joints, values, limit, condition_limit, residuals)
 
 
-def _diagnose(model, joints, values, limit, condition_limit) -> dict:
-    G = _triangular(scaled_regressor(model, joints, values))
+def _diagnose(model, joints, values, limit, condition_limit, residuals) -> dict:
+    G_rows = scaled_regressor(model, joints, values)
+    G = _triangular(G_rows)
     n_rows = len(joints) * model.readings_per_row
     names = model.names
     groups = [g for g, m in zip(model.params.groups, model.mask) if m]
@@ -171,9 +199,14 @@ def _diagnose(model, joints, values, limit, condition_limit) -> dict:
            "weakest_direction": [], "warnings": [], "targets": []}
     if not names:
         return out
-    out["targets"] = target_comparison(model, joints, values, limit)
     R = correlation(G)
     out["correlation"] = R
+    clustered = None
+    if residuals is not None:
+        clustered = pose_clustered_correlation(G_rows.reshape(len(joints), model.dim, -1),
+                                               np.asarray(residuals, dtype=float).reshape(len(joints), model.dim))
+        out["correlation_pose_clustered"] = clustered
+    out["targets"] = target_comparison(model, joints, values, limit, clustered)
     out["vif"] = variance_inflation(G)
     iu, ju = np.triu_indices(len(names), k=1)
     strong = np.flatnonzero(np.abs(R[iu, ju]) > limit)
@@ -183,6 +216,8 @@ def _diagnose(model, joints, values, limit, condition_limit) -> dict:
         out["correlated_pairs"].append({"a": names[i], "b": names[j], "r": float(R[i, j]),
                                         "advice": advice(names[i], groups[i], names[j], groups[j],
                                                          model.measurement)})
+        if clustered is not None:
+            out["correlated_pairs"][-1]["r_pose_clustered"] = float(clustered[i, j])
     norms = np.linalg.norm(G, axis=0)
     _, _, Vt = np.linalg.svd(G / norms, full_matrices=False)
     weak = Vt[-1] ** 2
@@ -210,7 +245,7 @@ def _in_full(model: CalibrationModel, target: str | None, name: str) -> str:
 
 
 def target_comparison(model: CalibrationModel, joints: np.ndarray, values: np.ndarray | None = None,
-                      limit: float = CORRELATION_LIMIT) -> list[dict]:
+                      limit: float = CORRELATION_LIMIT, clustered: np.ndarray | None = None) -> list[dict]:
     """What several targets, or a pose's orientation, buy over one target's positions.
 
     Per target (a pose: its position only), the one-target position fit of that target's readings
@@ -227,8 +262,9 @@ def target_comparison(model: CalibrationModel, joints: np.ndarray, values: np.nd
         parameters, the two of the parameters both fits share beyond the tool points and the tool
         frame (kinematics and tracker frame, :func:`common_condition`; the comparable pair, as the
         joint fit has more tool parameters), ``pairs`` the pairs correlated beyond ``limit`` in the fit alone
-        (``{"a", "b", "r_alone", "r"}``, r in this fit, names as in this fit, strongest first)
-        and ``summary`` a sentence.
+        (``{"a", "b", "r_alone", "r"}``, r in this fit, names as in this fit, strongest first;
+        with ``clustered``, this fit's pose-clustered correlation matrix (n, n), also
+        ``r_pose_clustered``) and ``summary`` a sentence.
     """
     if model.measurement == "cable" or (model.measurement == "position" and model.n_targets == 1):
         return []
@@ -251,14 +287,21 @@ def target_comparison(model: CalibrationModel, joints: np.ndarray, values: np.nd
         strong = strong[np.argsort(-np.abs(R_alone[iu[strong], ju[strong]]))]
         pairs = [{"a": names[iu[k]], "b": names[ju[k]], "r_alone": float(R_alone[iu[k], ju[k]]),
                   "r": float(R[index[names[iu[k]]], index[names[ju[k]]]])} for k in strong]
+        if clustered is not None:
+            for pair in pairs:
+                pair["r_pose_clustered"] = float(clustered[index[pair["a"]], index[pair["b"]]])
         label = "position only" if pose else target
         what = "the orientation" if pose else f"all {full.n_targets} targets"
         separated = [p for p in pairs if abs(p["r"]) <= limit]
-        shown = "; ".join(f"{p['a']}/{p['b']} r {p['r_alone']:+.3f} -> {p['r']:+.3f}" for p in pairs[:5])
+        shown = "; ".join(f"{p['a']}/{p['b']} r {p['r_alone']:+.3f} -> {p['r']:+.3f}"
+                          + (f" (pose-clustered {p['r_pose_clustered']:+.3f})" if "r_pose_clustered" in p else "")
+                          for p in pairs[:5])
+        by_pose = (f", {sum(abs(p['r_pose_clustered']) <= limit for p in pairs)} with a pose's readings sharing "
+                   "their error" if clustered is not None else "")
         summary = (f"{label}: condition number (unit columns) {cond:,.0f}, with {what} {joint_cond:,.0f} "
                    f"(of the kinematic and tracker parameters: {common['alone']:,.0f} -> {common['joint']:,.0f}); "
                    + (f"{len(pairs)} pair(s) correlated beyond |r| {limit:g} alone, {len(separated)} separated "
-                      f"with {what} ({shown})" if pairs else f"no pair correlated beyond |r| {limit:g} alone"))
+                      f"with {what}{by_pose} ({shown})" if pairs else f"no pair correlated beyond |r| {limit:g} alone"))
         out.append({"alone": label, "condition_number_unit_columns": {"alone": cond, "joint": joint_cond},
                     "condition_number_common": common, "pairs": pairs, "summary": summary})
     return out

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from calib_core.analysis import metrics
+from calib_core.analysis import observability as obs
 from calib_core.analysis.observability import common_condition, diagnose, indices
 from calib_core.analysis.plausibility import judge
 from calib_core.calibrate import prepare, run_calibration, start_sources
@@ -210,6 +211,26 @@ def test_diagnostics_say_which_pairs_the_other_targets_separate():
         assert not ({pair["a"], pair["b"]} & {"tool_x[B]", "tool_y[B]", "tool_z[B]"})
     assert "a5/theta5 r +1.000 -> +0.9" in a["summary"] and "with all 3 targets" in a["summary"]
     assert r.to_dict()["diagnostics"]["targets"][0]["alone"] == "A"
+
+
+def test_a_runs_diagnostics_give_the_correlation_with_a_poses_readings_sharing_their_error():
+    """The run's diagnostics carry the pose-clustered correlation of its own training residuals
+    (observability.pose_clustered_correlation on the scaled regressor), in the matrix, in each
+    correlated pair and in the target comparison's pairs."""
+    r = run("targets", "lm")
+    p = r.prepared
+    d = r.diagnostics()
+    values = r.calibrator.result_.values
+    G = obs.scaled_regressor(p.model, p.train.joints, values).reshape(len(p.train), p.model.dim, -1)
+    residuals = p.train.measurements - r.calibrator.predict(p.train.joints)
+    expected = obs.pose_clustered_correlation(G, residuals)
+    np.testing.assert_allclose(d["correlation_pose_clustered"], expected, atol=1e-12)
+    assert not np.allclose(expected, d["correlation"], atol=0.02)
+    for pair in d["correlated_pairs"] + [q for c in d["targets"] for q in c["pairs"]]:
+        i, j = d["names"].index(pair["a"]), d["names"].index(pair["b"])
+        assert pair["r_pose_clustered"] == pytest.approx(expected[i, j])
+    assert "pose-clustered" in d["targets"][0]["summary"]
+    assert "correlation_pose_clustered" not in diagnose(p.model, p.train.joints, values)
 
 
 def test_the_common_condition_number_is_that_of_the_schur_complement():

@@ -60,6 +60,51 @@ def test_correlation_and_vif_against_regressions_of_each_column_on_the_others():
     assert vif[0] > 10 and vif[2] > 10 and vif[1] < 1.5
 
 
+def test_pose_clustered_correlation_is_the_sandwich_by_hand():
+    """A B A with A = (G'G)^-1 and B the sum over poses of g_i g_i', g_i = G_i' r_i (loops)."""
+    rng = np.random.default_rng(7)
+    G = rng.normal(size=(25, 3, 4)) * [1.0, 40.0, 0.1, 2.0]
+    r = rng.normal(size=(25, 3))
+    flat = G.reshape(-1, 4)
+    A = np.linalg.inv(flat.T @ flat)
+    B = np.zeros((4, 4))
+    for i in range(25):
+        g = sum(G[i, d] * r[i, d] for d in range(3))
+        B += np.outer(g, g)
+    cov = A @ B @ A
+    expected = cov / np.sqrt(np.outer(np.diag(cov), np.diag(cov)))
+    np.testing.assert_allclose(obs.pose_clustered_correlation(G, r), expected, atol=1e-10)
+
+
+def test_pose_clustered_correlation_is_what_the_estimates_show_when_a_pose_shares_its_error():
+    """Two parameters seen by different readings (a_i, b_i) of the same poses: with independent
+    noise their estimates are nearly uncorrelated (what ``correlation`` says), but an error shared
+    by a pose's readings (sd 1, own noise sd 0.5) correlates them by about
+    1 / (1 + 0.25) * sum(a b) / sqrt(sum(a^2) sum(b^2)) (0.73 here). Over 2,000 simulated data
+    sets the estimates' correlation is that; the sandwich from one data set's residuals finds it,
+    the independent-noise formula does not."""
+    rng = np.random.default_rng(0)
+    n = 400
+    G = np.zeros((n, 3, 2))
+    G[:, 0, 0] = 1.0 + 0.3 * rng.normal(size=n)
+    G[:, 1, 1] = 1.0 + 0.3 * rng.normal(size=n)
+    G[:, 2, :] = 0.1 * rng.normal(size=(n, 2))
+    flat = G.reshape(-1, 2)
+
+    def one_set():
+        e = rng.normal(size=(n, 1)) + 0.5 * rng.normal(size=(n, 3))
+        beta = np.linalg.lstsq(flat, e.ravel(), rcond=None)[0]
+        return beta, e - (G @ beta)
+
+    estimates = np.array([one_set()[0] for _ in range(2000)])
+    measured = np.corrcoef(estimates.T)[0, 1]
+    a, b = G[:, 0, 0], G[:, 1, 1]
+    assert measured == pytest.approx(0.8 * np.sum(a * b) / np.sqrt(np.sum(a * a) * np.sum(b * b)), abs=0.04)
+    _, residuals = one_set()
+    assert obs.pose_clustered_correlation(G, residuals)[0, 1] == pytest.approx(measured, abs=0.06)
+    assert abs(obs.correlation(flat)[0, 1] - measured) > 0.6
+
+
 def test_scaled_regressor_is_the_finite_difference_jacobian_times_the_scale():
     data, truth = simulate("paper", seed=0)
     model = prepare(data, truth.robot, truth.run_spec).model
