@@ -107,13 +107,13 @@ def stack_losses(predictions: np.ndarray, target: np.ndarray, weight: np.ndarray
     predict each held-out point.
     """
     m, n = predictions.shape[:2]
-    equal = np.full(m, 1.0 / m) if prior is None else prior
+    base = np.full(m, 1.0 / m) if prior is None else prior
     lams = np.array(SHRINKAGES)
     loss = np.zeros((len(lams), n))
     for fold in np.array_split(rng.permutation(n), min(folds, n)):
         fit = np.delete(np.arange(n), fold)
         a = convex_weights(predictions[:, fit], target[fit], weight[fit])
-        mix = lams[:, None] * a + (1.0 - lams[:, None]) * equal          # (L, M)
+        mix = lams[:, None] * a + (1.0 - lams[:, None]) * base           # (L, M)
         r = target[fold] - np.einsum("lm,mnd->lnd", mix, predictions[:, fold])
         loss[:, fold] = weight[fold] * np.sum(r ** 2, axis=-1)
     return loss
