@@ -251,7 +251,7 @@ def report(method: str, results: list[dict], names: tuple) -> list[str]:
     for label, k in (("independent reading noise", 3), ("pose-clustered", 4)):
         found = [(abs(p[k]), p[0], p[1]) for r in results for name in names for p in r["pairs"][name]
                  if p[k] is not None]
-        kinematic = [f for f in found if not f[1].startswith(("tool", "tracker"))]
+        kinematic = [f for f in found if not any(n.startswith(("tool", "tracker")) for n in f[1:])]
         lines.append(f"largest joint |r| of those pairs over all seeds ({label}): "
                      f"{round(max(found)[0], 3) if found else None} (all), "
                      f"{round(max(kinematic)[0], 3) if kinematic else None} (kinematic pairs)")
