@@ -16,7 +16,12 @@ function indicesTable(ix) {
 function pairsList(d) {
   if (!d.correlated_pairs.length) return h("p", { class: "muted", id: "correlated-pairs" }, `No pair of estimates beyond |r| ${d.correlation_limit}.`);
   return h("ul", { id: "correlated-pairs" }, d.correlated_pairs.map((p) => h("li", { dataset: { a: p.a, b: p.b } },
-    h("strong", {}, `${p.a} – ${p.b}`), ` r = ${fmt(p.r, 3)}: ${p.advice}`)));
+    h("strong", {}, `${p.a} – ${p.b}`), ` r = ${fmt(p.r, 3)}`,
+    typeof p.r_pose_clustered === "number"
+      ? h("span", { class: "pose-clustered", title: "the correlation when a pose's readings share their error (sandwich of the fit's residuals)" },
+        ` (pose-clustered ${fmt(p.r_pose_clustered, 3)})`)
+      : null,
+    `: ${p.advice}`)));
 }
 
 function vifTable(d) {

@@ -42,6 +42,21 @@ def test_suggest_more_poses_and_download_them(page, web, realistic_session):
     page.screenshot("session-plan-1280")
 
 
+def test_job_page_gives_each_correlated_pair_its_pose_clustered_r(page, web, realistic_session):
+    """With every candidate kept the wrist pairs are correlated; the page gives both r of each."""
+    r = web.client.post("/jobs", json={"session_id": realistic_session["id"], "algorithm": "lm", "seed": 0,
+                                       "drop_near_degenerate": "off"})
+    job = web.wait_job(r.json()[0]["id"], timeout=120)
+    page.goto(f"/jobs/{job['id']}")
+    page.page.wait_for_selector("#result[data-diagnostics-done='true']", state="attached", timeout=60_000)
+    pairs = web.client.get(f"/jobs/{job['id']}/result?points=false").json()["diagnostics"]["correlated_pairs"]
+    items = page.page.locator("#correlated-pairs li")
+    assert items.count() == len(pairs) >= 1
+    for k, pair in enumerate(pairs):
+        text = items.nth(k).inner_text()
+        assert f"r = {pair['r']:.3f} (pose-clustered {pair['r_pose_clustered']:.3f})" in text, text
+
+
 def test_job_page_shows_diagnostics_and_truth(page, web, realistic_session):
     r = web.client.post("/jobs", json={"session_id": realistic_session["id"], "algorithm": "lm", "seed": 0})
     job = web.wait_job(r.json()[0]["id"], timeout=120)
