@@ -111,7 +111,8 @@ class CalibrationRun:
 
     def diagnostics(self) -> dict:
         """:func:`observability.diagnose` at the estimate on the training poses, with the method's
-        training residuals (for the pose-clustered correlation)."""
+        training residuals for the pose-clustered correlation (for a hybrid or a network: the
+        geometric parameters' regressor under the error the method leaves)."""
         p = self.prepared
         values = self.calibrator.result_.values
         if not np.all(np.isfinite(values)):
