@@ -9,8 +9,9 @@
    the held-out one, so each member has an out-of-fold prediction of every training point
    (``oof_``, with the folds in ``folds_``); the test split is never used;
 2. the candidates are the stack (convex weights ``a >= 0, sum a = 1`` fitted to the
-   out-of-fold predictions and shrunk towards equal weights by the share whose cross-validated
-   error is within one paired standard error of the best share's) and every member alone; a
+   out-of-fold predictions and shrunk, by the share whose cross-validated error is within one
+   paired standard error of the best share's, towards equal shares for groups of alike members
+   (``stack_prior='groups'``; ``'equal'``: equal weights per member)) and every member alone; a
    member replaces the stack when its out-of-fold error is lower than the stack's
    cross-validated error by more than ``select_margin`` paired standard errors
    (:func:`.combiner.choose`). ``combine='select'`` keeps the member with the lowest
