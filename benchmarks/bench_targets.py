@@ -53,11 +53,10 @@ def rmse(errors: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(errors))))
 
 
-def correlations(run, kind: str = "correlation") -> dict:
-    """``{(a, b): r}`` of the run's identified parameters at its estimate (training poses); ``kind``
-    ``"correlation"`` (independent reading noise) or ``"correlation_pose_clustered"`` (a pose's
-    readings share their error; the run's residuals)."""
-    d = run.diagnostics()
+def correlations(d: dict, kind: str = "correlation") -> dict:
+    """``{(a, b): r}`` of a run's identified parameters from its diagnostics ``d`` (at the estimate,
+    training poses); ``kind`` ``"correlation"`` (independent reading noise) or
+    ``"correlation_pose_clustered"`` (a pose's readings share their error; the run's residuals)."""
     names, R = d["names"], np.asarray(d[kind], dtype=float)
     return {(names[i], names[j]): float(R[i, j]) for i in range(len(names)) for j in range(i + 1, len(names))}
 
@@ -81,7 +80,8 @@ def wrist_pairs(data, robot, seed: int, resamples: int) -> list[str]:
              f"over {resamples} bootstrap resamples of the training poses"]
     for names in [(n,) for n in data.target_names] + [data.target_names]:
         run = run_calibration(of_targets(data, names), robot, spec)
-        iid, clustered = correlations(run), correlations(run, "correlation_pose_clustered")
+        d = run.diagnostics()
+        iid, clustered = correlations(d), correlations(d, "correlation_pose_clustered")
         p, cal = run.prepared, run.calibrator
         index = [p.model.params.names.index(n) for pair in WRIST_PAIRS for n in pair]
         rng = np.random.default_rng(seed)
@@ -102,9 +102,9 @@ def in_joint(parameter: str, target: str) -> str:
     return f"{parameter}[{target}]" if parameter.startswith("tool_") else parameter
 
 
-def condition(run) -> tuple[float, float]:
+def condition(run, d: dict) -> tuple[float, float]:
     """Condition numbers (unit columns): at the start (identifiability) and at the estimate."""
-    at_estimate = run.diagnostics()["indices"].get("condition_number_unit_columns")
+    at_estimate = d["indices"].get("condition_number_unit_columns")
     return run.prepared.identifiability.condition_number, float(at_estimate)
 
 
@@ -112,10 +112,11 @@ def one_seed(data, robot, method: str, seed: int, identify: str) -> dict:
     spec = RunSpec.parse({"split": {"seed": seed}, "method": {"key": method},
                           "identify": {"drop_near_degenerate": identify}})
     joint = run_calibration(data, robot, spec)
+    joint_d = joint.diagnostics()
     out = {"joint": {}, "single": {}, "joint_train": {}, "single_train": {}, "pairs": {}, "orientation": joint.orientation_metrics(),
-           "condition": {"joint": condition(joint)}, "n_test": len(joint.prepared.test),
+           "condition": {"joint": condition(joint, joint_d)}, "n_test": len(joint.prepared.test),
            "n_train": len(joint.prepared.train)}
-    joint_r, joint_rc = correlations(joint), correlations(joint, "correlation_pose_clustered")
+    joint_r, joint_rc = correlations(joint_d), correlations(joint_d, "correlation_pose_clustered")
     out["wrist_clustered"] = {f"{a},{b}": pair_value(joint_rc, a, b) for a, b in WRIST_PAIRS}
     for k, name in enumerate(data.target_names):
         single = run_calibration(data.target(name), robot, spec)
@@ -124,10 +125,11 @@ def one_seed(data, robot, method: str, seed: int, identify: str) -> dict:
         out["single"][name] = rmse(single.errors["after"]["test"])
         out["joint_train"][name] = rmse(joint.target_errors["after"]["train"][:, k])
         out["single_train"][name] = rmse(single.errors["after"]["train"])
-        out["condition"][name] = condition(single)
+        single_d = single.diagnostics()
+        out["condition"][name] = condition(single, single_d)
         out["pairs"][name] = [(a, b, r, pair_value(joint_r, in_joint(a, name), in_joint(b, name)),
                                pair_value(joint_rc, in_joint(a, name), in_joint(b, name)))
-                              for (a, b), r in correlations(single).items() if abs(r) >= PAIR_LIMIT]
+                              for (a, b), r in correlations(single_d).items() if abs(r) >= PAIR_LIMIT]
     return out
 
 
