@@ -11,7 +11,9 @@
 2. the candidates are the stack (convex weights ``a >= 0, sum a = 1`` fitted to the
    out-of-fold predictions and shrunk, by the share whose cross-validated error is within one
    paired standard error of the best share's, towards equal shares for groups of alike members
-   (``stack_prior='groups'``; ``'equal'``: equal weights per member)) and every member alone; a
+   (``stack_prior='groups'``; ``'equal'``: equal weights per member); only the members whose
+   out-of-fold error is within ``stack_screen`` paired standard errors of the best member's get
+   fitted weights, :func:`.combiner.screened`) and every member alone; a
    member replaces the stack when its out-of-fold error is lower than the stack's
    cross-validated error by more than ``select_margin`` paired standard errors
    (:func:`.combiner.choose`). ``combine='select'`` keeps the member with the lowest
@@ -67,7 +69,7 @@ import numpy as np
 from calib_core.analysis import metrics
 from calib_core.analysis.identifiability import same_setup_model
 from calib_core.methods.base import CalibrationResult, Silent, clone, notify, share
-from calib_core.methods.combiner import choose, joint_blocks
+from calib_core.methods.combiner import SCREEN, choose, joint_blocks
 from calib_core.methods.compensator import fit_on
 from calib_core.methods.constraints import Choice, Interval, MethodOptions
 from calib_core.methods.ensemble_blocks import (RobotModelBlock, ShiftedJointsBlock, StackBlock,
@@ -140,6 +142,10 @@ class BoostingEnsemble(NamedMembers):
         What the stack shrinks towards: equal shares for groups of alike members (default,
         :func:`~calib_core.methods.combiner.member_groups`) or equal weights per member (the rule
         before 2026-12-18).
+    stack_screen : float or None
+        Paired standard errors of out-of-fold loss beyond the best member's that leave a member
+        out of the stack's fitted weights, not of its prior (default 2; None fits every member's
+        weight, the rule before 2026-12-18).
     methods : tuple of str
         Base method per round of 'adaboost' (default the paper's eight).
     loss : {'linear', 'square', 'exponential'}
@@ -174,6 +180,7 @@ class BoostingEnsemble(NamedMembers):
         "cv_folds": [Interval(int, 2, 50)],
         "select_margin": [Interval(float, 0, 100)],
         "stack_prior": [Choice(STACK_PRIORS)],
+        "stack_screen": [None, Interval(float, 0, 100)],
         "validation_fraction": [Interval(float, 0, 1, closed="left")],
         "methods": [METHODS],
         "loss": [Choice(("linear", "square", "exponential"))],
@@ -184,6 +191,7 @@ class BoostingEnsemble(NamedMembers):
 
     def __init__(self, combine: str = "stack", members=DEFAULT_MEMBERS, estimators=None,
                  cv: str = "random", cv_folds: int = 5, select_margin: float = 1.0, stack_prior: str = "groups",
+                 stack_screen: float | None = SCREEN,
                  methods=BASE_METHODS,
                  loss: str = "linear", learning_rate: float = 1.0, base=None,
                  member_compensator: str | None = "bp", validation_fraction: float = 0.2, random_state=0):
@@ -194,6 +202,7 @@ class BoostingEnsemble(NamedMembers):
         self.cv_folds = cv_folds
         self.select_margin = select_margin
         self.stack_prior = stack_prior
+        self.stack_screen = stack_screen
         self.methods = methods
         self.loss = loss
         self.learning_rate = learning_rate
@@ -301,7 +310,8 @@ class BoostingEnsemble(NamedMembers):
                 best = int(np.argmin(self.oof_rmse_[:t]))
                 return {"weights": np.eye(t)[best], "choice": best, "shrinkage": 1.0}
             return choose(oof[:t], y, weight, np.random.default_rng(combiner_seed), float(self.select_margin),
-                          alike_groups=self.stack_prior == "groups")
+                          alike_groups=self.stack_prior == "groups",
+                          screen=None if self.stack_screen is None else float(self.stack_screen))
 
         outcome = combine(len(names))
         self.weights_, self.shrinkage_ = outcome["weights"], outcome["shrinkage"]
@@ -333,8 +343,11 @@ class BoostingEnsemble(NamedMembers):
         failed = [r["member"] for r in table if r["weight"] > 0 and not r["success"]]
         labels = outcome.get("groups", range(len(names)))
         groups = [[n for n, g in zip(names, labels) if g == k] for k in sorted(set(labels))]
+        screened_out = [n for n, kept in zip(names, outcome.get("screened", [True] * len(names))) if not kept]
         chosen = (f"the stack (fitted weights kept at {self.shrinkage_:.2f}, rest shared by "
                   + " | ".join(", ".join(g) for g in groups) + ")"
+                  + (f"; no fitted weight for {', '.join(screened_out)} (out-of-fold error beyond "
+                     f"{self.stack_screen:g} paired standard errors of the best member's)" if screened_out else "")
                   if self.choice_ == "stack" else f"{self.choice_} alone")
         message = (f"{self.combine} of {len(names)} members over {n_folds} {self.cv} folds: "
                    + (chosen if self.combine == "stack" else f"{self.choice_} selected") + "; "
@@ -346,6 +359,7 @@ class BoostingEnsemble(NamedMembers):
             message=message,
             extra={"combine": self.combine, "cv": self.cv, "cv_folds": n_folds, "members": table,
                    "choice": self.choice_, "shrinkage": self.shrinkage_, "groups": groups,
+                   "screened_out": screened_out, "stack_screen": self.stack_screen,
                    "oof_rmse": float(np.sqrt(weighted_mse(y - stacked, weight))),
                    "left_out_members": left_out, "parameters_from": lead_name})
         if "difference" in outcome:

@@ -141,6 +141,11 @@ function groupsText(groups) {
   return ` ${groups.length} groups of alike members (out-of-fold predictions within 0.3 of the error), one share each: ${groups.map((g) => g.join(", ")).join(" | ")}.`;
 }
 
+function screenedText(extra) {
+  if (!Array.isArray(extra.screened_out) || !extra.screened_out.length) return "";
+  return ` No fitted weight, only their share of the prior (out-of-fold error beyond ${fmt(extra.stack_screen, 1)} paired standard errors of the best member's): ${extra.screened_out.join(", ")}.`;
+}
+
 function membersTable(result) {
   const members = result.extra?.members;
   if (!Array.isArray(members) || !members.length) return null;
@@ -152,7 +157,7 @@ function membersTable(result) {
         : typeof result.extra.shrinkage === "number"
           ? `, ${fmt(100 * result.extra.shrinkage, 0)} % of the fitted weights kept and the rest shared equally by the groups of alike members (share chosen by cross-validating the combiner)`
           : "") +
-      `; out-of-fold RMSE of the combination ${fmt(result.extra.oof_rmse, 4)} mm.` + groupsText(result.extra.groups)),
+      `; out-of-fold RMSE of the combination ${fmt(result.extra.oof_rmse, 4)} mm.` + groupsText(result.extra.groups) + screenedText(result.extra)),
     h("div", { class: "table-wrap" }, h("table", { id: "members-table" },
       h("thead", {}, h("tr", {}, ["member", "weight", "out-of-fold RMSE [mm]", "fit [s]"]
         .map((t, i) => h("th", { scope: "col", class: i ? "num" : null }, t)))),

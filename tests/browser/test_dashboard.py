@@ -231,7 +231,10 @@ def test_ensemble_job_page_shows_rounds(page, web, all_jobs):
     else:
         assert f"{result['extra']['choice']} alone" in note
     groups = " | ".join(", ".join(g) for g in result["extra"]["groups"])
-    assert f"{len(result['extra']['groups'])} groups of alike members" in note and note.endswith(f"one share each: {groups}.")
+    assert f"{len(result['extra']['groups'])} groups of alike members" in note and f"one share each: {groups}." in note
+    left_out = ", ".join(result["extra"]["screened_out"])
+    assert left_out and note.endswith(f"No fitted weight, only their share of the prior (out-of-fold error beyond 2.0 "
+                                      f"paired standard errors of the best member's): {left_out}.")
     low = float(page.page.get_attribute("#test-interval", "data-low"))
     assert low == result["test_rmse_interval"]["low"]
     outside = page.page.get_attribute("#region-note", "data-outside")

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from calib_core.methods import make_calibrator
-from calib_core.methods.combiner import (ALIKE, SHRINKAGES, choose, convex_weights, joint_blocks,
-    member_groups, member_prior, one_standard_error, stack_losses)
+from calib_core.methods.combiner import (ALIKE, SCREEN, SHRINKAGES, choose, convex_weights, joint_blocks,
+    member_groups, member_prior, one_standard_error, screened, stack_losses)
 from calib_core.methods.inner_validation import cv_folds
 from calib_core.methods.em import weighted_median
 from calib_core.calibrate import evaluate, prepare
@@ -87,8 +87,23 @@ def test_a_copy_of_a_member_changes_nothing():
                                np.tensordot(once["weights"], preds, 1), atol=1e-9)
 
 
-def _one_se_lambda(predictions, target, folds):
-    """The combiner's choice recomputed point by point (loops, no shared code but convex_weights)."""
+def _screened_by_hand(predictions, target, screen):
+    """Indices of the members kept for the stack, with loops: mean squared error within ``screen``
+    paired standard errors of the best member's."""
+    m, n = len(predictions), len(target)
+    loss = [[float(np.sum((target[i] - predictions[j, i]) ** 2)) for i in range(n)] for j in range(m)]
+    best = min(range(m), key=lambda j: sum(loss[j]))
+    kept = []
+    for j in range(m):
+        d = np.array([loss[j][i] - loss[best][i] for i in range(n)])
+        if j == best or d.mean() <= screen * d.std(ddof=1) / np.sqrt(n):
+            kept.append(j)
+    return kept
+
+
+def _one_se_lambda(predictions, target, folds, kept):
+    """The combiner's choice recomputed point by point (loops, no shared code but convex_weights):
+    convex weights of the ``kept`` members, shrunk towards the prior of all members."""
     m, n = len(predictions), len(target)
     prior = _prior_by_hand(predictions, target)
     losses = []
@@ -96,7 +111,9 @@ def _one_se_lambda(predictions, target, folds):
         per_point = np.zeros(n)
         for fold in folds:
             fit = np.setdiff1d(np.arange(n), fold)
-            a = lam * convex_weights(predictions[:, fit], target[fit], np.ones(len(fit))) + (1 - lam) * prior
+            a = np.zeros(m)
+            a[kept] = convex_weights(predictions[kept][:, fit], target[fit], np.ones(len(fit)))
+            a = lam * a + (1 - lam) * prior
             for i in fold:
                 per_point[i] = np.sum((target[i] - sum(a[j] * predictions[j, i] for j in range(m))) ** 2)
         losses.append(per_point)
@@ -108,20 +125,49 @@ def _one_se_lambda(predictions, target, folds):
             return SHRINKAGES[j]
 
 
+@pytest.mark.parametrize("screen", [SCREEN, None])
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
-def test_the_stack_keeps_the_one_standard_error_share_and_shrinks_towards_the_prior(seed):
+def test_the_stack_keeps_the_one_standard_error_share_and_shrinks_towards_the_prior(seed, screen):
+    """The one-standard-error share of the screened members' convex weights (all members' with
+    screen None) plus the rest as every member's group prior."""
     rng = np.random.default_rng(seed)
     n = 70
     target = rng.normal(0, 1, (n, 2))
     first = target + rng.normal(0, 0.4, target.shape)
     preds = np.stack([first, first + rng.normal(0, 0.02, first.shape), target + rng.normal(0, 0.45, target.shape),
                       0.8 * target + rng.normal(0, 0.5, target.shape)])
-    out = choose(preds, target, np.ones(n), np.random.default_rng(seed), margin=100.0)
+    out = choose(preds, target, np.ones(n), np.random.default_rng(seed), margin=100.0, screen=screen)
+    kept = list(range(len(preds))) if screen is None else _screened_by_hand(preds, target, screen)
+    assert list(np.flatnonzero(out["screened"])) == kept
     folds = np.array_split(np.random.default_rng(seed).permutation(n), 10)
-    lam = _one_se_lambda(preds, target, folds)
+    lam = _one_se_lambda(preds, target, folds, kept)
     assert out["choice"] == "stack" and out["shrinkage"] == lam
-    np.testing.assert_allclose(out["weights"], lam * convex_weights(preds, target, np.ones(n))
-                               + (1 - lam) * _prior_by_hand(preds, target), atol=1e-12)
+    fitted = np.zeros(len(preds))
+    fitted[kept] = convex_weights(preds[kept], target, np.ones(n))
+    np.testing.assert_allclose(out["weights"], lam * fitted + (1 - lam) * _prior_by_hand(preds, target), atol=1e-12)
+
+
+def test_a_clearly_worse_member_gets_no_fitted_weight_but_keeps_its_prior_share():
+    """The last member is worse by far more than SCREEN paired standard errors, yet the convex fit
+    would give it weight (it corrects the others' shrinkage): screened, it gets only its prior share."""
+    rng = np.random.default_rng(8)
+    target = rng.normal(0, 1, (80, 2))
+    preds = np.stack([1.2 * target + rng.normal(0, 0.3, target.shape), 1.2 * target + rng.normal(0, 0.32, target.shape),
+                      0.5 * target + rng.normal(0, 0.3, target.shape)])
+    losses = np.sum((target - preds) ** 2, axis=-1)
+    assert list(screened(losses)) == [True, True, False]
+    assert list(screened(losses, None)) == [True, True, True]
+    # the threshold is the paired standard error: a screen just above the worse member's distance keeps it
+    d = losses[2] - losses[int(np.argmin(losses.mean(axis=1)))]
+    assert not screened(losses, 0.99 * d.mean() / (d.std(ddof=1) / np.sqrt(80)))[2]
+    assert screened(losses, 1.01 * d.mean() / (d.std(ddof=1) / np.sqrt(80)))[2]
+    assert convex_weights(preds, target, np.ones(80))[2] > 0.1
+    out = choose(preds, target, np.ones(80), np.random.default_rng(0), margin=100.0)
+    prior = member_prior(out["groups"])
+    assert out["weights"][2] == pytest.approx((1 - out["shrinkage"]) * prior[2], abs=1e-12)
+    assert out["weights"].sum() == pytest.approx(1.0)
+    unscreened = choose(preds, target, np.ones(80), np.random.default_rng(0), margin=100.0, screen=None)
+    assert unscreened["weights"][2] > 0.1
 
 
 def test_a_clearly_better_member_replaces_the_stack_and_alike_members_are_averaged():
@@ -151,8 +197,12 @@ def test_the_margin_is_a_paired_rule_on_the_cross_validated_losses():
     predictions = np.stack([target + rng.normal(0, s, target.shape) for s in (0.25, 0.3, 0.6)])
     for margin in (0.0, 0.5, 1.0, 2.0, 4.0):
         out = choose(predictions, target, np.ones(80), np.random.default_rng(9), margin)
-        losses = stack_losses(predictions, target, np.ones(80), np.random.default_rng(9))
+        member_losses = np.sum((target - predictions) ** 2, axis=-1)
+        prior = member_prior(member_groups(predictions, target, np.ones(80)))
+        losses = stack_losses(predictions, target, np.ones(80), np.random.default_rng(9), prior=prior,
+                              fit=screened(member_losses))
         stack = losses[one_standard_error(losses)]
+        assert out["stack_loss"] == pytest.approx(stack.mean(), rel=1e-12)
         member = np.sum((target - predictions[0]) ** 2, axis=-1)
         d = member - stack
         wins = d.mean() < -margin * d.std(ddof=1) / np.sqrt(len(d))

@@ -59,7 +59,7 @@ def test_every_legacy_name_reaches_its_stage_option(key):
 
 # Defaults changed after the fixtures were written, given here at their value of then (an old
 # file's options name only what was set, so a refit takes today's defaults).
-DEFAULTS_CHANGED_SINCE = {"em": {"stack_prior": "equal"}}
+DEFAULTS_CHANGED_SINCE = {"em": {"stack_prior": "equal", "stack_screen": None}}
 
 
 @pytest.mark.parametrize("measurement", ["cable", "position"])
