@@ -16,9 +16,9 @@
   fitted weight only by correcting the others' out-of-fold errors, which did not hold on test
   rows), while every member keeps its share of the prior (the geometric members' share is what
   holds the stack when it extrapolates);
-* :func:`choose` is the discrete super learner: every member alone and the stack are candidates; the stack keeps its shrinkage by the one-standard-error rule, and a
-  member replaces the stack when its out-of-fold error is lower by more than ``margin`` paired
-  standard errors.
+* :func:`choose` is the discrete super learner: every member alone and the stack are candidates;
+  the stack keeps its shrinkage by the one-standard-error rule, and a member replaces the stack
+  when its out-of-fold error is lower by more than ``margin`` paired standard errors.
 
 Losses are per point ``w_i |y_i - p_i|^2`` (mm^2) over the points of non-zero weight.
 """

@@ -343,7 +343,8 @@ class BoostingEnsemble(NamedMembers):
         failed = [r["member"] for r in table if r["weight"] > 0 and not r["success"]]
         labels = outcome.get("groups", range(len(names)))
         groups = [[n for n, g in zip(names, labels) if g == k] for k in sorted(set(labels))]
-        screened_out = [n for n, kept in zip(names, outcome.get("screened", [True] * len(names))) if not kept]
+        screened_out = ([n for n, kept in zip(names, outcome.get("screened", [True] * len(names))) if not kept]
+                        if self.choice_ == "stack" else [])
         chosen = (f"the stack (fitted weights kept at {self.shrinkage_:.2f}, rest shared by "
                   + " | ".join(", ".join(g) for g in groups) + ")"
                   + (f"; no fitted weight for {', '.join(screened_out)} (out-of-fold error beyond "

@@ -226,15 +226,16 @@ def test_ensemble_job_page_shows_rounds(page, web, all_jobs):
     assert weights["y"] == [m["weight"] for m in result["extra"]["members"]]
     assert page.page.locator("#members-table tbody tr").count() == len(result["extra"]["members"])
     note = page.page.inner_text("#members-note")
-    if result["extra"]["choice"] == "stack":
-        assert f"{round(100 * result['extra']['shrinkage'])} % of the fitted weights kept" in note
-    else:
-        assert f"{result['extra']['choice']} alone" in note
     groups = " | ".join(", ".join(g) for g in result["extra"]["groups"])
     assert f"{len(result['extra']['groups'])} groups of alike members" in note and f"one share each: {groups}." in note
     left_out = ", ".join(result["extra"]["screened_out"])
-    assert left_out and note.endswith(f"No fitted weight, only their share of the prior (out-of-fold error beyond 2.0 "
-                                      f"paired standard errors of the best member's): {left_out}.")
+    if result["extra"]["choice"] == "stack":
+        assert f"{round(100 * result['extra']['shrinkage'])} % of the fitted weights kept" in note
+        assert left_out and note.endswith(f"No fitted weight, only their share of the prior (out-of-fold error beyond "
+                                          f"2.0 paired standard errors of the best member's): {left_out}.")
+    else:
+        assert f"{result['extra']['choice']} alone" in note
+        assert not left_out and "No fitted weight" not in note
     low = float(page.page.get_attribute("#test-interval", "data-low"))
     assert low == result["test_rmse_interval"]["low"]
     outside = page.page.get_attribute("#region-note", "data-outside")

@@ -231,8 +231,12 @@ def test_stack_weights_members_and_staged_curve(stack, paper):
     # the stack keeps a share of the out-of-fold-optimal weights, the rest equal; or one member stands
     assert extra["shrinkage"] in SHRINKAGES and extra["choice"] in ("stack", *table)
     if extra["choice"] != "stack":
-        assert table[extra["choice"]]["weight"] == 1.0
+        assert table[extra["choice"]]["weight"] == 1.0 and extra["screened_out"] == []
         assert extra["oof_rmse"] == pytest.approx(table[extra["choice"]]["oof_rmse"])
+    for name in extra["screened_out"]:     # no fitted weight: exactly its group's share of the prior
+        group = next(g for g in extra["groups"] if name in g)
+        share = (1 - extra["shrinkage"]) / (len(extra["groups"]) * len(group))
+        assert table[name]["weight"] == pytest.approx(share, abs=1e-12)
     preds = np.stack([stack.fitted_[n].predict(paper.test.joints) for n in table])
     np.testing.assert_allclose(stack.predict(paper.test.joints), np.tensordot(weights, preds, 1))
     staged = list(stack.staged_predict(paper.test.joints))
