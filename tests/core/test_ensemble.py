@@ -149,7 +149,7 @@ def test_the_stack_keeps_the_one_standard_error_share_and_shrinks_towards_the_pr
 
 def test_a_clearly_worse_member_gets_no_fitted_weight_but_keeps_its_prior_share():
     """The last member is worse by far more than SCREEN paired standard errors, yet the convex fit
-    would give it weight (it corrects the others' shrinkage): screened, it gets only its prior share."""
+    would give it weight (it corrects the others' overshoot): screened, it gets only its prior share."""
     rng = np.random.default_rng(8)
     target = rng.normal(0, 1, (80, 2))
     preds = np.stack([1.2 * target + rng.normal(0, 0.3, target.shape), 1.2 * target + rng.normal(0, 0.32, target.shape),
