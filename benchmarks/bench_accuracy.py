@@ -134,7 +134,7 @@ def accuracy(which: str, first_seed: int | None = None, seeds: int = 10) -> dict
     else:
         raise ValueError(f"unknown case {which!r}")
     print(format_table(report))
-    print(targets(report, which))
+    print(targets(report, which, None if which == "realcv" else first))
     return report
 
 
@@ -179,8 +179,9 @@ def mdh() -> dict:
     return out
 
 
-def targets(report: dict, which: str) -> str:
-    """The issue's targets for one report, as text lines (reached / NOT reached)."""
+def targets(report: dict, which: str, first_seed: int | None) -> str:
+    """The issue's targets for one report, as text lines (reached / NOT reached); with seeds as
+    units (``first_seed`` given) and more than ten of them, em against its members per ten seeds."""
     mean = {r["method"]: r["rmse"]["mean"] for r in report["rows"] if r["method"] != "before"}
     others = {k: v for k, v in mean.items() if k != "em"}
     best_key = min(others, key=others.get)
@@ -200,7 +201,29 @@ def targets(report: dict, which: str) -> str:
                      f"{'reached' if excess <= 2.0 else 'NOT reached'} (at most +2 %)")
         own = next(r["test_rmse"] for r in report["rows"] if r["method"] == "em")
         lines.append(chosen_elsewhere(np.asarray(own), members["member_test_rmse"]))
+        if first_seed is not None:
+            lines.extend(windows(np.asarray(own), members["member_test_rmse"], first_seed))
     return "\n".join(lines)
+
+
+def windows(own: np.ndarray, by_member: dict, first_seed: int, size: int = 10) -> list[str]:
+    """With more than ``size`` units: per window of ``size`` consecutive units, em (test RMSE per unit,
+    (J,)) against the member best on that window and against the member best on all other units."""
+    if len(own) <= size:
+        return []
+    names = list(by_member)
+    T = np.array([by_member[n] for n in names]).T          # (J, M)
+    lines = []
+    for start in range(0, len(own) - size + 1, size):
+        w = np.arange(start, start + size)
+        rest = np.delete(np.arange(len(own)), w)
+        here, elsewhere = int(np.argmin(T[w].mean(axis=0))), int(np.argmin(T[rest].mean(axis=0)))
+        em = own[w].mean()
+        lines.append(f"seeds {first_seed + start}-{first_seed + start + size - 1}: em {em:.4f} mm, "
+                     f"{100 * (em / T[w, here].mean() - 1):+.1f} % against the window's best member {names[here]}, "
+                     f"{100 * (em / T[w, elsewhere].mean() - 1):+.1f} % against {names[elsewhere]} "
+                     f"(best on the other units)")
+    return lines
 
 
 def chosen_elsewhere(own: np.ndarray, by_member: dict) -> str:
