@@ -18,10 +18,12 @@ reflectors together against the fit on each of them alone.
     python benchmarks/bench_targets.py                      # seeds 10-19 (not tuned on), lm and phys
     python benchmarks/bench_targets.py --seeds 0-2 --methods lm
     python benchmarks/bench_targets.py --transfer --methods lm,phys,em
+    python benchmarks/bench_targets.py --methods phys --single-options '{"tool_tilt": true}'
 """
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -108,9 +110,12 @@ def condition(run, d: dict) -> tuple[float, float]:
     return run.prepared.identifiability.condition_number, float(at_estimate)
 
 
-def one_seed(data, robot, method: str, seed: int, identify: str) -> dict:
+def one_seed(data, robot, method: str, seed: int, identify: str, single_options: dict | None = None) -> dict:
+    """Joint and one-reflector fits of one split; ``single_options`` the method's options of the
+    one-reflector fits only (defaults otherwise)."""
     spec = RunSpec.parse({"split": {"seed": seed}, "method": {"key": method},
                           "identify": {"drop_near_degenerate": identify}})
+    single_spec = spec if not single_options else spec.with_method(method, single_options)
     joint = run_calibration(data, robot, spec)
     joint_d = joint.diagnostics()
     out = {"joint": {}, "single": {}, "joint_train": {}, "single_train": {}, "pairs": {}, "orientation": joint.orientation_metrics(),
@@ -119,7 +124,7 @@ def one_seed(data, robot, method: str, seed: int, identify: str) -> dict:
     joint_r, joint_rc = correlations(joint_d), correlations(joint_d, "correlation_pose_clustered")
     out["wrist_clustered"] = {f"{a},{b}": pair_value(joint_rc, a, b) for a, b in WRIST_PAIRS}
     for k, name in enumerate(data.target_names):
-        single = run_calibration(data.target(name), robot, spec)
+        single = run_calibration(data.target(name), robot, single_spec)
         assert np.array_equal(single.prepared.test_index, joint.prepared.test_index)
         out["joint"][name] = rmse(joint.target_errors["after"]["test"][:, k])
         out["single"][name] = rmse(single.errors["after"]["test"])
@@ -279,11 +284,13 @@ def main(argv=None) -> int:
     parser.add_argument("--transfer", action="store_true", help="another tool point instead (see above)")
     parser.add_argument("--poses", type=int, default=10, help="--transfer: poses that fix the new offset")
     parser.add_argument("--resamples", type=int, default=200, help="bootstrap resamples of the wrist pairs")
+    parser.add_argument("--single-options", type=json.loads, default=None,
+                        help="JSON options of the one-reflector fits only, e.g. '{\"tool_tilt\": true}' (phys)")
     args = parser.parse_args(argv)
     data = read_lasertracker(args.data, smr="all")
     robot = load_robot("irb120")
     print(f"# {len(data)} poses, reflectors {', '.join(data.target_names)}; seeds {args.seeds}; "
-          f"identify {args.identify}")
+          f"identify {args.identify}" + (f"; one-reflector fits with {args.single_options}" if args.single_options else ""))
     if args.transfer:
         for method in args.methods.split(","):
             results = []
@@ -297,7 +304,7 @@ def main(argv=None) -> int:
     for method in args.methods.split(","):
         results = []
         for seed in args.seeds:
-            results.append({**one_seed(data, robot, method, seed, args.identify), "seed": seed})
+            results.append({**one_seed(data, robot, method, seed, args.identify, args.single_options), "seed": seed})
             print(f"  {method} seed {seed}: " + ", ".join(
                 f"{n} {results[-1]['single'][n]:.4f}->{results[-1]['joint'][n]:.4f}" for n in data.target_names),
                   file=sys.stderr)

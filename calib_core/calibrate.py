@@ -154,6 +154,8 @@ class CalibrationRun:
         }
         if self.rounds is not None:
             out["ensemble_rounds"] = self.rounds
+        if (result.extra or {}).get("tool_tilt"):
+            out["tool_tilt"] = result.extra["tool_tilt"]      # phys on several targets: what they buy
         if points:
             out["identifiability"] = p.identifiability.to_dict()
             out["points"] = self.points()

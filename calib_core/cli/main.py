@@ -98,6 +98,12 @@ def format_report(report: dict) -> str:
         lines.append("\nflange orientation error (deg): " + ", ".join(
             f"{stage} {split} RMSE {_fmt(o[stage][split]['rmse'])} max {_fmt(o[stage][split]['max'])}"
             for stage in ("before", "after") for split in ("train", "test")))
+    tilt = report.get("tool_tilt")
+    if tilt:
+        values, std = np.reshape(tilt["values"], (3, 3)), np.reshape(tilt["std"], (3, 3))
+        lines.append("\ntool tilt under its weight, w = A g_f (deg per unit of gravity along flange x, y, z; sd):")
+        lines += [f"  about flange {axis}: " + "  ".join(f"{v:+.4f} ({s:.4f})" for v, s in zip(values[i], std[i]))
+                  for i, axis in enumerate("xyz")]
     lines += ["* Std is the paper's name for the mean absolute error; sd is the standard deviation.", "",
               f"{'parameter':<14}{'unit':<6}{'nominal':>12}{'estimate':>12}{'change':>11}{'std':>10}"]
     for p in report["parameters"]:

@@ -260,7 +260,10 @@ class BoostingEnsemble(NamedMembers):
             seed = seeds[name]
             if comp_key == "bp":
                 shift = getattr(base, "joint_errors", None)
-                shifted = train if shift is None else replace(train, joints=train.joints + shift(train.joints))
+                tilt = getattr(base.predictor(), "tilt_offset", None)
+                shifted = train if shift is None else replace(
+                    train, joints=train.joints + shift(train.joints),
+                    measurements=train.measurements - (0.0 if tilt is None else tilt(train.joints)))
                 net = self._make(name, seed)
                 net.fit(shifted, base.model_, sample_weight=weight, progress=member_progress)
                 member = net if shift is None else _ShiftedJoints(base, net)

@@ -147,7 +147,7 @@ class RobotModelBlock:
 @register_block("shifted_joints")
 class ShiftedJointsBlock:
     """The ``network`` block at ``q + dq(q)``, dq from the ``shift`` block's joint errors (em's bp
-    on the joints phys corrected)."""
+    on the joints phys corrected), plus the shift block's tool tilt where it has one."""
 
     description = "a joint-error network acts at the joint angles the physical terms corrected"
     transfer = "its joint-angle corrections move with the tool"
@@ -167,11 +167,16 @@ class ShiftedJointsBlock:
         return cls(shift, load_block(read_field(d, "network", where), ctx, f"{where}.network"),
                    d.get("name", "shifted joints"))
 
+    def _tilt(self, joints, tool=None):
+        """The shift block's tool tilt (N, dim) mm (``phys``'s, on several targets), 0 without one."""
+        tilt = getattr(self.shift, "tilt_offset", None)
+        return 0.0 if tilt is None else tilt(joints, tool)
+
     def predict(self, joints):
-        return self.network.predict(joints + self.shift.joint_errors(joints))
+        return self.network.predict(joints + self.shift.joint_errors(joints)) + self._tilt(joints)
 
     def predict_for_tool(self, joints, tool):
-        return self.network.predict_for_tool(joints + self.shift.joint_errors(joints), tool)
+        return self.network.predict_for_tool(joints + self.shift.joint_errors(joints), tool) + self._tilt(joints, tool)
 
     def geometry(self) -> CalibrationModel:
         return self.network.geometry()

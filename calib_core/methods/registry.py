@@ -13,7 +13,8 @@ REGISTRY = {
     "ekf": ("ekf", "ExtendedKalmanFilter", "EKF: parameters as a static state, one update per sample"),
     "lm": ("lm", "LevenbergMarquardt", "Levenberg-Marquardt, analytic Jacobian"),
     "phys": ("physical", "PhysicalLM", "geometry + physical non-geometric: LM with gravity compliance "
-                                       "(joints 2-3) and joint harmonics as identified parameters"),
+                                       "(joints 2-3) and joint harmonics as identified parameters (and, "
+                                       "on several reflectors, the tool's tilt under its weight)"),
     "pf": ("pf", "ParticleFilter", "particle filter over parameter errors, batched FK"),
     "svm": ("svm", "KernelNetwork", "geometry + network: J(q) beta plus the paper's 'SVM' kernel network on the residual"),
     "ga": ("ga", "GeneticAlgorithm", "real-coded genetic algorithm, batched population"),

@@ -50,9 +50,13 @@ Blocks (``{"type": ..., "name": ...}``; arrays as nested lists, internal units m
     ``kinematic`` ``values`` at the corrected joints ``q + dq(q)``, ``dq_j = sum_k value_k f_k(q)``
     over ``terms``: named physical parameters ``{name, joint, function, unit, value, std}``
     (``phys``: gravity compliance of joints 2-3 and joint-angle harmonics; ``function`` such as
-    ``cos(q2)``, ``sin(2q4)`` or ``cos((q2+q3))``, ``unit`` 'deg' or 'rad', ``joint`` from 1).
+    ``cos(q2)``, ``sin(2q4)`` or ``cos((q2+q3))``, ``unit`` 'deg' or 'rad', ``joint`` from 1);
+    optionally ``tool_tilt`` ``{model, unit, names, values, std}``: the tool's tilt under its
+    weight (:mod:`calib_core.models.tool_tilt`; phys on several reflectors), which moves every tool
+    point (a file without it has none).
 ``shifted_joints``
-    the ``network`` block evaluated at ``q + dq(q)``, dq from the ``joint_errors`` block.
+    the ``network`` block evaluated at ``q + dq(q)``, dq from the ``joint_errors`` block (plus that
+    block's tool tilt).
 ``robot_model``
     the ``block`` on another parameterisation of the same arm: its own ``robot`` and ``parameters``
     (as the file's), the same measurement and set-up (an ``em`` member on the MDH file).

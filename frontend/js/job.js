@@ -191,6 +191,21 @@ function parameterTable(result) {
     }))));
 }
 
+/** phys on several reflectors: the tool's tilt under its weight, w = A g_f (deg per unit of gravity in the flange frame). */
+function tiltCard(result) {
+  const t = result.tool_tilt;
+  if (!t?.values) return null;
+  const axes = ["x", "y", "z"];
+  return h("section", { class: "card", "aria-labelledby": "tilt-h" }, h("h2", { id: "tilt-h" }, "Tool tilt under its weight"),
+    h("p", { class: "muted small" }, "The tool turns about the flange by w = A g_f, g_f the direction of gravity in the flange frame; " +
+      "several reflectors see it as the rotation of their triad. Entries in deg per unit of g_f (± sd); an entry the data cannot separate is 0."),
+    h("div", { class: "table-wrap" }, h("table", { id: "tilt-table" },
+      h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "tilt about"), axes.map((a) => h("th", { scope: "col", class: "num" }, `per g along flange ${a}`)))),
+      h("tbody", {}, axes.map((a, i) => h("tr", { dataset: { axis: a } }, h("td", {}, `flange ${a}`),
+        axes.map((_, j) => h("td", { class: "num", dataset: { name: t.names[3 * i + j], value: t.values[3 * i + j] } },
+          `${fmt(t.values[3 * i + j], 4)} ± ${fmt(t.std[3 * i + j], 4)}`))))))));
+}
+
 function warningsCard(result) {
   // the run succeeded with warnings: implausible estimates or no convergence (calib_core.plausibility)
   if (!result.warnings?.length) return null;
@@ -263,6 +278,7 @@ async function showResult(job, algos) {
     ...plots.map(([kind, title, tall]) => plotCard(`plot-${kind}`, title, { tall })),
     membersTable(result) || "",     // replaceChildren would show a null as the text "null"
     h("section", { class: "card", "aria-labelledby": "par-h" }, h("h2", { id: "par-h" }, "Parameters"), parameterTable(result)),
+    tiltCard(result) || "",
     diagnosticsCard(result) || "",
     validationCard(job),
     programFilterCard(job));

@@ -43,7 +43,8 @@ def uploaded(browser, web, tmp_path_factory):
     pose = _upload(page, pose_csv(folder / "poses.csv", n=60), measurement="pose", orientation_weight="2.5")
     context.close()
     assert not page.errors, page.errors
-    return {"smr": smr, "pose": pose, "smr_jobs": _run(web, smr, "lm", "ukf"), "pose_job": _run(web, pose, "lm")[0]}
+    return {"smr": smr, "pose": pose, "smr_jobs": _run(web, smr, "lm", "ukf"), "pose_job": _run(web, pose, "lm")[0],
+            "smr_phys": _run(web, smr, "phys")[0]}
 
 
 def test_the_session_pages_show_the_targets_tools_and_weight(page, web, uploaded):
@@ -82,6 +83,19 @@ def test_the_job_page_draws_each_target_and_the_orientation(page, web, uploaded)
         stored = result["orientation"] if target == "orientation" else result["targets"][target]
         assert float(value) == stored[stage][split][metric], (target, stage, metric)
     page.screenshot("job-targets-1280")
+
+
+def test_the_phys_job_page_gives_the_tool_tilt_of_several_reflectors(page, web, uploaded):
+    page.goto(f"/jobs/{uploaded['smr_phys']}")
+    page.page.wait_for_selector("#result[data-ready='true']", state="attached", timeout=60_000)
+    result = web.client.get(f"/jobs/{uploaded['smr_phys']}/result", params={"points": False}).json()
+    cells = page.page.eval_on_selector_all("#tilt-table td[data-name]", "els => els.map(e => [e.dataset.name, e.dataset.value])")
+    assert [name for name, _ in cells] == result["tool_tilt"]["names"]
+    assert [float(v) for _, v in cells] == result["tool_tilt"]["values"]
+    assert max(abs(v) for v in result["tool_tilt"]["values"]) > 0.01      # deg: the real tool does tilt
+    page.goto(f"/jobs/{uploaded['smr_jobs'][0]}")                        # lm: no tilt, no card
+    page.page.wait_for_selector("#result[data-ready='true']", state="attached", timeout=60_000)
+    assert page.page.locator("#tilt-table").count() == 0
 
 
 def test_the_pose_job_page_draws_the_orientation_only(page, web, uploaded):

@@ -21,6 +21,7 @@ from calib_core.models.frames import make_frames
 from calib_core.models.kinematics import forward_frames, forward_tools
 from calib_core.models.measurement import build_model, tracker_rotation
 from calib_core.models.robots import load_robot
+from calib_core.models.tool_tilt import GRAVITY
 from calib_core.runspec import RunSpec, Split
 from calib_core.io.errors import DatasetError
 from calib_core.use.model_file import CalibratedModel, ModelFileError, model_document
@@ -132,12 +133,22 @@ def test_the_flange_pose_of_a_geometric_model_is_its_forward_kinematics(saved):
     np.testing.assert_allclose(T, forward_frames(model.geometry.chain, model.kinematics, q), atol=1e-9)
 
 
-def test_the_flange_pose_of_phys_is_at_its_corrected_joints(saved):
+def test_the_flange_pose_of_phys_is_at_its_corrected_joints_turned_by_its_tool_tilt(saved, session):
+    data, _ = session
     _, model = saved["phys"]
     q = np.random.default_rng(2).uniform(-1.0, 1.0, size=(25, 6))
     corrected = forward_frames(model.geometry.chain, model.kinematics, q + model.predictor.joint_errors(q))
-    np.testing.assert_allclose(model.flange_poses(q), corrected, atol=1e-9)
     assert np.abs(model.predictor.joint_errors(q)).max() > 1e-7     # the correction is not zero
+    if data.measurement == "pose":                                     # no tilt: the frame is measured
+        assert model.predictor.tilt is None
+        np.testing.assert_allclose(model.flange_poses(q), corrected, atol=1e-9)
+        return
+    # three reflectors: the tool tilts by w = A R^T g about the corrected flange (to first order)
+    w = np.einsum("ij,nkj,k->ni", model.predictor.tilt, corrected[:, :3, :3], GRAVITY)
+    turned = corrected.copy()
+    turned[:, :3, :3] = corrected[:, :3, :3] @ Rotation.from_rotvec(w).as_matrix()
+    assert np.abs(model.flange_poses(q) - corrected).max() > 1e-6      # the tilt is seen
+    np.testing.assert_allclose(model.flange_poses(q), turned, atol=1e-8)
 
 
 def test_the_flange_pose_of_two_targets_is_the_geometry_at_the_corrected_joints():
