@@ -189,7 +189,7 @@ class JointErrorBlock:
     """phys's prediction: ``model(q + dq(q))``, named physical joint-angle terms added to the
     commanded joints (harmonics held within the calibrated ``ranges``, (low, high) rad or None)."""
 
-    transfer = "its joint-angle corrections (and a tool tilt) move with the tool"
+    transfer = "its joint-angle corrections move with the tool (and its tool tilt, where fitted)"
 
     def __init__(self, model: CalibrationModel, terms: list[JointErrorTerm], coef: np.ndarray, ranges,
                  name: str = "phys gravity compliance and joint harmonics", std: np.ndarray | None = None,
