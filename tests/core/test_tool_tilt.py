@@ -15,9 +15,9 @@ from calib_core.models.kinematics import forward_tools
 from calib_core.models.tool_tilt import GRAVITY, TILT_NAMES, tilt_jacobian, tilt_shift
 from calib_core.runspec import RunSpec
 from calib_core.use.model_file import CalibratedModel, model_document
-from tests.core.test_use_targets import TOOLS, truth_session
+from tests.core.test_use_targets import truth_session
 
-# A tilt of 0.1-0.3 deg per g (rad): the size measured on the real three-SMR tool.
+# A tilt of up to 0.18 deg per g (in rad): the size phys finds on the real three-SMR tool.
 TRUE_TILT = np.radians([[0.02, -0.10, -0.05], [0.18, 0.16, -0.18], [-0.02, 0.01, 0.05]])
 NOISE = 0.01     # mm, truth_session's reading noise
 
@@ -84,7 +84,7 @@ def test_the_option_decides_by_the_targets_and_refuses_data_without_points(tilte
         make_calibrator("phys", tool_tilt="yes").fit(data, truth)
 
 
-def test_the_model_file_keeps_the_tilt_and_another_tool_point_moves_with_it(tilted, tmp_path):
+def test_the_model_file_keeps_the_tilt_and_another_tool_point_moves_with_it(tilted):
     data, truth = tilted
     run = _fit(data, truth)
     model = CalibratedModel(json.loads(json.dumps(model_document(run))))
