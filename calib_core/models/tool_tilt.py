@@ -41,7 +41,7 @@ def tilt_shift(model: CalibrationModel, values: np.ndarray, joints: np.ndarray, 
     R, _ = forward_tools(model.chain, kin, joints, tools)
     M, _ = model._tracker(rest)
     _, w = _tilt(R, A)
-    shift = np.einsum("ab,nbc,nkc->nka", M, R, np.cross(w[:, None, :], tools[None]))
+    shift = np.cross(w[:, None, :], tools[None]) @ np.swapaxes(R, 1, 2) @ M.T        # (N, K, 3)
     return shift.reshape(len(joints), 3 * len(tools))
 
 
@@ -67,24 +67,23 @@ def tilt_jacobian(model: CalibrationModel, values: np.ndarray, joints: np.ndarra
     M, _ = model._tracker(rest)
     n, K, n_kin = len(joints), len(tools), model.n_kin
     g_f, w = _tilt(R, A)
-    delta = np.einsum("nbc,nkc->nkb", R, np.cross(w[:, None, :], tools[None]))          # (N, K, 3) base
+    Rt = np.swapaxes(R, 1, 2)
+    delta = np.cross(w[:, None, :], tools[None]) @ Rt                                 # (N, K, 3) base
     J = np.zeros((n, 3 * K, len(values)))
     J_A = np.zeros((n, 3 * K, 9))
-    Wm = np.moveaxis(W, 2, 1)                                                          # (N, n_kin, 3)
-    turned_g = np.cross(Wm, GRAVITY)                                                   # (N, n_kin, 3)
-    dw = np.einsum("ij,nkj,nmk->nmi", A, R, turned_g)                                  # A R^T (W_m x g)
+    Wm = np.swapaxes(W, 1, 2)                                                          # (N, n_kin, 3)
+    dw = np.cross(Wm, GRAVITY) @ R @ A.T                                               # A R^T (W_m x g)
     r = rest[-6:-3]
     dM = np.stack([model.base2tracker @ tracker_rotation(r, derivative=k) for k in range(3)])
-    eye = np.eye(3)
+    MR = M @ R                                                                         # (N, 3, 3)
+    cross_w = np.cross(w[:, :, None], np.eye(3)[None], axis=1)                         # [w]x
     for k in range(K):
         rows = slice(3 * k, 3 * k + 3)
-        d_kin = np.cross(Wm, delta[:, k, None, :]) + \
-            np.einsum("nbc,nmc->nmb", R, np.cross(tools[k], dw))                       # (N, n_kin, 3)
-        J[:, rows, :n_kin] = np.einsum("ab,nmb->nam", M, d_kin)
-        cross_w = np.cross(w[:, :, None], eye[None], axis=1)                           # [w]x columns
-        J[:, rows, n_kin + 3 * k:n_kin + 3 * k + 3] = np.einsum("ab,nbc,ncd->nad", M, R, cross_w)
+        d_kin = np.cross(Wm, delta[:, k, None, :]) + np.cross(tools[k], dw) @ Rt       # (N, n_kin, 3)
+        J[:, rows, :n_kin] = np.swapaxes(d_kin @ M.T, 1, 2)
+        J[:, rows, n_kin + 3 * k:n_kin + 3 * k + 3] = MR @ cross_w
         J[:, rows, -6:-3] = np.einsum("jab,nb->naj", dM, delta[:, k])
-        lever = np.cross(eye, tools[k])                                                # e_i x t_k, rows i
-        J_A[:, rows] = np.einsum("ab,nbc,ic,nj->naij", M, R, lever, g_f).reshape(n, 3, 9)
-    shift = np.einsum("ab,nkb->nka", M, delta).reshape(n, 3 * K)
+        lever = MR @ np.cross(np.eye(3), tools[k]).T                                   # column i: M R (e_i x t_k)
+        J_A[:, rows] = (lever[:, :, :, None] * g_f[:, None, None, :]).reshape(n, 3, 9)
+    shift = (delta @ M.T).reshape(n, 3 * K)
     return shift, J, J_A
