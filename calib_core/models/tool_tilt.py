@@ -34,6 +34,12 @@ def _tilt(R: np.ndarray, A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return g_f, g_f @ A.T
 
 
+def _moved(R: np.ndarray, w: np.ndarray, tools: np.ndarray) -> np.ndarray:
+    """``R (w x t_k)`` (N, K, 3) mm, base frame, for flange rotations R (N, 3, 3), tilts w (N, 3)
+    rad and tool points (K, 3) mm."""
+    return np.cross(w[:, None, :], tools[None]) @ np.swapaxes(R, 1, 2)
+
+
 def tilt_shift(model: CalibrationModel, values: np.ndarray, joints: np.ndarray, A: np.ndarray) -> np.ndarray:
     """What the tilt A (3, 3) rad adds to the measurements (N, 3K) mm at full values and joints (N, nj) rad."""
     check_position(model)
@@ -41,14 +47,13 @@ def tilt_shift(model: CalibrationModel, values: np.ndarray, joints: np.ndarray, 
     R, _ = forward_tools(model.chain, kin, joints, tools)
     M, _ = model._tracker(rest)
     _, w = _tilt(R, A)
-    shift = np.cross(w[:, None, :], tools[None]) @ np.swapaxes(R, 1, 2) @ M.T        # (N, K, 3)
-    return shift.reshape(len(joints), 3 * len(tools))
+    return (_moved(R, w, tools) @ M.T).reshape(len(joints), 3 * len(tools))
 
 
 def tilt_points(R: np.ndarray, A: np.ndarray, tool: np.ndarray) -> np.ndarray:
     """The shift (N, 3) mm in the base frame of tool point ``tool`` (3,) mm at flange rotations R (N, 3, 3)."""
     _, w = _tilt(R, A)
-    return np.einsum("nbc,nc->nb", R, np.cross(w, np.asarray(tool, dtype=float)))
+    return _moved(R, w, np.asarray(tool, dtype=float)[None])[:, 0]
 
 
 def tilt_jacobian(model: CalibrationModel, values: np.ndarray, joints: np.ndarray, A: np.ndarray):
@@ -68,7 +73,7 @@ def tilt_jacobian(model: CalibrationModel, values: np.ndarray, joints: np.ndarra
     n, K, n_kin = len(joints), len(tools), model.n_kin
     g_f, w = _tilt(R, A)
     Rt = np.swapaxes(R, 1, 2)
-    delta = np.cross(w[:, None, :], tools[None]) @ Rt                                 # (N, K, 3) base
+    delta = _moved(R, w, tools)                                                       # (N, K, 3) base
     J = np.zeros((n, 3 * K, len(values)))
     J_A = np.zeros((n, 3 * K, 9))
     Wm = np.swapaxes(W, 1, 2)                                                          # (N, n_kin, 3)
