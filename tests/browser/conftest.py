@@ -87,6 +87,12 @@ COUNT_INK = """async (b64) => {
     return n; }"""
 
 
+# Chromium aborts requests in flight when the host's network interfaces change (tests/deploy
+# creates docker networks in another worker) and logs this; it is no error of the page, and a
+# figure it leaves undrawn still fails the test that waits for it.
+HOST_NETWORK_EVENTS = ("net::ERR_NETWORK_CHANGED",)
+
+
 class Page:
     """A Playwright page that records console errors, uncaught exceptions and CSP violations."""
 
@@ -94,7 +100,7 @@ class Page:
         self.page = page
         self.base = base_url
         self.errors: list[str] = []
-        self.allowed: list[str] = []
+        self.allowed: list[str] = list(HOST_NETWORK_EVENTS)
         page.on("console", self._console)
         page.on("pageerror", lambda e: self.errors.append(f"pageerror: {e}"))
         page.add_init_script(REPORT_CSP_VIOLATIONS)
