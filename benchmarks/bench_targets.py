@@ -7,7 +7,8 @@ the Nadeau-Bengio corrected t interval (random splits of one data set); the corr
 (|r| >= 0.9) of each one-reflector fit and their correlation in the joint fit, the condition
 numbers (unit columns) of both and of the parameters both share (kinematics and tracker frame, the
 tool points projected out: the comparable pair, as the joint fit has two more tool points), and
-the flange orientation error before and after the joint fit; the wrist pairs' correlation in
+the flange orientation error before and after the joint fit, the reflectors' mutual distances in
+the readings and in the joint fit's tool points; the wrist pairs' correlation in
 lm's fits with independent reading noise, with a pose's readings sharing their error (the
 pose-clustered sandwich of the diagnostics) and over bootstrap resamples of the training poses.
 With ``--transfer``: another tool point, as a lab uses a calibration: fit on some reflectors,
@@ -19,6 +20,9 @@ reflectors together against the fit on each of them alone.
     python benchmarks/bench_targets.py --seeds 0-2 --methods lm
     python benchmarks/bench_targets.py --transfer --methods lm,phys,em
     python benchmarks/bench_targets.py --methods phys --single-options '{"tool_tilt": true}'
+    python benchmarks/bench_targets.py --methods phys \
+        --joint-options '{"compliance": false, "harmonics": [], "tool_tilt": true}' \
+        --single-options '{"compliance": false, "harmonics": [], "tool_tilt": false}'   # lm + the tilt
 """
 from __future__ import annotations
 
@@ -110,18 +114,20 @@ def condition(run, d: dict) -> tuple[float, float]:
     return run.prepared.identifiability.condition_number, float(at_estimate)
 
 
-def one_seed(data, robot, method: str, seed: int, identify: str, single_options: dict | None = None) -> dict:
-    """Joint and one-reflector fits of one split; ``single_options`` the method's options of the
-    one-reflector fits only (defaults otherwise)."""
+def one_seed(data, robot, method: str, seed: int, identify: str, single_options: dict | None = None,
+             joint_options: dict | None = None) -> dict:
+    """Joint and one-reflector fits of one split; ``single_options`` / ``joint_options`` the method's
+    options of the one-reflector / the joint fits only (defaults otherwise)."""
     spec = RunSpec.parse({"split": {"seed": seed}, "method": {"key": method},
                           "identify": {"drop_near_degenerate": identify}})
     single_spec = spec if not single_options else spec.with_method(method, single_options)
-    joint = run_calibration(data, robot, spec)
+    joint = run_calibration(data, robot, spec if not joint_options else spec.with_method(method, joint_options))
     joint_d = joint.diagnostics()
     out = {"joint": {}, "single": {}, "joint_train": {}, "single_train": {}, "pairs": {}, "orientation": joint.orientation_metrics(),
            "condition": {"joint": condition(joint, joint_d)}, "n_test": len(joint.prepared.test),
            "n_train": len(joint.prepared.train)}
     joint_r, joint_rc = correlations(joint_d), correlations(joint_d, "correlation_pose_clustered")
+    out["tool_distances"] = pair_distances(joint.calibrator.model_.tools[None])[0]
     out["wrist_clustered"] = {f"{a},{b}": pair_value(joint_rc, a, b) for a, b in WRIST_PAIRS}
     for k, name in enumerate(data.target_names):
         single = run_calibration(data.target(name), robot, single_spec)
@@ -136,6 +142,27 @@ def one_seed(data, robot, method: str, seed: int, identify: str, single_options:
                                pair_value(joint_rc, in_joint(a, name), in_joint(b, name)))
                               for (a, b), r in correlations(single_d).items() if abs(r) >= PAIR_LIMIT]
     return out
+
+
+def pair_distances(points: np.ndarray) -> np.ndarray:
+    """Distances (N, K(K-1)/2) mm between the K targets of each row of points (N, K, 3), pairs in
+    the order (0, 1), (0, 2), ..., (1, 2), ..."""
+    i, j = np.triu_indices(points.shape[1], 1)
+    return np.linalg.norm(points[:, i] - points[:, j], axis=-1)
+
+
+def mutual_distances(data: Dataset, poses: int = 30) -> list[str]:
+    """The reflectors' mutual distances as the readings measure them: a rigid tool keeps them, and a
+    tracker measures them at every pose with its own noise only (no robot error enters), so a known
+    distance given as a constraint would have to be known better than the sd of their mean."""
+    d = pair_distances(data.measurements.reshape(len(data), -1, 3))
+    i, j = np.triu_indices(len(data.target_names), 1)
+    lines = [f"\nmutual distances of the reflectors in the readings (all {len(data)} poses; mm): mean, sd per pose, "
+             f"sd of the mean of {poses} poses"]
+    for k, (a, b) in enumerate(zip(i, j)):
+        lines.append(f"  {data.target_names[a]}-{data.target_names[b]}: {d[:, k].mean():.4f}, "
+                     f"{d[:, k].std(ddof=1):.4f}, {d[:, k].std(ddof=1) / np.sqrt(poses):.4f}")
+    return lines
 
 
 def of_targets(data: Dataset, names: tuple) -> Dataset:
@@ -228,7 +255,7 @@ def report(method: str, results: list[dict], names: tuple) -> list[str]:
     ratio = results[0]["n_test"] / results[0]["n_train"]
     lines = [f"\n## {method}: test RMSE on each reflector's test rows (mm), {len(results)} seeds",
              f"{'reflector':<10}{'single':>9}{'joint':>9}{'joint-single':>14}{'95% interval (NB)':>22}"
-             f"{'wins':>6}{'p':>8}"]
+             f"{'wins':>6}{'p':>10}"]
     for name in names:
         single = [r["single"][name] for r in results]
         joint = [r["joint"][name] for r in results]
@@ -236,7 +263,7 @@ def report(method: str, results: list[dict], names: tuple) -> list[str]:
         interval = f"[{d['low']:+.4f}, {d['high']:+.4f}]"
         lines.append(f"{name:<10}{np.mean(single):>9.4f}{np.mean(joint):>9.4f}{d['mean']:>+14.4f}"
                      f"{interval:>22}{d['wins']:>4}/{d['n']:<2}"
-                     f"{d['p_value']:>7.3g}")
+                     f" {d['p_value']:>8.3g}")
     lines.append("training rows (what the one-reflector fit minimises; the joint fit minimises the sum over "
                  "the reflectors), joint - single, mean over seeds: "
                  + ", ".join(f"{name} {np.mean([r['joint_train'][name] - r['single_train'][name] for r in results]):+.4f}"
@@ -266,6 +293,10 @@ def report(method: str, results: list[dict], names: tuple) -> list[str]:
         f"({key}) {min(r['wrist_clustered'][key] for r in results):+.3f} .. "
         f"{max(r['wrist_clustered'][key] for r in results):+.3f}" for key in results[0]["wrist_clustered"]
         if all(r["wrist_clustered"][key] is not None for r in results)))
+    fitted = np.mean([r["tool_distances"] for r in results], axis=0)
+    i, j = np.triu_indices(len(names), 1)
+    lines.append("mutual distances of the joint fit's tool points (mm), mean over seeds: " + ", ".join(
+        f"{names[a]}-{names[b]} {v:.4f}" for a, b, v in zip(i, j, fitted)))
     o = [r["orientation"] for r in results]
     lines.append("flange orientation error (deg, Kabsch of the reflector triad), mean over seeds: "
                  f"before {np.mean([x['before']['test']['rmse'] for x in o]):.4f} RMSE / "
@@ -286,11 +317,14 @@ def main(argv=None) -> int:
     parser.add_argument("--resamples", type=int, default=200, help="bootstrap resamples of the wrist pairs")
     parser.add_argument("--single-options", type=json.loads, default=None,
                         help="JSON options of the one-reflector fits only, e.g. '{\"tool_tilt\": true}' (phys)")
+    parser.add_argument("--joint-options", type=json.loads, default=None,
+                        help="JSON options of the joint fits only")
     args = parser.parse_args(argv)
     data = read_lasertracker(args.data, smr="all")
     robot = load_robot("irb120")
     print(f"# {len(data)} poses, reflectors {', '.join(data.target_names)}; seeds {args.seeds}; "
-          f"identify {args.identify}" + (f"; one-reflector fits with {args.single_options}" if args.single_options else ""))
+          f"identify {args.identify}" + (f"; one-reflector fits with {args.single_options}" if args.single_options else "")
+          + (f"; joint fits with {args.joint_options}" if args.joint_options else ""))
     if args.transfer:
         for method in args.methods.split(","):
             results = []
@@ -299,12 +333,14 @@ def main(argv=None) -> int:
                 print(f"  {method} seed {seed}: {results[-1]}", file=sys.stderr)
             print("\n".join(transfer_report(method, results, data.target_names, 197 / 785, args.poses)))
         return 0
+    print("\n".join(mutual_distances(data)))
     print("\n".join(identifiability(data, robot, args.seeds[0])))
     print("\n".join(wrist_pairs(data, robot, args.seeds[0], args.resamples)))
     for method in args.methods.split(","):
         results = []
         for seed in args.seeds:
-            results.append({**one_seed(data, robot, method, seed, args.identify, args.single_options), "seed": seed})
+            results.append({**one_seed(data, robot, method, seed, args.identify, args.single_options,
+                                         args.joint_options), "seed": seed})
             print(f"  {method} seed {seed}: " + ", ".join(
                 f"{n} {results[-1]['single'][n]:.4f}->{results[-1]['joint'][n]:.4f}" for n in data.target_names),
                   file=sys.stderr)
