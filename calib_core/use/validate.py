@@ -62,7 +62,7 @@ def _repeats(model: CalibratedModel, joints: np.ndarray, tolerance_deg: float) -
 def _warnings(repeats: dict | None, same_session: bool, outside: int | None = None) -> list[str]:
     out = []
     if outside:
-        out.append(f"{outside} poses lie outside the calibrated region (a joint beyond its training range, or "
+        out.append(f"{outside} {'pose lies' if outside == 1 else 'poses lie'} outside the calibrated region (a joint beyond its training range, or "
                    "farther from every training pose than the training poses are from each other): there the "
                    "model extrapolates")
     if same_session:

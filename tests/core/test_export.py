@@ -4,6 +4,7 @@ import io
 import json
 import xml.etree.ElementTree as ET
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -148,3 +149,16 @@ def test_the_fitted_geometry_recovers_a_geometric_truth():
     q = np.random.default_rng(2).uniform(run.prepared.train.joints.min(0), run.prepared.train.joints.max(0), (300, 6))
     assert np.abs(start.predict_full(values, q) - target.predict(None, q)).max() < 1e-6
     assert np.abs(start.predict(None, q) - target.predict(None, q)).max() > 0.5
+
+
+def test_an_ensembles_note_names_each_kind_of_left_out_block_once_with_its_count():
+    """em's members carry the same kind of block (here phys's joint errors in phys and phys+rbf):
+    the note lists it once with the count, the summary's list keeps every block."""
+    model = CalibratedModel.load(Path(__file__).parent / "fixtures" / "model_files_2026-12-18" / "em-cable.json")
+    summary = export_summary(model)
+    phys = next(b for b in model.non_geometric if b["type"] == "joint_errors")
+    text = f"{phys['name']} ({phys['type']}): {phys['corrects']}"
+    assert summary["left_out"].count(text) == 2
+    assert summary["note"].count(phys["name"]) == 1 and f"{text} (2 such blocks)" in summary["note"]
+    assert "rbf RBF network (rbf_network)" in summary["note"] and "rbf_network): an RBF network of the joint angles " \
+        "adds a correction to each measurement (" not in summary["note"]

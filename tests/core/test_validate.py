@@ -97,7 +97,8 @@ def test_a_tracker_moved_rigidly_gives_the_same_figures(real_phys, real_position
     assert after_move["out_of_region"] == outside
     assert [p["in_region"] for p in after_move["points"]] == list(model.in_region(day2.joints))
     assert [w for w in after_move["warnings"] if "calibrated region" not in w] == []
-    assert any(f"{outside} poses lie outside the calibrated region" in w for w in after_move["warnings"]) == (outside > 0)
+    said = f"{outside} pose lies" if outside == 1 else f"{outside} poses lie"
+    assert any(f"{said} outside the calibrated region" in w for w in after_move["warnings"]) == (outside > 0)
     # keeping the stored frame after the move is what validate did before: a figure in metres
     kept = validate(model, moved, keep_frame=True)
     assert kept["metrics"]["all"]["rmse"] > 100.0
