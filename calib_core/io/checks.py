@@ -37,7 +37,7 @@ def check_dataset(dataset, *, joint_limits=None, n_parameters=None, joint_names=
     if len(names) != dataset.n_joints:
         raise ValueError(f"joint_names must have {dataset.n_joints} names, got {len(names)}")
     if joint_limits is not None:
-        _check_within_limits(dataset.joints, _check_joint_limits(joint_limits, dataset.n_joints), names)
+        _check_within_limits(dataset, _check_joint_limits(joint_limits, dataset.n_joints), names)
     if n_parameters is not None:
         _check_enough_rows(dataset, check_count("n_parameters", n_parameters, 0))
 
@@ -57,18 +57,26 @@ def _check_joint_limits(value, n_joints):
     return limits
 
 
-def _check_within_limits(joints, limits, names):
-    """Raise DatasetError naming the first row and column of ``joints`` outside ``limits``.
+def _units(dataset, n: int) -> str:
+    """``'3 row(s)'``, or for a source with a row per target ``'3 pose(s) of 3 rows each'``."""
+    k = dataset.rows_per_pose
+    return f"{n} row(s)" if k == 1 else f"{n} pose(s) of {k} rows each"
+
+
+def _check_within_limits(dataset, limits, names):
+    """Raise DatasetError naming the first source row (:meth:`Dataset.source_row`) and column of
+    the joints (N, n_joints) rad outside ``limits``.
 
     Parameters
     ----------
-    joints : ndarray, shape (N, n_joints)
-        Joint angles, rad.
+    dataset : Dataset
+        The data.
     limits : ndarray, shape (n_joints, 2)
         ``[lower, upper]`` per joint, rad.
     names : list of str
         Column names of the joints.
     """
+    joints = dataset.joints
     outside = (joints < limits[:, 0]) | (joints > limits[:, 1])
     rows = np.flatnonzero(outside.any(axis=1))
     if rows.size == 0:
@@ -79,8 +87,8 @@ def _check_within_limits(joints, limits, names):
     excess = f"{lower - value:.3g} deg below" if value < lower else f"{value - upper:.3g} deg above"
     raise DatasetError(
         f"{value:.6g} deg is outside the robot's limits [{lower:.6g}, {upper:.6g}] deg "
-        f"({excess} the limit; {rows.size} row(s) in all are outside the limits)",
-        row=int(i) + 1,
+        f"({excess} the limit; {_units(dataset, rows.size)} in all are outside the limits)",
+        row=dataset.source_row(i),
         column=names[j],
     )
 
@@ -119,7 +127,7 @@ def check_measurement_values(dataset) -> None:
     if bad.size:
         i = int(bad[0])
         raise DatasetError(f"a cable length must be positive, got {dataset.measurements[i, 0]:g} mm "
-                           f"({bad.size} row(s) in all)", row=i + 1, column="L")
+                           f"({bad.size} row(s) in all)", row=dataset.source_row(i), column="L")
 
 
 def check_distinct_poses(dataset, n_parameters: int) -> None:
@@ -139,12 +147,13 @@ def check_distinct_poses(dataset, n_parameters: int) -> None:
     where = {}
     if repeated.size:
         i = int(repeated[0])
-        where = {"row": i + 1}
-        note = f"it repeats row {int(first[inverse[i]]) + 1}; "
+        where = {"row": dataset.source_row(i)}
+        note = f"it repeats row {dataset.source_row(first[inverse[i]])}; "
     else:
         note = ""
     readings = f" ({len(unique) * per_row} readings)" if per_row > 1 else ""
-    raise DatasetError(f"{note}only {len(unique)} distinct pose(s){readings} among {len(dataset)} rows, "
+    among = f"{len(dataset)} rows" if dataset.rows_per_pose == 1 else _units(dataset, len(dataset))
+    raise DatasetError(f"{note}only {len(unique)} distinct pose(s){readings} among {among}, "
                        f"{rows_needed(n_parameters, per_row)} needed ({n_parameters} readings) to identify "
                        f"the parameters (the data has no rank)", **where)
 

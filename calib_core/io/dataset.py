@@ -48,6 +48,10 @@ class Dataset:
         Names of the K targets of a position data set (None: one unnamed target).
     orientation_weight : float
         mm per degree of the orientation columns of a pose data set (see the module text).
+    source_rows : array-like of int, shape (N,), optional
+        The source's 1-based data row (JSON: sample) where each row's pose starts, when the source
+        has several rows per pose (a long CSV, JSON samples with a target); None when row i is the
+        source's row i + 1. Checks name these rows (:meth:`source_row`).
     """
 
     joints: np.ndarray
@@ -56,6 +60,7 @@ class Dataset:
     split: np.ndarray | None = None
     targets: tuple | None = None
     orientation_weight: float = DEFAULT_ORIENTATION_WEIGHT
+    source_rows: np.ndarray | None = None
 
     def __post_init__(self):
         measurement = check_measurement(self.measurement)
@@ -72,9 +77,21 @@ class Dataset:
         object.__setattr__(self, "split", split)
         object.__setattr__(self, "targets", targets)
         object.__setattr__(self, "orientation_weight", weight)
+        object.__setattr__(self, "source_rows", None if self.source_rows is None
+                           else check_source_rows(self.source_rows, len(joints)))
 
     def __len__(self) -> int:
         return len(self.joints)
+
+    def source_row(self, i: int) -> int:
+        """The source's 1-based data row of row ``i`` (0-based): where its pose starts."""
+        return int(i) + 1 if self.source_rows is None else int(self.source_rows[i])
+
+    @property
+    def rows_per_pose(self) -> int:
+        """Rows of the source per row of the data set: the targets of a source with one row per
+        target (``source_rows`` given), else 1."""
+        return 1 if self.source_rows is None else self.n_targets
 
     @property
     def n_joints(self) -> int:
@@ -107,7 +124,8 @@ class Dataset:
         if name not in self.target_names:
             raise ValueError(f"target: unknown {name!r}; the data has {', '.join(self.target_names)}")
         k = self.target_names.index(name)
-        return Dataset(self.joints, self.measurements[:, 3 * k:3 * k + 3], "position", self.split)
+        return Dataset(self.joints, self.measurements[:, 3 * k:3 * k + 3], "position", self.split,
+                       source_rows=self.source_rows)
 
     def points(self) -> np.ndarray:
         """Measured target positions, shape (N, K, 3) mm (position and pose data)."""
@@ -154,7 +172,9 @@ class Dataset:
                 f"got dtype {index.dtype} and shape {index.shape}"
             )
         split = None if self.split is None else self.split[index]
-        return replace(self, joints=self.joints[index], measurements=self.measurements[index], split=split)
+        rows = None if self.source_rows is None else self.source_rows[index]
+        return replace(self, joints=self.joints[index], measurements=self.measurements[index], split=split,
+                       source_rows=rows)
 
 
 def check_float_array(name, value, shape, *, allow_inf=False):
@@ -212,6 +232,16 @@ def check_measurement(value):
     if not isinstance(value, str) or value not in MEASUREMENT_WIDTH:
         raise ValueError(f"measurement must be 'cable', 'position' or 'pose', got {value!r}")
     return value
+
+
+def check_source_rows(value, n):
+    """Return ``value`` as a read-only int array of shape (n,) of positive row numbers."""
+    rows = np.asarray(value)
+    if rows.shape != (n,) or (n and (rows.dtype.kind not in "iu" or rows.min() < 1)):
+        raise ValueError(f"source_rows must be {n} positive integers, got shape {rows.shape} and dtype {rows.dtype}")
+    rows = rows.astype(np.int64)
+    rows.setflags(write=False)
+    return rows
 
 
 def check_targets(value, measurement):

@@ -132,8 +132,9 @@ def read_json(source, *, measurement=None, angle_unit=None, length_unit=None, n_
     if layout == "targets":
         rows = [(where, tuple(joint), name, xyz, side) for where, joint, (name, xyz), side
                 in zip(wheres, joints, measured, split or [None] * len(joints))]
-        poses, points, split, targets = group_targets(rows, q)
-        return Dataset(poses * angle_scale, points * length_scale, "position", split, targets=targets)
+        poses, points, split, targets, first_rows = group_targets(rows, q)
+        return Dataset(poses * angle_scale, points * length_scale, "position", split, targets=targets,
+                       source_rows=first_rows)
     joints = np.array(joints) * angle_scale
     if layout == "wide":
         return Dataset(joints, np.array(measured) * length_scale, measurement, split)

@@ -12,7 +12,7 @@ one row for each target. ``target`` is a name or a number, kept as text (``1`` i
 of a pose (see :mod:`~calib_core.io.target_rows`). The result is a position
 :class:`~calib_core.io.dataset.Dataset` with one row per pose and ``3 K`` columns, so any split
 keeps a pose's targets together. Errors name the file's data row (header not counted), line and
-column.
+column; the data set keeps the row where each pose starts (``source_rows``) for later checks.
 """
 
 from __future__ import annotations
@@ -65,7 +65,8 @@ def read_long_table(table, *, measurement, angle_scale, length_scale, n_joints) 
         rows.append((where, tuple(row_numbers(cells, columns, q, where)), target_name(cells[columns["target"]], where),
                      row_numbers(cells, columns, ("x", "y", "z"), where),
                      row_split(cells, columns, where) if has_split else None))
-    joints, points, split, targets = group_targets(rows, q)
+    joints, points, split, targets, first_rows = group_targets(rows, q)
     if split is not None:
         check_some_train(split)
-    return Dataset(joints * angle_scale, points * length_scale, "position", split, targets=targets)
+    return Dataset(joints * angle_scale, points * length_scale, "position", split, targets=targets,
+                   source_rows=first_rows)

@@ -49,6 +49,8 @@ def group_targets(rows, joint_names):
         Per pose.
     targets : tuple of str
         The K names.
+    first_rows : ndarray of int, shape (N,)
+        The row (``where["row"]``) where each pose starts.
 
     Raises
     ------
@@ -81,7 +83,8 @@ def group_targets(rows, joint_names):
     index = np.array([(i, k) for i, k, _ in cells])
     points[index[:, 0], index[:, 1]] = [xyz for _, _, xyz in cells]
     split = None if splits[0] is None else splits
-    return np.array(list(poses)), points.reshape(len(poses), -1), split, tuple(targets)
+    first_rows = np.array([where["row"] for where in first])
+    return np.array(list(poses)), points.reshape(len(poses), -1), split, tuple(targets), first_rows
 
 
 def _check_complete(row_of, first, targets):

@@ -118,6 +118,21 @@ def test_bad_tool_points_and_weights_are_refused_and_store_nothing(svc, files, f
     assert svc.client.get("/sessions").json()["count"] == before
 
 
+def test_a_long_csv_beyond_the_joint_limits_is_refused_naming_the_file_row(svc, files):
+    """The limits are checked after the rows are grouped into poses: the 422 names the file's data
+    row where the pose starts (a row per target), and nothing is stored."""
+    header, *rows = files["small"].read_text().splitlines()
+    for r in range(6, 9):                                           # the third pose: rows 7-9
+        cells = rows[r].split(",")
+        rows[r] = ",".join(cells[:1] + ["150"] + cells[2:])
+    before = svc.client.get("/sessions").json()["count"]
+    r = svc.upload(("\n".join([header, *rows]) + "\n").encode(), filename="smr.csv", robot="irb120")
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"].startswith("file: row 7, column 'q2': 150 deg is outside the robot's limits"), r.text
+    assert "pose(s) of 3 rows each" in r.json()["detail"]
+    assert svc.client.get("/sessions").json()["count"] == before
+
+
 def _decoded(values) -> np.ndarray:
     """A figure's array: a plain list or plotly.js's typed array ``{"dtype", "bdata"}``."""
     if isinstance(values, dict):

@@ -193,6 +193,50 @@ def test_long_csv_is_position_data():
     assert read_csv(csv_text(LONG, ROW_A), measurement="position").targets == ("A",)
 
 
+def test_later_checks_name_the_file_row_where_the_pose_starts():
+    """A long CSV has a row per target: a joint beyond its limits, found after reading, is named by
+    the file's data row of its pose's first target (not the pose's number), in a subset as well;
+    JSON samples with a target by the sample number."""
+    rng = np.random.default_rng(4)
+    dataset = Dataset(rng.uniform(-1.0, 1.0, (6, 6)), rng.uniform(-2000, 2000, (6, 9)), "position",
+                      targets=("A", "B", "C"))                      # joints within the IRB120's limits
+    out = io.StringIO()
+    write_csv(dataset, out, angle_unit="deg")
+    header, *rows = out.getvalue().splitlines()
+    for r in range(9, 12):                                          # pose 4 (rows 10-12): q2 150 deg
+        cells = rows[r].split(",")
+        rows[r] = ",".join(cells[:1] + ["150"] + cells[2:])
+    rows = rows[1:3] + rows[:1] + rows[3:]                                                     # pose 1's rows apart
+    back = read_csv(csv_text(header, *rows), angle_unit="deg")
+    np.testing.assert_array_equal(back.source_rows, [1, 4, 7, 10, 13, 16])
+    limits = np.radians([[-165, 165], [-110, 110], [-110, 70], [-160, 160], [-120, 120], [-400, 400]])
+    with pytest.raises(DatasetError) as info:
+        check_dataset(back, joint_limits=limits)
+    assert (info.value.row, info.value.column) == (10, "q2")
+    assert "150 deg is outside the robot's limits [-110, 110] deg" in str(info.value)
+    assert "1 pose(s) of 3 rows each in all are outside the limits" in str(info.value)
+    part = back.subset(np.array([5, 3, 0]))
+    np.testing.assert_array_equal(part.source_rows, [16, 10, 1])
+    np.testing.assert_array_equal(part.target("B").source_rows, [16, 10, 1])
+    with pytest.raises(DatasetError) as info:
+        check_dataset(part, joint_limits=limits)
+    assert info.value.row == 10
+    # a pose taken twice (a resample) is named by its file row, the count by poses
+    with pytest.raises(DatasetError, match=r"^row 16: it repeats row 16; only 2 distinct pose\(s\) \(18 readings\) "
+                                           r"among 3 pose\(s\) of 3 rows each"):
+        check_distinct_poses(back.subset(np.array([5, 3, 5])), 30)
+    samples = [{"q": list(np.degrees(q)), "target": name, "xyz": [1.0, 2.0, 3.0]}
+               for q in dataset.joints for name in ("A", "B")]
+    samples[4]["q"][1] = samples[5]["q"][1] = 150.0                                          # pose 3, samples 5-6
+    with pytest.raises(DatasetError) as info:
+        check_dataset(read_json(json.dumps({"measurement": "position", "samples": samples}) + "\n"), joint_limits=limits)
+    assert (info.value.row, info.value.column) == (5, "q2")
+    # a data set of one row per pose numbers its rows; a bad row list is refused
+    assert long_dataset(n=3).source_row(2) == 3 and long_dataset(n=3).rows_per_pose == 1
+    with pytest.raises(ValueError, match="source_rows must be 3 positive integers"):
+        Dataset(np.zeros((3, 6)), np.zeros((3, 3)), "position", source_rows=[1, 0, 2])
+
+
 def test_random_split_keeps_every_pose_on_one_side():
     """A split of the rows of the read data set never puts two targets of one pose apart."""
     rng = np.random.default_rng(3)
