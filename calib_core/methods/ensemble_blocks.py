@@ -94,8 +94,8 @@ class StackBlock:
     def description(self) -> str:
         if self.combine == "select":
             return f"the member chosen by cross-validation ({', '.join(self.names)})"
-        n = len(self.members)
-        return (f"the prediction is a weighted sum of {n} member{'' if n == 1 else 's'} "
+        count = len(self.members)
+        return (f"the prediction is a weighted sum of {count} member{'' if count == 1 else 's'} "
                 f"({', '.join(f'{n} {w:.2f}' for n, w in zip(self.names, self.weights))})")
 
     def predict(self, joints):

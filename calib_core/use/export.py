@@ -30,6 +30,7 @@ import io
 import json
 import re
 import xml.etree.ElementTree as ET
+from collections import Counter
 
 import numpy as np
 
@@ -208,10 +209,7 @@ def _mm(value) -> str:
 def _counted(items: list[str]) -> str:
     """The items joined by '; ', each once in first-seen order, a repeated one with its count
     (an ensemble's members often carry the same kind of block)."""
-    counts = {}
-    for item in items:
-        counts[item] = counts.get(item, 0) + 1
-    return "; ".join(item if n == 1 else f"{item} ({n} such blocks)" for item, n in counts.items())
+    return "; ".join(item if n == 1 else f"{item} ({n} such blocks)" for item, n in Counter(items).items())
 
 
 def export_summary(model: CalibratedModel) -> dict:
