@@ -206,9 +206,9 @@ def test_later_checks_name_the_file_row_where_the_pose_starts():
     for r in range(9, 12):                                          # pose 4 (rows 10-12): q2 150 deg
         cells = rows[r].split(",")
         rows[r] = ",".join(cells[:1] + ["150"] + cells[2:])
-    rows = rows[1:3] + rows[:1] + rows[3:]                                                     # pose 1's rows apart
+    rows = rows[:2] + rows[3:6] + rows[2:3] + rows[6:]              # pose 1's last row after pose 2's
     back = read_csv(csv_text(header, *rows), angle_unit="deg")
-    np.testing.assert_array_equal(back.source_rows, [1, 4, 7, 10, 13, 16])
+    np.testing.assert_array_equal(back.source_rows, [1, 3, 7, 10, 13, 16])
     limits = np.radians([[-165, 165], [-110, 110], [-110, 70], [-160, 160], [-120, 120], [-400, 400]])
     with pytest.raises(DatasetError) as info:
         check_dataset(back, joint_limits=limits)
