@@ -15,7 +15,7 @@ from calib_core.use.compensate import compensate, predict_table, read_table
 from calib_core.use.export import export, export_summary
 from calib_core.io.lasertracker import read_lasertracker
 from calib_core.io.read import read_dataset
-from calib_core.use.model_file import CalibratedModel
+from calib_core.use.model_file import CalibratedModel, each_once
 from calib_core.io.table import read_number_table
 from calib_core.use.orientation import has_orientation
 from calib_core.use.pose_compensate import compensate_frames
@@ -62,7 +62,7 @@ def _notes(model: CalibratedModel, joints: np.ndarray, tool) -> None:
     """Standard error: what a prediction for another tool leaves out, and poses out of region."""
     if tool is not None:
         moved = [f"{t['name']}: {t['transfer']}" for t in model.transfer]
-        print("note: another tool point: the geometry moves with it" + (f"; {'; '.join(moved)}" if moved else ""),
+        print("note: another tool point: the geometry moves with it" + (f"; {each_once(moved)}" if moved else ""),
               file=sys.stderr)
     elif model.tool_prediction != "full":
         print("note: a cable model's non-geometric correction acts on lengths; the points are its "

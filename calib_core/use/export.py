@@ -30,12 +30,11 @@ import io
 import json
 import re
 import xml.etree.ElementTree as ET
-from collections import Counter
 
 import numpy as np
 
 from calib_core.models.frames import make_frames, matrix_to_abc
-from calib_core.use.model_file import CalibratedModel, ModelFileError
+from calib_core.use.model_file import CalibratedModel, ModelFileError, each_once
 from calib_core.models.parameters import to_display
 
 FORMATS = ("urdf", "dh-csv", "json")
@@ -206,12 +205,6 @@ def _mm(value) -> str:
     return "n/a" if value is None else f"{value:.4f} mm"
 
 
-def _counted(items: list[str]) -> str:
-    """The items joined by '; ', each once in first-seen order, a repeated one with its count
-    (an ensemble's members often carry the same kind of block)."""
-    return "; ".join(item if n == 1 else f"{item} ({n} such blocks)" for item, n in Counter(items).items())
-
-
 def export_summary(model: CalibratedModel) -> dict:
     """Which geometry the URDF and DH table hold and what it scores (mm):
     ``{"source", "note", "test_rmse": {"export", "method", "lm"}, "train_rmse": {...}, "left_out"}``.
@@ -233,7 +226,7 @@ def export_summary(model: CalibratedModel) -> dict:
     stored = model.document.get("export_geometry")
     if stored is None:
         geo = model.metrics.get("geometric", {}).get("test", {}).get("rmse")
-        note = (f"This export holds the calibrated geometry only. Left out: {_counted(left_out)}. {joints}"
+        note = (f"This export holds the calibrated geometry only. Left out: {each_once(left_out)}. {joints}"
                 f"Test RMSE of the geometric part alone: {_mm(geo)} (the whole {algorithm} model: {_mm(full)}). "
                 f"The ArmCal JSON model keeps everything.")
         return {"source": "geometric part", "note": note, "test_rmse": {"export": geo, "method": full, "lm": None},
@@ -250,7 +243,7 @@ def export_summary(model: CalibratedModel) -> dict:
     note = (f"This export holds {what[source]}, which is closer to the training rows than {what[other]} "
             f"({_mm(train[source])} against {_mm(train[other])}, the sensor set-up registered on the training "
             f"rows). Test RMSE: this geometry {_mm(test['export'])}, the whole {algorithm} model {_mm(full)}, "
-            f"lm's geometry {_mm(test['lm'])}. Left out: {_counted(left_out)}. {joints}"
+            f"lm's geometry {_mm(test['lm'])}. Left out: {each_once(left_out)}. {joints}"
             f"The ArmCal JSON model keeps everything.")
     return {"source": source, "note": note, "test_rmse": test, "train_rmse": train, "left_out": left_out}
 

@@ -81,6 +81,7 @@ changes. A block type a reader does not know is an error naming it, never a sile
 from __future__ import annotations
 
 import json
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -126,6 +127,13 @@ def _describe(block) -> str:
                                    "kinematics, plus a first-order geometric term",
             "weighted_median": "the prediction is the weighted median of several members"}
     return what.get(block.type_name, getattr(block, "description", f"a {block.type_name} block"))
+
+
+def each_once(texts: list[str]) -> str:
+    """The texts joined by '; ', each once in first-seen order, a repeated one with its count: the
+    blocks of an ensemble's members (:attr:`CalibratedModel.non_geometric`, ``.transfer``) often
+    say the same."""
+    return "; ".join(text if n == 1 else f"{text} ({n} such blocks)" for text, n in Counter(texts).items())
 
 
 class CalibratedModel:

@@ -1,6 +1,7 @@
 """The command-line loop: calibrate --save-model, export, predict, compensate, validate."""
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 
@@ -88,3 +89,13 @@ def test_predict_and_compensate_for_another_tool_say_what_transfers(tmp_path, ca
         assert out["summary"]["region_known"] and "out_of_region" in out["summary"]
     assert main(["predict", str(path), str(tmp_path / "q.csv"), "--tool", "1,2"]) == 2
     assert "--tool: expected X,Y,Z" in capsys.readouterr().err
+
+
+def test_the_note_for_another_tool_names_a_kind_of_block_once(tmp_path, capsys):
+    """em's members phys and phys+rbf both carry phys's joint errors: the note says it once, counted."""
+    path = Path(__file__).parent / "fixtures" / "model_files_2026-12-18" / "em-cable.json"
+    (tmp_path / "q.csv").write_text("q1,q2,q3,q4,q5,q6\n10,20,-30,40,50,60\n")
+    assert main(["predict", str(path), str(tmp_path / "q.csv"), "--tool", "10,0,100"]) == 0
+    note = next(line for line in capsys.readouterr().err.splitlines() if line.startswith("note: another tool point"))
+    assert note.count("phys gravity compliance and joint harmonics") == 1
+    assert "move with the tool (and its tool tilt, where fitted) (2 such blocks); rbf RBF network" in note
