@@ -200,7 +200,8 @@ class Compensation:
         """One line for a terminal: targets, iterations, largest error, the flag counts."""
         s = self.summary()
         turn = "" if self.orientation_error is None else f" and {float(self.orientation_error.max()):.3g} deg"
-        return (f"{s['n_targets']} {'target frames' if s['frames'] else 'targets'} ({s['nominal']} nominal solutions), "
+        tcp = "" if self.target is None else f" for {self.target}'s point"
+        return (f"{s['n_targets']} {'target frames' if s['frames'] else 'targets'}{tcp} ({s['nominal']} nominal solutions), "
                 f"{self.iterations} iterations, largest predicted error {float(self.error.max()):.3g} mm{turn}; "
                 f"{s['large_change']} change more than "
                 f"{self.max_change_deg:g} deg, {s['nominal_miss']} nominal solutions miss their target by more "
@@ -381,7 +382,7 @@ def compensate(model: CalibratedModel, targets: np.ndarray, start: np.ndarray | 
         prediction then uses what transfers (:attr:`CalibratedModel.transfer`).
     target : str, optional
         The targets are for this target's calibrated point (a multi-target model's name; default
-        the first); not with ``tool``.
+        the first, which the result's ``target`` then names); not with ``tool``.
     """
     targets = np.asarray(targets, dtype=float)
     if targets.ndim != 2 or targets.shape[1] != 3 or not np.all(np.isfinite(targets)):
@@ -395,6 +396,8 @@ def compensate(model: CalibratedModel, targets: np.ndarray, start: np.ndarray | 
         if target is not None:
             raise ValueError("tool: give another tool point or a target of the model, not both")
     point = model.tools[model.target_index(target)] if tool is None else tool      # the TCP, flange frame
+    if tool is None and target is None and len(model.targets) > 1:
+        target = model.targets[0]                   # the default, named in the summary
     if q0 is None:
         q0, nominal_error = nominal_solutions(model, targets, start_pose, damping=damping, tool=point)
         source = "computed"

@@ -341,6 +341,7 @@ def test_compensate_points_for_a_named_target(key, saved, session):
     other = compensate(model, wanted, q)                       # the first target, A, on the points
     np.testing.assert_allclose(model.tool_positions(other.joints, target="A"), wanted, atol=1e-5)
     assert np.abs(other.joints - comp.joints).max() > 1e-3
+    assert other.summary()["target"] == "A" and other.summary_line().startswith("12 targets for A's point")
     with pytest.raises(ValueError, match="no target 'Z'"):
         compensate(model, wanted, q, target="Z")
 
