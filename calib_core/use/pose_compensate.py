@@ -143,6 +143,8 @@ def compensate_frames(model: CalibratedModel, frames: np.ndarray, start: np.ndar
         raise ValueError(f"targets: expected finite frames of shape (N, 4, 4), got {frames.shape}")
     q0, start_pose = check_start(model, len(frames), start, start_pose)
     tcp = default_tcp(model, target)
+    if target is None and len(model.targets) > 1:
+        target = model.targets[0]                   # the default, named in the summary
     lo, hi = model.robot.joint_limits.T
     source = "given" if q0 is not None else "computed"
     if q0 is None:

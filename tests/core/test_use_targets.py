@@ -369,6 +369,9 @@ def test_compensate_frames_reaches_position_and_orientation(key, saved, session)
     computed = compensate_frames(model, wanted, target=target, start_pose=q[0])
     assert computed.summary()["nominal"] == "computed" and computed.error.max() < 1e-5
     assert computed.orientation_error.max() < 1e-5
+    if data.measurement != "pose":       # without a target the first one's point, named
+        first = compensate_frames(model, model.flange_poses(q) @ default_tcp(model, "A"), q)
+        assert first.summary()["target"] == "A" and first.error.max() < 1e-5
 
 
 def test_compensate_from_the_command_line_with_frames(saved, session, tmp_path, capsys):
