@@ -392,7 +392,8 @@ def test_compensate_from_the_command_line_with_frames(saved, session, tmp_path, 
         out = list(csv.DictReader(io.StringIO(captured.out)))
         assert list(out[0])[:7] == ["x", "y", "z", "qw", "qx", "qy", "qz"]
         assert max(float(r["predicted_orientation_error_deg"]) for r in out) < 1e-5
-        assert "4 target frames (given nominal solutions)" in captured.err and " deg; " in captured.err
+        tcp = " for B's point" if target else ""                    # the summary names a model's target
+        assert f"4 target frames{tcp} (given nominal solutions)" in captured.err and " deg; " in captured.err
         joints = np.radians([[float(r[f"q{j}"]) for j in range(1, 7)] for r in out])
         np.testing.assert_allclose(model.tool_positions(joints, target=None if not target else "B"),
                                    wanted[:, :3, 3], atol=1e-5)
