@@ -33,10 +33,15 @@ def test_sigterm_lets_the_running_job_finish(svc, paper_csv, setup_fields):
     assert svc.wait_job(later["id"])["status"] == "succeeded"
 
 
+# About 12 s: SLOW's 3 s once ended before the signal on a loaded CI host (the first progress the
+# test saw was written late, near the end), and a job that has ended is not interrupted.
+LONG = {"algorithm": "ekf", "options": {"n_passes": 1000}}
+
+
 def test_sigint_interrupts_and_the_job_is_requeued(svc, paper_csv, setup_fields):
     """Ctrl-C stops at once; the interrupted job goes back to the queue, the attempt not counted."""
     ms = svc.upload(paper_csv.read_bytes(), name="interrupt", **setup_fields).json()
-    (slow,) = svc.client.post("/jobs", json={"session_id": ms["id"], **SLOW}).json()
+    (slow,) = svc.client.post("/jobs", json={"session_id": ms["id"], **LONG}).json()
     worker = svc.start_worker(workers=1)
     _wait_running(svc, slow["id"])
     started = time.monotonic()
