@@ -6,6 +6,7 @@ import logging
 import os
 import signal
 import threading
+import time
 
 from . import crud, jobs
 from .core.config import get_settings
@@ -68,5 +69,30 @@ def run_worker(workers: int, queue: JobQueue) -> None:
         consumer.run()
     finally:
         stop.set()
+        _stop_stragglers([proc for _, proc in consumer.worker_threads])
         if recovery.is_alive():
             recovery.join(timeout=5)
+
+
+STRAGGLER_SECONDS = 2.0     # a worker process still running when the consumer stops: SIGINT, then SIGKILL
+
+
+def _stop_stragglers(procs: list, grace: float = STRAGGLER_SECONDS) -> None:
+    """Interrupt the worker processes still alive when the consumer has stopped (its own interrupt
+    can be lost: a worker it restarted at that moment had no handler yet), then kill those that do
+    not end within ``grace`` s, so the consumer's exit never waits for a run to finish. A killed
+    run's job stays 'running' by a dead process, which the next worker's recovery re-queues."""
+    alive = [p for p in procs if p.is_alive()]
+    for proc in alive:
+        try:
+            os.kill(proc.pid, signal.SIGINT)
+        except OSError:
+            pass
+    deadline = time.monotonic() + grace
+    for proc in alive:
+        proc.join(max(deadline - time.monotonic(), 0))
+    for proc in alive:
+        if proc.is_alive():
+            log.warning("worker process %d did not stop on an interrupt; killed", proc.pid)
+            proc.kill()
+            proc.join(1)

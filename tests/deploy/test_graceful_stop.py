@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from tests.app.conftest import Service
+from tests.app.conftest import Service, children
 from tests.app.test_recovery import SLOW, _wait_running
 
 
@@ -57,3 +57,25 @@ def test_sigint_interrupts_and_the_job_is_requeued(svc, paper_csv, setup_fields)
     assert done["status"] == "succeeded" and done["attempts"] <= 2, done
     events = svc.client.get(f"/jobs/{slow['id']}/events")
     assert "stopped during attempt 1" in events.text
+
+
+def test_a_worker_process_that_misses_the_interrupt_is_stopped_anyway(svc, paper_csv, setup_fields):
+    """A worker process that cannot take Ctrl-C (here stopped with SIGSTOP; in life one the consumer
+    restarted at that moment, before its handler was set) is killed after a short grace: the
+    consumer's exit does not wait for the run, and the job, left running by a dead process, is
+    re-queued by the next worker and finishes."""
+    ms = svc.upload(paper_csv.read_bytes(), name="straggler", **setup_fields).json()
+    (slow,) = svc.client.post("/jobs", json={"session_id": ms["id"], **LONG}).json()
+    worker = svc.start_worker(workers=1)
+    _wait_running(svc, slow["id"])
+    running = [pid for pid in children(worker.pid) if children(pid)]     # the process that forked the run
+    assert len(running) == 1
+    os.kill(running[0], signal.SIGSTOP)
+    started = time.monotonic()
+    os.killpg(worker.pid, signal.SIGINT)
+    worker.wait(timeout=30)
+    assert time.monotonic() - started < 10
+    assert svc.client.get(f"/jobs/{slow['id']}").json()["status"] in ("queued", "running")
+    svc.start_worker(workers=1)
+    done = svc.wait_job(slow["id"], timeout=120)
+    assert done["status"] == "succeeded", done
