@@ -297,8 +297,8 @@ class _ExtendedModel:
         pred, J = self.model.jacobian_full(values[:n_full], joints)
         parts = []
         if self.tilt:
-            shift, J_tilt, parts = tilt_jacobian(self.model, values[:n_full], joints, values[-9:].reshape(3, 3))
-            pred, J, parts = pred + shift, J + J_tilt, [parts]
+            shift, J_tilt, J_A = tilt_jacobian(self.model, values[:n_full], joints, values[-9:].reshape(3, 3))
+            pred, J, parts = pred + shift, J + J_tilt, [J_A]
         Jc = np.einsum("ndj,njk->ndk", J[:, :, joint_columns(self.model)],
                        joint_error_basis(self.terms, joints))
         return pred, np.concatenate([J, Jc] + parts, axis=2)
@@ -408,10 +408,7 @@ class PhysicalLM(Calibrator):
         std = np.sqrt(np.clip(np.diag(covariance(res.jac, res.fun, n_rows - n - m - mt)), 0, None))
         self.terms_, self.coef_, self.coef_std_ = terms, res.x[n:n + m].copy(), std[n:n + m]
         self.tilt_ = tilt_of(res.x) if tilt else None
-        self.tilt_std_ = None
-        if tilt:
-            self.tilt_std_ = np.zeros(9)
-            self.tilt_std_[tilt_mask] = std[n + m:]
+        self.tilt_std_ = tilt_of(std).ravel() if tilt else None
         self._geometric_result(model.with_x(res.x[:n]), std[:n], n_iter=geo.nit + res.nit,
                                history=res.history, success=res.success,
                                message=f"geometry + {m} joint-error terms" + (f" + {mt} tool-tilt terms" if tilt else "")
